@@ -1,0 +1,34 @@
+# aco_crawl: `make test` runs the test suite, `make demo` the main demo.
+# Both build the venv first (pinned wheels from requirements.txt, the package
+# installed editable), so a fresh clone needs nothing else.
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+# Every test, demo and benchmark stays on loopback with a private DDS domain.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export ROS_DOMAIN_ID ?= 77
+
+.PHONY: venv test demo bench clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py setup.cfg
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -r requirements.txt
+	$(BIN)/pip install -q --no-deps -e .
+	touch $@
+
+test: venv
+	$(BIN)/python -m pytest -q test
+
+demo: venv
+	$(BIN)/aco-crawl plan config/boards/board8.txt
+
+bench: venv
+	$(BIN)/python bench/bench_planner.py
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info

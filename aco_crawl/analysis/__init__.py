@@ -1,0 +1,1 @@
+"""Experiments and analysis: parameter study, benchmarks, plots."""

@@ -1,0 +1,51 @@
+"""The ``aco-crawl`` command line: one subcommand per module in aco_crawl.commands."""
+import argparse
+import importlib
+import sys
+
+# name -> module; each module has add_arguments(parser) and run(args) -> exit status.
+# Modules import their heavy dependencies inside run(), so `--help` stays fast.
+COMMANDS = {
+    'plan': 'aco_crawl.commands.plan',
+}
+
+BAD_INPUT = 2
+
+
+class InputError(Exception):
+    """Bad input from the user: reported as one line on stderr, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit status 2."""
+
+    def error(self, message):
+        self.exit(BAD_INPUT, f'{self.prog}: error: {message}\n')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog='aco-crawl', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    for name, module_name in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        cmd = sub.add_parser(name, help=module.__doc__.splitlines()[0],
+                             description=module.__doc__)
+        module.add_arguments(cmd)
+        cmd.set_defaults(_run=module.run, _prog=cmd.prog)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        status = args._run(args)
+    except InputError as error:
+        print(f'{args._prog}: error: {error}', file=sys.stderr)
+        status = BAD_INPUT
+    except KeyboardInterrupt:
+        status = 130
+    return int(status or 0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

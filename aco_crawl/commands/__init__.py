@@ -1,0 +1,1 @@
+"""Subcommands of the aco-crawl CLI (plan, crawl, study)."""

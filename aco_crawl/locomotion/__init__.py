@@ -1,0 +1,1 @@
+"""Crawling locomotion: iCub joint map, CPG network, steering (no ROS imports)."""

@@ -1,0 +1,73 @@
+"""Shared rclpy plumbing for the nodes: QoS profiles, declared parameters, a clean main()."""
+import sys
+from typing import Any, Callable, Optional
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# A latched topic (/map, /planned_path): late subscribers get the last message.
+LATCHED_QOS = QoSProfile(
+    depth=1,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# High-rate state and command streams: keep only the newest few samples.
+STREAM_QOS = QoSProfile(
+    depth=5,
+    history=HistoryPolicy.KEEP_LAST,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+class ConfigError(Exception):
+    """A bad parameter or input file: the node logs one line and exits with status 2."""
+
+
+def declare(node: Node, name: str, default: Any, description: str, *,
+            lo: Optional[float] = None, hi: Optional[float] = None,
+            read_only: bool = False) -> Any:
+    """Declare a parameter with a description (and a range for numbers); return its value."""
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if lo is not None or hi is not None:
+        if isinstance(default, bool):
+            raise TypeError('a range makes no sense for a bool parameter')
+        if isinstance(default, int):
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(lo if lo is not None else -2**31),
+                to_value=int(hi if hi is not None else 2**31 - 1), step=0)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(lo if lo is not None else -1e300),
+                to_value=float(hi if hi is not None else 1e300), step=0.0)]
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def run_node(factory: Callable[[], Node], args=None) -> None:
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
+
+    A ConfigError or a rejected parameter ends the process with one line on
+    stderr and exit status 2, never a traceback.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, rclpy.exceptions.ParameterException) as error:
+        name = node.get_name() if node is not None else getattr(factory, '__name__', 'node')
+        print(f'{name}: error: {error}', file=sys.stderr)
+        status = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if status:
+        sys.exit(status)

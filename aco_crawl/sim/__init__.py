@@ -1,0 +1,1 @@
+"""PyBullet simulation world of the iCub on a board of cells (no ROS imports)."""
