@@ -1,0 +1,117 @@
+"""Exact reference planner: Dijkstra over (cell, heading) states.
+
+Used for the no-path proof before a colony is run, and by tests and benchmarks as
+the optimum to compare the ACO planner against. With a heading limit the state is
+the cell and the direction of the last move, so the search is exact for the move
+rules of grid.MoveRules. It may in principle revisit a cell with another heading,
+which an ant never does; its answer is then a lower bound (on the shipped boards
+the optimal paths are simple).
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from collections import deque
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from .grid import DIRECTIONS, Cell, Grid, MoveRules
+
+START = -1   # pseudo-direction of the start state
+_State = Tuple[Cell, int]
+
+
+def _heading(state: _State, start_heading_deg: Optional[float]) -> Optional[float]:
+    return start_heading_deg if state[1] == START else 45.0 * state[1]
+
+
+def _cost(direction: int, objective: str) -> float:
+    if objective == 'steps':
+        return 1.0
+    dx, dy = DIRECTIONS[direction]
+    return math.sqrt(2.0) if dx and dy else 1.0
+
+
+def _unroll(parents: Dict[_State, Optional[_State]], state: _State) -> List[Cell]:
+    cells: List[Cell] = []
+    cur: Optional[_State] = state
+    while cur is not None:
+        cells.append(cur[0])
+        cur = parents[cur]
+    return cells[::-1]
+
+
+def shortest_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
+                  start_heading_deg: Optional[float] = None,
+                  objective: str = 'steps') -> Optional[List[Cell]]:
+    """An optimal path from ``start`` to ``goal`` under ``rules``, or None if there is none.
+
+    ``objective`` is ``steps`` (number of moves, thesis §2.3) or ``length``
+    (Euclidean, a diagonal counts sqrt 2).
+    """
+    if objective not in ('steps', 'length'):
+        raise ValueError(f'objective must be steps or length, not {objective!r}')
+    if not (grid.is_free(start) and grid.is_free(goal)):
+        return None
+    # Without a heading limit the direction is irrelevant: one state per cell.
+    track_heading = rules.max_turn_deg < 180.0
+    first: _State = (start, START)
+    parents: Dict[_State, Optional[_State]] = {first: None}
+    best: Dict[_State, float] = {first: 0.0}
+    frontier: List[Tuple[float, int, _State]] = [(0.0, 0, first)]
+    counter = 0
+    while frontier:
+        dist, _, state = heapq.heappop(frontier)
+        if dist > best[state]:
+            continue
+        cell = state[0]
+        if cell == goal:
+            return _unroll(parents, state)
+        for k in rules.moves(grid, cell, _heading(state, start_heading_deg)):
+            dx, dy = DIRECTIONS[k]
+            nxt: _State = ((cell[0] + dx, cell[1] + dy), k if track_heading else 0)
+            nd = dist + _cost(k, objective)
+            if nd < best.get(nxt, math.inf) - 1e-12:
+                best[nxt] = nd
+                parents[nxt] = state
+                counter += 1
+                heapq.heappush(frontier, (nd, counter, nxt))
+    return None
+
+
+def reachable(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
+              start_heading_deg: Optional[float] = None) -> bool:
+    """Whether any path under ``rules`` joins ``start`` to ``goal`` (an exact connectivity check)."""
+    return shortest_path(grid, start, goal, rules, start_heading_deg) is not None
+
+
+def optimum_steps(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
+                  start_heading_deg: Optional[float] = None) -> Optional[int]:
+    """The fewest moves from start to goal, or None when the goal is unreachable."""
+    path = shortest_path(grid, start, goal, rules, start_heading_deg)
+    return None if path is None else len(path) - 1
+
+
+def steps_to_goal(grid: Grid, goal: Cell, rules: MoveRules = MoveRules()) -> Dict[Cell, int]:
+    """Moves from every cell that can reach ``goal`` (heading ignored): a dead-end map.
+
+    Moves are reversible under both corner rules, so a BFS from the goal gives
+    the distance of every cell to it.
+    """
+    dist = {goal: 0}
+    if not grid.is_free(goal):
+        return {}
+    queue = deque([goal])
+    while queue:
+        cell = queue.popleft()
+        for k in rules.moves(grid, cell):
+            dx, dy = DIRECTIONS[k]
+            nxt = (cell[0] + dx, cell[1] + dy)
+            if nxt not in dist:
+                dist[nxt] = dist[cell] + 1
+                queue.append(nxt)
+    return dist
+
+
+def is_simple(path: Sequence[Cell]) -> bool:
+    """Whether a path visits no cell twice."""
+    return len(set(path)) == len(path)
