@@ -52,7 +52,7 @@ class Grid:
     frame_id: str = field(default='map', compare=False)
 
     def __post_init__(self):
-        occ = np.ascontiguousarray(self.occupied, dtype=bool)
+        occ = np.array(self.occupied, dtype=bool, order='C')   # own copy: the caller's array stays writable
         if occ.ndim != 2 or occ.size == 0:
             raise MapError('a grid needs at least one row and one column')
         if not (math.isfinite(self.resolution) and self.resolution > 0):
