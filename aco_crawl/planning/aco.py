@@ -1,0 +1,750 @@
+"""Ant Colony Optimization path planner on an occupancy grid (thesis chapter 2), with improvements.
+
+Method (thesis §2.1–2.5; the symbols are the thesis's):
+
+* Pheromone τ lives on cells, τ = τ0 everywhere at the start (§2.4, τ0 = 10).
+* Each generation ``ants`` ants walk from the start. From its cell an ant may go
+  to the 8-connected neighbours allowed by the move rules (corner rule, heading
+  limit of Fig. 4.2/4.3: grid.MoveRules) that it has not visited yet (§2.1). It
+  picks the next cell by the pseudo-random proportional rule, eq. (2.1): draw
+  q ∈ [0, 1); if q < q0 take the neighbour maximising τ^α·η^β, otherwise draw a
+  neighbour with probability τ_i^α η_i^β / Σ τ^α η^β. η_i = 1/h_i with h_i the
+  Euclidean distance from cell i to the goal, eq. (2.2); a neighbour that is the
+  goal (h = 0, η = ∞) is always taken.
+* After the generation every cell evaporates, τ ← τ(1 − ρ) (§2.3), then the
+  generation-best and the best-so-far ant deposit Δτ = Q/J on their cells
+  (Dorigo's elitist update); J is the number of squares of the path (thesis) or
+  its Euclidean length (objective ``length``).
+* Termination after ``generations`` generations or ``time_limit_s`` (§2.5);
+  restart on stagnation and best-of-several executions (§2.5, §4.3).
+
+Improvements, on by default on top of the thesis's values; preset ``thesis``
+switches every one of them off (and the output optimisations of §4.1):
+
+* ``dead_ends``: cells that cannot reach the goal are never entered, and an ant
+  that runs into a dead end backs out of it (the cell stays taboo for that ant)
+  instead of dying.
+* ``normalised_deposit``: Q = ρ·τ0·J_best, so the best ant's deposit balances the
+  evaporation at τ0 (with the thesis's Q = 1 a deposit of ~1/30 beside τ0 = 10
+  teaches the colony nothing for dozens of generations).
+* ``max_min``: MAX-MIN bounds τ_min ≤ τ ≤ τ_max (Stützle & Hoos), τ_max = Q/(ρ·J_best),
+  τ_min = ``tau_min_ratio``·τ_max: the colony keeps exploring.
+* ``ant_shortcut``: every arriving ant's path is shortened (a later path cell
+  adjacent to an earlier one is jumped to, where the move rules allow) before
+  it is scored and deposits — a cheap local search.
+* ``restart_after``: pheromone reset to τ0 after that many generations without
+  improvement (stagnation restart; the best path is kept).
+* ``optimise_path``: the returned path gets the thesis Fig. 4.4 optimisations and
+  the same shortening (smoothing.optimise), each applied only where it stays legal.
+
+The ant walk runs compiled with numba (``@njit(cache=True)``); without numba, or
+with ``ACO_CRAWL_NO_NUMBA=1``, the same functions run as plain Python (slow, same
+results). Random numbers come from an MRG32k3a generator carried in the call, so a
+plan is a pure function of its inputs and seed: deterministic and thread-safe.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+
+from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps, turn_deg
+
+OBJECTIVES = ('steps', 'length')
+PRESETS = ('default', 'thesis')
+REASONS = ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied',
+           'no_valid_path', 'timeout')
+
+# ---------------------------------------------------------------------------
+# Compilation: numba when available, the same code in Python otherwise.
+# ---------------------------------------------------------------------------
+USE_NUMBA = os.environ.get('ACO_CRAWL_NO_NUMBA', '') not in ('1', 'true', 'yes')
+if USE_NUMBA:
+    try:
+        from numba import njit as _njit
+    except ImportError:          # pragma: no cover - depends on the installation
+        USE_NUMBA = False
+
+
+def _compiled(function):
+    return _njit(cache=True, nogil=True)(function) if USE_NUMBA else function
+
+
+# ---------------------------------------------------------------------------
+# Parameters
+# ---------------------------------------------------------------------------
+def _meta(help_text: str, lo=None, hi=None) -> dict:
+    return {'help': help_text, 'min': lo, 'max': hi}
+
+
+@dataclass(frozen=True)
+class AcoParams:
+    """Settings of one planning request; thesis values (§2.4, §2.6.4) and the improvements."""
+
+    ants: int = field(default=100, metadata=_meta('ants per generation (thesis §2.6.4: 100)', 1, None))
+    generations: int = field(default=100, metadata=_meta(
+        'generations per execution (thesis §2.6.4: 100)', 1, None))
+    alpha: float = field(default=2.0, metadata=_meta('pheromone factor α of eq. (2.1) (thesis: 2)', 0.0, None))
+    beta: float = field(default=1.0, metadata=_meta('heuristic factor β of eq. (2.1) (thesis: 1)', 0.0, None))
+    q0: float = field(default=0.5, metadata=_meta(
+        'selection parameter q0 of eq. (2.1): probability of the greedy choice (thesis: 0.5)', 0.0, 1.0))
+    rho: float = field(default=0.1, metadata=_meta(
+        'evaporation factor ρ in (0, 1], τ <- τ(1 - ρ) each generation (thesis: 0.1)', 0.0, 1.0))
+    tau0: float = field(default=10.0, metadata=_meta('initial pheromone τ0 on every cell (thesis: 10)', 0.0, None))
+    time_limit_s: float = field(default=0.0, metadata=_meta(
+        'planning time limit in seconds over all executions (0 = none)', 0.0, None))
+    executions: int = field(default=1, metadata=_meta(
+        'independent executions, the best path is kept (thesis §2.5, §4.3)', 1, None))
+    objective: str = field(default='steps', metadata=_meta(
+        "what is minimised: 'steps' (number of moves, thesis) or 'length' (Euclidean, diagonal √2)"))
+    preset: str = field(default='default', metadata=_meta(
+        "'default' (improvements on) or 'thesis' (every improvement off); see AcoParams.from_preset"))
+    # -- improvements over the thesis (all off in preset 'thesis') -------------
+    dead_ends: bool = field(default=True, metadata=_meta(
+        'improvement: never enter cells that cannot reach the goal; ants back out of dead ends'))
+    normalised_deposit: bool = field(default=True, metadata=_meta(
+        'improvement: deposit Q = ρ·τ0·J_best instead of the thesis Q = 1, so deposits weigh against τ0'))
+    max_min: bool = field(default=True, metadata=_meta(
+        'improvement: MAX-MIN pheromone bounds τ_min <= τ <= τ_max = Q/(ρ·J_best)'))
+    tau_min_ratio: float = field(default=0.05, metadata=_meta(
+        'τ_min as a fraction of τ_max when max_min is on', 0.0, 1.0))
+    ant_shortcut: bool = field(default=True, metadata=_meta(
+        'improvement: shorten every arriving ant path (jump to later adjacent path cells) before scoring'))
+    restart_after: int = field(default=25, metadata=_meta(
+        'improvement: reset the pheromone after this many generations without improvement (0 = never)', 0, None))
+    optimise_path: bool = field(default=True, metadata=_meta(
+        'apply the thesis Fig. 4.4 optimisations and shortening to the returned path'))
+
+    @classmethod
+    def improvement_fields(cls) -> Tuple[str, ...]:
+        """Names of the fields preset 'thesis' changes."""
+        return tuple(THESIS_OVERRIDES)
+
+    @classmethod
+    def from_preset(cls, preset: str = 'default', **overrides) -> 'AcoParams':
+        """The preset's values with ``overrides`` on top ('thesis': every improvement off)."""
+        if preset not in PRESETS:
+            raise ValueError(f'preset must be one of {", ".join(PRESETS)}, not {preset!r}')
+        unknown = sorted(set(overrides) - {f.name for f in fields(cls)} - {'preset'})
+        if unknown:
+            raise ValueError(f'unknown ACO parameter {unknown[0]!r}')
+        base = dict(THESIS_OVERRIDES) if preset == 'thesis' else {}
+        base.update(overrides)
+        base['preset'] = preset
+        return cls(**base)
+
+    def validate(self) -> None:
+        """Raise ValueError with a one-line message if a value is out of range."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.type in ('int', int):
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                    raise ValueError(f'{f.name} must be an integer, not {value!r}')
+            elif f.type in ('float', float):
+                if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                    raise ValueError(f'{f.name} must be a number, not {value!r}')
+                if not math.isfinite(value):
+                    raise ValueError(f'{f.name} must be a finite number, not {value!r}')
+            elif f.type in ('bool', bool):
+                if not isinstance(value, (bool, np.bool_)):
+                    raise ValueError(f'{f.name} must be true or false, not {value!r}')
+                continue
+            else:
+                continue
+            lo, hi = f.metadata['min'], f.metadata['max']
+            if lo is not None and value < lo:
+                raise ValueError(f'{f.name} must be at least {lo}, not {value}')
+            if hi is not None and value > hi:
+                raise ValueError(f'{f.name} must be at most {hi}, not {value}')
+        if self.rho <= 0.0:
+            raise ValueError(f'rho must be in (0, 1], not {self.rho}')
+        if self.tau0 <= 0.0:
+            raise ValueError(f'tau0 must be positive, not {self.tau0}')
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f'objective must be one of {", ".join(OBJECTIVES)}, not {self.objective!r}')
+        if self.preset not in PRESETS:
+            raise ValueError(f'preset must be one of {", ".join(PRESETS)}, not {self.preset!r}')
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# Preset 'thesis': the colony of thesis chapter 2 exactly as §2.1-2.5 describe it.
+THESIS_OVERRIDES = {
+    'dead_ends': False,
+    'normalised_deposit': False,
+    'max_min': False,
+    'ant_shortcut': False,
+    'restart_after': 0,
+    'optimise_path': False,
+}
+
+
+# ---------------------------------------------------------------------------
+# Result
+# ---------------------------------------------------------------------------
+@dataclass
+class PlanResult:
+    """What a planning request produced; ``reason`` uses Nav2's planner error vocabulary."""
+
+    found: bool
+    path: List[Cell]
+    steps: int
+    length: float
+    generations: int               # generations run (of the execution that gave the path)
+    best_generation: int           # generation where that path's colony best was first found (-1: none)
+    elapsed_s: float               # planning time only
+    history_best: List[float]      # generation-best objective per generation (nan: no ant arrived)
+    history_mean: List[float]      # mean objective of the arriving ants per generation
+    reason: str = ''               # '' on success, else one of REASONS
+    message: str = ''
+    objective: str = 'steps'
+    colony_steps: int = -1         # steps of the colony's best before the output optimisations
+    executions: int = 0            # executions run
+    restarts: int = 0              # stagnation restarts (all executions)
+    seed: int = 0
+
+    def to_json(self) -> dict:
+        """A JSON-ready dict (NaN becomes null)."""
+        def clean(values):
+            return [None if not math.isfinite(v) else round(float(v), 6) for v in values]
+        return {
+            'found': self.found,
+            'path': [[int(x), int(y)] for x, y in self.path],
+            'steps': self.steps,
+            'length': round(self.length, 6),
+            'generations': self.generations,
+            'best_generation': self.best_generation,
+            'elapsed_s': round(self.elapsed_s, 6),
+            'history': {'best': clean(self.history_best), 'mean': clean(self.history_mean)},
+            'reason': self.reason,
+            'message': self.message,
+            'objective': self.objective,
+            'colony_steps': self.colony_steps,
+            'executions': self.executions,
+            'restarts': self.restarts,
+            'seed': self.seed,
+        }
+
+
+# ---------------------------------------------------------------------------
+# Random numbers: MRG32k3a (L'Ecuyer 1999), int64 arithmetic without overflow,
+# identical in numba and in Python.
+# ---------------------------------------------------------------------------
+_M1, _M2 = 4294967087, 4294944443
+
+
+@_compiled
+def _uniform(s):
+    """Next uniform in (0, 1) from the state s (int64[6]), advanced in place."""
+    p1 = (1403580 * s[1] - 810728 * s[0]) % 4294967087
+    s[0] = s[1]
+    s[1] = s[2]
+    s[2] = p1
+    p2 = (527612 * s[5] - 1370589 * s[3]) % 4294944443
+    s[3] = s[4]
+    s[4] = s[5]
+    s[5] = p2
+    d = p1 - p2
+    if d <= 0:
+        d += 4294967087
+    return d * 2.328306549295727688e-10
+
+
+def _rng_state(seed: int, execution: int) -> np.ndarray:
+    words = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(seed) >> 32 & 0xFFFFFFFF,
+                                    execution]).generate_state(6, np.uint64)
+    state = np.array([int(w) % (_M1 - 1) + 1 for w in words[:3]]
+                     + [int(w) % (_M2 - 1) + 1 for w in words[3:]], dtype=np.int64)
+    return state
+
+
+# ---------------------------------------------------------------------------
+# Compiled kernels. Cells are flat indices c = y * width + x; nbr[c, k] is the
+# cell reached from c in direction k, or -1 when the move is not allowed (obstacle,
+# border, corner rule); turn_ok[h, k] says whether direction k may follow heading
+# h (h = 8: the start, whose heading comes from the request).
+# ---------------------------------------------------------------------------
+START_HEADING = 8
+SQRT2 = math.sqrt(2.0)
+
+
+@_compiled
+def _goal_connected(nbr, goal):
+    """Cells from which the goal can be reached, heading ignored (moves are reversible)."""
+    n = nbr.shape[0]
+    seen = np.zeros(n, dtype=np.bool_)
+    queue = np.empty(n, dtype=np.int64)
+    seen[goal] = True
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        c = queue[head]
+        head += 1
+        for k in range(8):
+            m = nbr[c, k]
+            if m >= 0 and not seen[m]:
+                seen[m] = True
+                queue[tail] = m
+                tail += 1
+    return seen
+
+
+@_compiled
+def _reachable(nbr, turn_ok, start, goal):
+    """Exact connectivity over (cell, heading) states: can the goal be reached under the rules?"""
+    n = nbr.shape[0]
+    seen = np.zeros((n, 9), dtype=np.bool_)
+    queue = np.empty(n * 9, dtype=np.int64)
+    if start == goal:
+        return True
+    seen[start, 8] = True
+    queue[0] = start * 9 + 8
+    head, tail = 0, 1
+    while head < tail:
+        c = queue[head] // 9
+        h = queue[head] % 9
+        head += 1
+        for k in range(8):
+            m = nbr[c, k]
+            if m < 0 or not turn_ok[h, k] or seen[m, k]:
+                continue
+            if m == goal:
+                return True
+            seen[m, k] = True
+            queue[tail] = m * 9 + k
+            tail += 1
+    return False
+
+
+@_compiled
+def _walk(nbr, turn_ok, enterable, weights, start, goal, q0, backtrack, rng,
+          visited, stamp, path, heading):
+    """One ant from start (eq. 2.1 at each step); returns the path's cell count, 0 if it failed.
+
+    path[i] is the i-th cell, heading[i] the direction of the move into it (8 for
+    the start). visited[c] == stamp marks the cells this ant has been on.
+    """
+    cand = np.empty(8, dtype=np.int64)
+    cand_w = np.empty(8, dtype=np.float64)
+    path[0] = start
+    heading[0] = START_HEADING
+    visited[start] = stamp
+    size = 1
+    while True:
+        c = path[size - 1]
+        if c == goal:
+            return size
+        h = heading[size - 1]
+        count = 0
+        chosen = -1
+        for k in range(8):
+            m = nbr[c, k]
+            if m < 0 or not turn_ok[h, k] or not enterable[m] or visited[m] == stamp:
+                continue
+            if m == goal:                      # η = 1/0: the goal wins every draw
+                chosen = k
+                break
+            cand[count] = k
+            cand_w[count] = weights[m]
+            count += 1
+        if chosen < 0:
+            if count == 0:
+                if backtrack and size > 1:     # dead end: back out, the cell stays taboo
+                    size -= 1
+                    continue
+                return 0
+            q = _uniform(rng)
+            if q < q0:                         # exploitation: argmax τ^α η^β
+                best = 0
+                for i in range(1, count):
+                    if cand_w[i] > cand_w[best]:
+                        best = i
+                chosen = cand[best]
+            else:                              # biased exploration: P(S_i) of eq. (2.1)
+                total = 0.0
+                for i in range(count):
+                    total += cand_w[i]
+                r = _uniform(rng)
+                if total > 0.0:
+                    target = r * total
+                    pick = count - 1
+                    acc = 0.0
+                    for i in range(count):
+                        acc += cand_w[i]
+                        if acc >= target:
+                            pick = i
+                            break
+                else:                          # all weights underflowed: uniform
+                    pick = min(int(r * count), count - 1)
+                chosen = cand[pick]
+        m = nbr[c, chosen]
+        path[size] = m
+        heading[size] = chosen
+        visited[m] = stamp
+        size += 1
+
+
+@_compiled
+def _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp):
+    """Shorten a path in place: from each cell jump to the latest adjacent path cell
+    the move rules allow (the turn into it and the turn out of it); returns the new size."""
+    for i in range(size):
+        where[path[i]] = i
+        mark[path[i]] = stamp
+    out = 0
+    i = 0
+    h = START_HEADING
+    while True:
+        c = path[i]
+        path[out] = c
+        heading[out] = h
+        out += 1
+        if i == size - 1:
+            return out
+        best_j = i + 1
+        best_k = heading[i + 1]
+        for k in range(8):
+            m = nbr[c, k]
+            if m < 0 or mark[m] != stamp:
+                continue
+            j = where[m]
+            if j <= best_j or not turn_ok[h, k]:
+                continue
+            if j < size - 1 and not turn_ok[k, heading[j + 1]]:
+                continue
+            best_j = j
+            best_k = k
+        h = best_k
+        i = best_j
+
+
+@_compiled
+def _score(heading, size, steps_objective):
+    """(objective, tie-break) of a path: (steps, length) or (length, steps)."""
+    diagonals = 0
+    for i in range(1, size):
+        if heading[i] % 2 == 1:
+            diagonals += 1
+    steps = size - 1
+    length = (steps - diagonals) + diagonals * 1.4142135623730951
+    if steps_objective:
+        return float(steps), length
+    return length, float(steps)
+
+
+@_compiled
+def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
+            ants, alpha, q0, rho, tau0, backtrack, shortcut, max_min, tau_min_ratio,
+            normalised, restart_after, steps_objective,
+            tau, rng, visited, where, mark, ints, floats,
+            path, heading, gen_path, best_path, rb_path, hist_best, hist_mean):
+    """Run generations first_gen .. last_gen - 1 of one colony, resuming from its state.
+
+    ints:   [stamp, best_size, restart_best_size, generations_since_improvement,
+             best_generation, restarts]
+    floats: [best_obj, best_tie, restart_best_obj, restart_best_tie]
+    """
+    n = tau.shape[0]
+    weights = np.empty(n, dtype=np.float64)
+    for g in range(first_gen, last_gen):
+        # τ^α η^β once per generation
+        for c in range(n):
+            if alpha == 1.0:
+                t = tau[c]
+            elif alpha == 2.0:
+                t = tau[c] * tau[c]
+            else:
+                t = tau[c] ** alpha
+            weights[c] = t * eta_beta[c]
+        gen_size = 0
+        gen_obj = np.inf
+        gen_tie = np.inf
+        total = 0.0
+        arrived = 0
+        for _ in range(ants):
+            ints[0] += 1
+            stamp = ints[0]
+            size = _walk(nbr, turn_ok, enterable, weights, start, goal, q0, backtrack, rng,
+                         visited, stamp, path, heading)
+            if size == 0:
+                continue
+            if shortcut:
+                size = _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp)
+            obj, tie = _score(heading, size, steps_objective)
+            arrived += 1
+            total += obj
+            if obj < gen_obj or (obj == gen_obj and tie < gen_tie):
+                gen_obj = obj
+                gen_tie = tie
+                gen_size = size
+                gen_path[:size] = path[:size]
+        if arrived == 0:
+            hist_best[g] = np.nan
+            hist_mean[g] = np.nan
+        else:
+            hist_best[g] = gen_obj
+            hist_mean[g] = total / arrived
+            if gen_obj < floats[0] or (gen_obj == floats[0] and gen_tie < floats[1]):
+                floats[0] = gen_obj
+                floats[1] = gen_tie
+                ints[1] = gen_size
+                best_path[:gen_size] = gen_path[:gen_size]
+                ints[4] = g
+            if gen_obj < floats[2] or (gen_obj == floats[2] and gen_tie < floats[3]):
+                floats[2] = gen_obj
+                floats[3] = gen_tie
+                ints[2] = gen_size
+                rb_path[:gen_size] = gen_path[:gen_size]
+                ints[3] = 0
+            else:
+                ints[3] += 1
+        if arrived == 0 and ints[2] > 0:
+            ints[3] += 1
+        # evaporation on every cell (§2.3)
+        for c in range(n):
+            tau[c] *= 1.0 - rho
+        # elitist deposit Δτ = Q/J by the generation-best and the (restart-)best ant
+        if ints[2] > 0:
+            j_best = floats[2] if not steps_objective else float(ints[2])
+            q = rho * tau0 * j_best if normalised else 1.0
+            if arrived > 0:
+                j_gen = gen_obj if not steps_objective else float(gen_size)
+                d = q / j_gen
+                for i in range(gen_size):
+                    tau[gen_path[i]] += d
+            d = q / j_best
+            for i in range(ints[2]):
+                tau[rb_path[i]] += d
+            if max_min:
+                tau_max = q / (rho * j_best)
+                tau_min = tau_min_ratio * tau_max
+                for c in range(n):
+                    if tau[c] > tau_max:
+                        tau[c] = tau_max
+                    elif tau[c] < tau_min:
+                        tau[c] = tau_min
+        # stagnation restart (§2.5)
+        if restart_after > 0 and ints[3] >= restart_after:
+            for c in range(n):
+                tau[c] = tau0
+            ints[2] = 0
+            ints[3] = 0
+            floats[2] = np.inf
+            floats[3] = np.inf
+            ints[5] += 1
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# Problem tables
+# ---------------------------------------------------------------------------
+def neighbour_table(grid: Grid, rules: MoveRules) -> np.ndarray:
+    """nbr[c, k]: flat index of the cell reached from c in direction k, -1 if the rules refuse."""
+    h, w = grid.height, grid.width
+    free = np.zeros((h + 2, w + 2), dtype=bool)
+    free[1:-1, 1:-1] = ~grid.occupied
+    index = np.full((h + 2, w + 2), -1, dtype=np.int64)
+    index[1:-1, 1:-1] = np.arange(h * w).reshape(h, w)
+    table = np.full((h * w, 8), -1, dtype=np.int64)
+
+    def shifted(a, sx, sy):
+        return a[1 + sy:h + 1 + sy, 1 + sx:w + 1 + sx]
+
+    for k, (dx, dy) in enumerate(DIRECTIONS):
+        ok = shifted(free, dx, dy).copy()
+        if dx and dy:
+            side_a, side_b = shifted(free, dx, 0), shifted(free, 0, dy)
+            ok &= (side_a & side_b) if rules.corner_rule == 'strict' else (side_a | side_b)
+        ok &= free[1:-1, 1:-1]
+        table[:, k] = np.where(ok, shifted(index, dx, dy), -1).ravel()
+    return table
+
+
+def turn_table(rules: MoveRules, start_heading_deg: Optional[float]) -> np.ndarray:
+    """turn_ok[h, k]: may a move in direction k follow heading h (row 8: the start heading)."""
+    table = np.ones((9, 8), dtype=np.bool_)
+    for k in range(8):
+        for h in range(8):
+            table[h, k] = rules.turn_allowed(45.0 * h, k)
+        table[START_HEADING, k] = rules.turn_allowed(start_heading_deg, k)
+    return table
+
+
+def heuristic(grid: Grid, goal: Cell, beta: float) -> np.ndarray:
+    """η^β per flat cell, η = 1/h with h the Euclidean distance to the goal, eq. (2.2).
+
+    The goal itself (h = 0) gets 0 here; the ant walk takes it whenever it is a neighbour.
+    """
+    ys, xs = np.mgrid[0:grid.height, 0:grid.width]
+    h = np.hypot(xs - goal[0], ys - goal[1]).ravel()
+    eta = np.divide(1.0, h, out=np.zeros_like(h), where=h > 0)
+    return eta ** beta
+
+
+# ---------------------------------------------------------------------------
+# Planning
+# ---------------------------------------------------------------------------
+def _failure(reason: str, message: str, t0: float, params: AcoParams, seed: int,
+             generations: int = 0, history=((), ())) -> PlanResult:
+    return PlanResult(False, [], 0, 0.0, generations, -1, time.perf_counter() - t0,
+                      list(history[0]), list(history[1]), reason, message, params.objective,
+                      seed=seed)
+
+
+def _check_endpoints(grid: Grid, start: Cell, goal: Cell) -> Optional[Tuple[str, str]]:
+    for name, cell in (('start', start), ('goal', goal)):
+        if not grid.in_bounds(cell):
+            return (f'{name}_outside_map',
+                    f'{name} {cell} is outside the {grid.width}x{grid.height} map')
+        if not grid.is_free(cell):
+            return f'{name}_occupied', f'{name} {cell} is on an obstacle'
+    return None
+
+
+def _as_cell(value, name: str) -> Cell:
+    try:
+        x, y = value
+        cell = (int(x), int(y))
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a cell (x, y), not {value!r}') from None
+    if cell != (x, y):
+        raise ValueError(f'{name} must have integer coordinates, not {value!r}')
+    return cell
+
+
+class _Execution:
+    """The state of one colony (one execution), advanced generation by generation."""
+
+    def __init__(self, tables, params: AcoParams, seed: int, index: int):
+        self.tables = tables
+        self.params = params
+        n = tables['nbr'].shape[0]
+        self.tau = np.full(n, params.tau0, dtype=np.float64)
+        self.rng = _rng_state(seed, index)
+        self.visited = np.zeros(n, dtype=np.int64)
+        self.where = np.zeros(n, dtype=np.int64)
+        self.mark = np.zeros(n, dtype=np.int64)
+        self.ints = np.array([0, 0, 0, 0, -1, 0], dtype=np.int64)
+        self.floats = np.full(4, np.inf, dtype=np.float64)
+        self.path = np.zeros(n, dtype=np.int64)
+        self.heading = np.zeros(n, dtype=np.int64)
+        self.gen_path = np.zeros(n, dtype=np.int64)
+        self.best_path = np.zeros(n, dtype=np.int64)
+        self.rb_path = np.zeros(n, dtype=np.int64)
+        self.hist_best = np.full(params.generations, np.nan)
+        self.hist_mean = np.full(params.generations, np.nan)
+        self.done = 0
+
+    def run(self, generations: int) -> None:
+        p, t = self.params, self.tables
+        last = min(self.done + generations, p.generations)
+        _colony(self.done, last, t['nbr'], t['turn_ok'], t['enterable'], t['eta_beta'],
+                t['start'], t['goal'], p.ants, float(p.alpha), float(p.q0), float(p.rho),
+                float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
+                p.normalised_deposit, p.restart_after, p.objective == 'steps',
+                self.tau, self.rng, self.visited, self.where, self.mark, self.ints, self.floats,
+                self.path, self.heading, self.gen_path, self.best_path, self.rb_path,
+                self.hist_best, self.hist_mean)
+        self.done = last
+
+    @property
+    def finished(self) -> bool:
+        return self.done >= self.params.generations
+
+    @property
+    def best_key(self) -> Tuple[float, float]:
+        return float(self.floats[0]), float(self.floats[1])
+
+    def best_cells(self, width: int) -> List[Cell]:
+        return [(int(c % width), int(c // width)) for c in self.best_path[:self.ints[1]]]
+
+
+def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
+         rules: MoveRules = MoveRules(), start_heading_deg: Optional[float] = None,
+         seed: int = 0, progress: Optional[Callable[[int, float], None]] = None) -> PlanResult:
+    """Plan a path from ``start`` to ``goal`` with the ant colony; see the module docstring.
+
+    ``progress(generation, best_objective)`` is called after every generation
+    (best is nan until an ant arrived). Raises ValueError on invalid params,
+    cells or heading; problems of the request itself come back as ``reason``.
+    """
+    t0 = time.perf_counter()
+    params.validate()
+    start, goal = _as_cell(start, 'start'), _as_cell(goal, 'goal')
+    if start_heading_deg is not None and not math.isfinite(start_heading_deg):
+        raise ValueError(f'start heading must be a finite angle, not {start_heading_deg!r}')
+    problem = _check_endpoints(grid, start, goal)
+    if problem:
+        return _failure(*problem, t0, params, seed)
+    if start == goal:
+        return PlanResult(True, [start], 0, 0.0, 0, 0, time.perf_counter() - t0, [], [], '',
+                          'start is the goal', params.objective, 0, 0, 0, seed)
+
+    width = grid.width
+    nbr = neighbour_table(grid, rules)
+    turn_ok = turn_table(rules, start_heading_deg)
+    s, g = start[1] * width + start[0], goal[1] * width + goal[0]
+    if not _reachable(nbr, turn_ok, s, g):
+        return _failure('no_valid_path', f'no path from {start} to {goal} under the move rules '
+                        f'(corner rule {rules.corner_rule}, max turn {rules.max_turn_deg:g} deg)',
+                        t0, params, seed)
+    enterable = _goal_connected(nbr, g) if params.dead_ends else np.ones(nbr.shape[0], np.bool_)
+    tables = {'nbr': nbr, 'turn_ok': turn_ok, 'enterable': enterable,
+              'eta_beta': heuristic(grid, goal, params.beta), 'start': s, 'goal': g}
+
+    deadline = t0 + params.time_limit_s if params.time_limit_s > 0 else math.inf
+    chunk = 1 if (progress is not None or math.isfinite(deadline)) else params.generations
+    executions: List[_Execution] = []
+    timed_out = False
+    for index in range(params.executions):
+        if time.perf_counter() >= deadline:
+            timed_out = True
+            break
+        run = _Execution(tables, params, seed, index)
+        executions.append(run)
+        # each execution may use its share of the time that is left
+        share_end = (time.perf_counter() + (deadline - time.perf_counter()) / (params.executions - index)
+                     if math.isfinite(deadline) else math.inf)
+        while not run.finished:
+            if time.perf_counter() >= share_end:
+                timed_out = True
+                break
+            run.run(chunk)
+            if progress is not None:
+                progress(run.done + index * params.generations, min(e.best_key[0] for e in executions))
+
+    if not executions:
+        return _failure('timeout', f'the time limit of {params.time_limit_s:g} s ended before planning',
+                        t0, params, seed)
+    best = min(executions, key=lambda e: e.best_key)
+    restarts = int(sum(e.ints[5] for e in executions))
+    history = (best.hist_best[:best.done].tolist(), best.hist_mean[:best.done].tolist())
+    if best.ints[1] == 0:
+        if timed_out:
+            return _failure('timeout', f'no path found within the time limit of {params.time_limit_s:g} s',
+                            t0, params, seed, best.done, history)
+        return _failure('no_valid_path', f'no ant reached the goal in {best.done} generations',
+                        t0, params, seed, best.done, history)
+    path = best.best_cells(width)
+    colony_steps = path_steps(path)
+    if params.optimise_path:
+        from .smoothing import optimise
+        path = optimise(grid, path, rules, start_heading_deg)
+    steps = path_steps(path)
+    note = ' (time limit reached)' if timed_out else ''
+    return PlanResult(True, path, steps, path_length(path), best.done, int(best.ints[4]),
+                      time.perf_counter() - t0, history[0], history[1], '',
+                      f'path of {steps} steps, length {path_length(path):.2f}, found in generation '
+                      f'{int(best.ints[4])} of {best.done}{note}',
+                      params.objective, colony_steps, len(executions), restarts, seed)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels on a tiny map; call at start-up."""
+    grid = Grid(np.zeros((2, 3), dtype=bool))
+    plan(grid, (0, 0), (2, 1), AcoParams(ants=2, generations=2), seed=0)

@@ -1,0 +1,346 @@
+"""The ACO planner core: thesis rules (§2.1-2.5), improvements, determinism, no-path and bad input."""
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from aco_crawl.planning import aco, exact
+from aco_crawl.planning.aco import AcoParams, plan
+from aco_crawl.planning.grid import Grid, MoveRules, parse_text_map, path_length
+
+SMALL = AcoParams(ants=20, generations=20)
+THESIS = AcoParams.from_preset('thesis')
+
+
+def random_grid(size, density, seed):
+    """A random map whose corners (0, size-1) and (size-1, 0) are free and connected."""
+    rng = np.random.default_rng(seed)
+    while True:
+        occ = rng.random((size, size)) < density
+        occ[size - 1, 0] = occ[0, size - 1] = False
+        grid = Grid(occ)
+        if exact.reachable(grid, (0, size - 1), (size - 1, 0)):
+            return grid
+
+
+# A corridor straight towards the goal, closed at its end: the Euclidean heuristic
+# leads a greedy ant into it; the way round is above or below.
+POCKET = parse_text_map('''
+...........
+...#####...
+S.......#.G
+...#####...
+...........''')
+
+
+# -- parameters --------------------------------------------------------------
+def test_defaults_are_the_thesis_values():
+    p = AcoParams()
+    assert (p.ants, p.generations, p.alpha, p.beta, p.q0, p.rho, p.tau0) == (100, 100, 2.0, 1.0, 0.5, 0.1, 10.0)
+    assert p.objective == 'steps' and p.preset == 'default' and p.executions == 1
+
+
+def test_every_field_declares_help_and_range():
+    for f in fields(AcoParams):
+        assert set(f.metadata) >= {'help', 'min', 'max'}, f.name
+        assert f.metadata['help'] and '\n' not in f.metadata['help']
+
+
+def test_thesis_preset_turns_every_improvement_off():
+    default, thesis = AcoParams(), AcoParams.from_preset('thesis')
+    assert thesis.preset == 'thesis'
+    for name in AcoParams.improvement_fields():
+        assert getattr(thesis, name) != getattr(default, name), name
+        assert not getattr(thesis, name)
+    # the thesis values themselves are the same
+    assert replace(thesis, **{n: getattr(default, n) for n in AcoParams.improvement_fields()},
+                   preset='default') == default
+
+
+def test_from_preset_applies_overrides_on_top():
+    p = AcoParams.from_preset('thesis', ant_shortcut=True, ants=7)
+    assert p.ant_shortcut and p.ants == 7 and not p.max_min
+
+
+@pytest.mark.parametrize('bad', [{'preset': 'fast'}, {'no_such_field': 1}])
+def test_from_preset_rejects_unknown_names(bad):
+    preset = bad.pop('preset', 'default')
+    with pytest.raises(ValueError):
+        AcoParams.from_preset(preset, **bad)
+
+
+@pytest.mark.parametrize('bad', [
+    {'ants': 0}, {'ants': -3}, {'ants': 2.5}, {'generations': 0}, {'executions': 0},
+    {'alpha': math.nan}, {'beta': -1.0}, {'q0': 1.5}, {'rho': 0.0}, {'rho': 1.1},
+    {'tau0': 0.0}, {'time_limit_s': -1.0}, {'time_limit_s': math.inf}, {'objective': 'time'},
+    {'preset': 'x'}, {'restart_after': -1}, {'tau_min_ratio': 2.0}, {'dead_ends': 'yes'},
+])
+def test_validate_rejects_bad_values_in_one_line(bad):
+    with pytest.raises(ValueError) as error:
+        replace(AcoParams(), **bad).validate()
+    assert '\n' not in str(error.value)
+    with pytest.raises(ValueError):
+        plan(Grid(np.zeros((3, 3), bool)), (0, 0), (2, 2), replace(AcoParams(), **bad))
+
+
+# -- tables the kernels use -----------------------------------------------------
+@pytest.mark.parametrize('corner_rule', ['strict', 'seed'])
+def test_neighbour_table_matches_the_move_rules(corner_rule):
+    grid = Grid(np.random.default_rng(3).random((7, 9)) < 0.35)
+    rules = MoveRules(corner_rule)
+    table = aco.neighbour_table(grid, rules)
+    for y in range(grid.height):
+        for x in range(grid.width):
+            for k, (dx, dy) in enumerate(aco.DIRECTIONS):
+                allowed = grid.is_free((x, y)) and rules.step_allowed(grid, (x, y), k)
+                expected = (y + dy) * grid.width + x + dx if allowed else -1
+                assert table[y * grid.width + x, k] == expected
+
+
+@pytest.mark.parametrize('max_turn', [45.0, 90.0, 135.0, 180.0])
+def test_connectivity_check_agrees_with_the_exact_planner(max_turn):
+    rules = MoveRules('strict', max_turn)
+    for seed in range(15):
+        grid = Grid(np.random.default_rng(seed).random((8, 8)) < 0.4)
+        free = [(x, y) for y in range(8) for x in range(8) if grid.is_free((x, y))]
+        start, goal = free[0], free[-1]
+        for heading in (None, 180.0):
+            nbr = aco.neighbour_table(grid, rules)
+            got = aco._reachable(nbr, aco.turn_table(rules, heading), start[1] * 8 + start[0],
+                                 goal[1] * 8 + goal[0])
+            assert got == exact.reachable(grid, start, goal, rules, heading), (seed, heading)
+
+
+def test_heuristic_is_inverse_euclidean_distance_to_the_goal():
+    grid = Grid(np.zeros((4, 5), bool))
+    eta = aco.heuristic(grid, (4, 0), beta=1.0)
+    assert eta[0 * 5 + 0] == pytest.approx(1 / 4)
+    assert eta[3 * 5 + 1] == pytest.approx(1 / math.hypot(3, 3))
+    assert aco.heuristic(grid, (4, 0), beta=2.0)[0] == pytest.approx(1 / 16)
+
+
+# -- the thesis's rules ----------------------------------------------------------
+def test_greedy_rule_follows_the_heuristic_when_q0_is_one():
+    # q0 = 1: every step is the argmax of τ^α η^β; with τ uniform that is the neighbour
+    # nearest the goal, so the first generation's path is the straight diagonal.
+    grid = Grid(np.zeros((6, 6), bool))
+    p = AcoParams.from_preset('thesis', q0=1.0, ants=3, generations=1)
+    for seed in range(3):
+        result = plan(grid, (0, 5), (5, 0), p, seed=seed)
+        assert result.path == [(i, 5 - i) for i in range(6)]
+
+
+def test_thesis_ants_die_in_a_dead_end_and_ours_back_out():
+    start, goal = POCKET.start, POCKET.goal
+    greedy = dict(q0=1.0, ants=5, generations=3)
+    thesis = plan(POCKET, start, goal, AcoParams.from_preset('thesis', **greedy))
+    assert not thesis.found and thesis.reason == 'no_valid_path' and thesis.generations == 3
+    assert all(math.isnan(v) for v in thesis.history_best)
+    ours = plan(POCKET, start, goal, AcoParams.from_preset('default', **greedy))
+    assert ours.found and MoveRules().path_problem(POCKET, ours.path) is None
+
+
+def _one_generation(params, grid, start, goal, seed=0):
+    tables = {'nbr': aco.neighbour_table(grid, MoveRules()), 'turn_ok': aco.turn_table(MoveRules(), None),
+              'enterable': np.ones(grid.width * grid.height, bool),
+              'eta_beta': aco.heuristic(grid, goal, params.beta),
+              'start': start[1] * grid.width + start[0], 'goal': goal[1] * grid.width + goal[0]}
+    run = aco._Execution(tables, params, seed, 0)
+    run.run(1)
+    return run
+
+
+def test_evaporation_on_every_cell_and_elitist_deposit_of_one_over_squares():
+    grid = Grid(np.zeros((5, 5), bool))
+    p = AcoParams.from_preset('thesis', ants=10, generations=1)
+    run = _one_generation(p, grid, (0, 0), (4, 4))
+    best = set(run.best_path[:run.ints[1]].tolist())
+    squares = run.ints[1]
+    for c in range(25):
+        # generation-best and best-so-far are the same ant here: it deposits twice
+        expected = p.tau0 * (1 - p.rho) + (2.0 / squares if c in best else 0.0)
+        assert run.tau[c] == pytest.approx(expected)
+
+
+def test_max_min_keeps_pheromone_within_bounds():
+    grid = Grid(np.zeros((6, 6), bool))
+    p = AcoParams(ants=10, generations=5, normalised_deposit=False, tau_min_ratio=0.1)
+    run = _one_generation(p, grid, (0, 0), (5, 5))
+    tau_max = 1.0 / (p.rho * run.ints[2])
+    assert run.tau.max() <= tau_max + 1e-12 and run.tau.min() >= 0.1 * tau_max - 1e-12
+    assert run.tau.max() == pytest.approx(tau_max)
+
+
+def test_normalised_deposit_keeps_the_best_path_at_tau0():
+    grid = Grid(np.zeros((6, 6), bool))
+    p = AcoParams(ants=10, generations=1, max_min=False)
+    run = _one_generation(p, grid, (0, 0), (5, 5))
+    on_best = run.best_path[:run.ints[1]]
+    # ρ·τ0·J/J from the generation-best plus the same from the best-so-far
+    assert run.tau[on_best] == pytest.approx(p.tau0 * (1 - p.rho) + 2 * p.rho * p.tau0)
+
+
+def test_stagnation_restart_resets_the_pheromone():
+    grid = Grid(np.zeros((4, 4), bool))
+    result = plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=3))
+    assert result.found and result.restarts >= 5
+    assert plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=0)).restarts == 0
+
+
+# -- results -----------------------------------------------------------------------
+@pytest.mark.parametrize('rules', [MoveRules('strict'), MoveRules('seed'), MoveRules('strict', 45.0),
+                                   MoveRules('seed', 180.0)])
+def test_paths_obey_the_move_rules_and_reach_the_goal(rules):
+    grid = random_grid(12, 0.25, seed=5)
+    if not exact.reachable(grid, (0, 11), (11, 0), rules):
+        pytest.skip('this map has no path under these rules')
+    for params in (SMALL, replace(THESIS, ants=20, generations=20)):
+        result = plan(grid, (0, 11), (11, 0), params, rules, seed=1)
+        assert result.found, result.message
+        assert result.path[0] == (0, 11) and result.path[-1] == (11, 0)
+        assert rules.path_problem(grid, result.path) is None
+        assert result.steps == len(result.path) - 1
+        assert result.length == pytest.approx(path_length(result.path))
+
+
+def test_start_heading_limits_the_first_move():
+    grid = Grid(np.zeros((5, 5), bool))
+    rules = MoveRules('strict', 90.0)
+    result = plan(grid, (2, 2), (4, 2), SMALL, rules, start_heading_deg=180.0)
+    assert result.found and rules.path_problem(grid, result.path, 180.0) is None
+    assert result.path[1][0] <= 2          # facing -x, it cannot step towards +x at once
+    assert result.steps > 2
+
+
+def test_open_grid_gives_the_optimum():
+    grid = Grid(np.zeros((10, 10), bool))
+    result = plan(grid, (0, 0), (9, 3), SMALL)
+    assert result.found and result.steps == 9 and result.reason == '' and result.best_generation >= 0
+
+
+def test_length_objective_minimises_euclidean_length():
+    grid = random_grid(10, 0.2, seed=11)
+    best = exact.shortest_path(grid, (0, 9), (9, 0), objective='length')
+    result = plan(grid, (0, 9), (9, 0), replace(SMALL, objective='length'), seed=2)
+    assert result.found and result.length == pytest.approx(path_length(best))
+
+
+def test_the_same_seed_gives_the_same_plan():
+    grid = random_grid(14, 0.3, seed=2)
+    runs = [plan(grid, (0, 13), (13, 0), SMALL, seed=s) for s in (4, 4, 5)]
+    assert runs[0].path == runs[1].path and runs[0].history_mean == runs[1].history_mean
+    thesis = [plan(grid, (0, 13), (13, 0), replace(THESIS, ants=20, generations=20), seed=4) for _ in range(2)]
+    assert np.array_equal(thesis[0].history_mean, thesis[1].history_mean, equal_nan=True)
+
+
+def test_more_executions_never_do_worse():
+    grid = random_grid(14, 0.3, seed=8)
+    p = replace(THESIS, ants=10, generations=10)
+    one = plan(grid, (0, 13), (13, 0), p, seed=3)
+    three = plan(grid, (0, 13), (13, 0), replace(p, executions=3), seed=3)
+    assert three.executions == 3 and three.steps <= one.steps
+
+
+def test_history_has_one_entry_per_generation():
+    grid = random_grid(10, 0.2, seed=1)
+    result = plan(grid, (0, 9), (9, 0), SMALL)
+    assert result.generations == 20 and len(result.history_best) == len(result.history_mean) == 20
+    finite = [b for b in result.history_best if not math.isnan(b)]
+    assert finite and min(finite) <= result.colony_steps
+    assert all(b <= m + 1e-9 for b, m in zip(result.history_best, result.history_mean) if not math.isnan(b))
+
+
+def test_progress_is_called_after_every_generation():
+    calls = []
+    plan(Grid(np.zeros((6, 6), bool)), (0, 0), (5, 5), AcoParams(ants=5, generations=7),
+         progress=lambda g, best: calls.append((g, best)))
+    assert [g for g, _ in calls] == list(range(1, 8)) and calls[-1][1] == 5
+
+
+# -- failures ------------------------------------------------------------------------
+def test_unreachable_goal_is_answered_without_running_the_colony():
+    grid = random_grid(20, 0.2, seed=0).with_occupied([(18, 0), (18, 1), (19, 1)])
+    result = plan(grid, (0, 19), (19, 0), AcoParams(ants=1000, generations=1000))
+    assert not result.found and result.reason == 'no_valid_path' and result.generations == 0
+    assert result.elapsed_s < 0.5 and result.path == []
+
+
+def test_goal_unreachable_only_because_of_the_heading_limit():
+    corridor = Grid(np.array([[False, False, False]]))    # 3x1: facing +x, the goal is behind
+    rules = MoveRules('strict', 90.0)
+    assert plan(corridor, (1, 0), (0, 0), SMALL, rules, start_heading_deg=0.0).reason == 'no_valid_path'
+    assert plan(corridor, (1, 0), (0, 0), SMALL, rules).found
+
+
+@pytest.mark.parametrize('start, goal, reason', [
+    ((-1, 0), (4, 4), 'start_outside_map'), ((0, 0), (5, 4), 'goal_outside_map'),
+    ((2, 2), (4, 4), 'start_occupied'), ((0, 0), (2, 2), 'goal_occupied'),
+])
+def test_bad_endpoints_use_the_nav2_vocabulary(start, goal, reason):
+    grid = Grid(np.zeros((5, 5), bool)).with_occupied([(2, 2)])
+    result = plan(grid, start, goal, SMALL)
+    assert not result.found and result.reason == reason and result.message
+
+
+def test_start_equal_to_goal_is_a_zero_step_path():
+    result = plan(Grid(np.zeros((3, 3), bool)), (1, 1), (1, 1))
+    assert result.found and result.path == [(1, 1)] and result.steps == 0
+
+
+def test_time_limit_ends_the_search():
+    grid = random_grid(40, 0.2, seed=3)
+    result = plan(grid, (0, 39), (39, 0), AcoParams(generations=100000, time_limit_s=0.2))
+    assert result.found and 0 < result.generations < 100000 and result.elapsed_s < 1.0
+    none = plan(grid, (0, 39), (39, 0), AcoParams(time_limit_s=1e-9))
+    assert not none.found and none.reason == 'timeout'
+
+
+def test_to_json_is_plain_json():
+    grid = random_grid(10, 0.2, seed=1)
+    data = json.loads(json.dumps(plan(grid, (0, 9), (9, 0), SMALL).to_json(), allow_nan=False))
+    assert data['found'] and data['path'][0] == [0, 9] and len(data['history']['best']) == 20
+    fail = plan(POCKET, POCKET.start, POCKET.goal, AcoParams.from_preset('thesis', q0=1.0, ants=2, generations=2))
+    assert json.loads(json.dumps(fail.to_json(), allow_nan=False))['history']['best'] == [None, None]
+
+
+# -- implementation properties -----------------------------------------------------
+def test_concurrent_calls_give_the_sequential_results():
+    grid = random_grid(14, 0.3, seed=6)
+    expected = [plan(grid, (0, 13), (13, 0), SMALL, seed=s).path for s in range(4)]
+    got = [None] * 4
+
+    def work(s):
+        got[s] = plan(grid, (0, 13), (13, 0), SMALL, seed=s).path
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert got == expected
+
+
+@pytest.mark.skipif(not aco.USE_NUMBA, reason='numba is not in use')
+def test_python_fallback_gives_the_same_plans_as_numba():
+    script = ('import json, numpy as np\n'
+              'from aco_crawl.planning import aco\n'
+              'from aco_crawl.planning.grid import Grid\n'
+              'assert not aco.USE_NUMBA\n'
+              'grid = Grid(np.random.default_rng(4).random((9, 9)) < 0.25)\n'
+              'out = [aco.plan(grid, (0, 0), (8, 8), aco.AcoParams(ants=10, generations=6), seed=s).to_json()'
+              ' for s in range(2)]\n'
+              'print(json.dumps(out))\n')
+    env = dict(os.environ, ACO_CRAWL_NO_NUMBA='1')
+    proc = subprocess.run([sys.executable, '-c', script], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    python = json.loads(proc.stdout)
+    grid = Grid(np.random.default_rng(4).random((9, 9)) < 0.25)
+    for s in range(2):
+        numba = plan(grid, (0, 0), (8, 8), AcoParams(ants=10, generations=6), seed=s).to_json()
+        for key in ('found', 'path', 'history', 'best_generation'):
+            assert python[s][key] == numba[key], key
