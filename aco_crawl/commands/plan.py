@@ -1,0 +1,114 @@
+"""Plan a path on a map with the ant colony (thesis chapter 2) and print it.
+
+MAP is a text map (. free, # obstacle, S start, G goal; first line = top row) or a
+map_server YAML. Cells are X,Y with X the column and Y the row from the bottom.
+Without --json the map is printed with the path drawn as * and a summary line.
+Exit status: 0 path found, 3 no path, 2 bad input.
+"""
+import argparse
+import math
+
+NO_PATH = 3
+
+
+def _cell(text: str):
+    parts = text.split(',')
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return int(parts[0]), int(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected X,Y with integer X and Y, not {text!r}') from None
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f'must be a finite number, not {text!r}')
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f'must be a positive integer, not {value}')
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('map', metavar='MAP', help='text map or map_server YAML')
+    parser.add_argument('--start', type=_cell, metavar='X,Y', help='start cell (default: the S marker)')
+    parser.add_argument('--goal', type=_cell, metavar='X,Y', help='goal cell (default: the G marker)')
+    parser.add_argument('--seed', type=int, default=0, metavar='N', help='random seed (default 0)')
+    parser.add_argument('--ants', type=_count, metavar='N', help='ants per generation (default 100)')
+    parser.add_argument('--generations', type=_count, metavar='N', help='generations (default 100)')
+    parser.add_argument('--alpha', type=_number, metavar='A', help='pheromone factor α (default 2)')
+    parser.add_argument('--beta', type=_number, metavar='B', help='heuristic factor β (default 1)')
+    parser.add_argument('--q0', type=_number, metavar='Q', help='greedy-choice probability q0 (default 0.5)')
+    parser.add_argument('--rho', type=_number, metavar='R', help='evaporation factor ρ (default 0.1)')
+    parser.add_argument('--tau0', type=_number, metavar='T', help='initial pheromone τ0 (default 10)')
+    parser.add_argument('--corner-rule', choices=('strict', 'seed'), default='strict',
+                        help='diagonal past an obstacle: strict refuses if either side is one, '
+                             'seed only if both are (default strict)')
+    parser.add_argument('--max-turn', type=_number, default=90.0, metavar='DEG',
+                        help='largest turn per step in degrees (default 90: not the 3 squares behind)')
+    parser.add_argument('--start-heading', type=_number, metavar='DEG',
+                        help='heading at the start, degrees counter-clockwise from +x (default: any)')
+    parser.add_argument('--objective', choices=('steps', 'length'), default='steps',
+                        help='minimise the number of moves (thesis) or the Euclidean length')
+    parser.add_argument('--time-limit', type=_number, metavar='S', help='planning time limit in seconds')
+    parser.add_argument('--preset', choices=('default', 'thesis'), default='default',
+                        help="'thesis' switches every improvement over the thesis off")
+    parser.add_argument('--json', action='store_true', help='print one JSON object instead of the map')
+
+
+OVERRIDES = {'ants': 'ants', 'generations': 'generations', 'alpha': 'alpha', 'beta': 'beta', 'q0': 'q0',
+             'rho': 'rho', 'tau0': 'tau0', 'time_limit': 'time_limit_s'}
+
+
+def run(args) -> int:
+    import json
+    from dataclasses import replace
+
+    from aco_crawl.cli import InputError
+    from aco_crawl.planning import aco
+    from aco_crawl.planning.grid import MapError, MoveRules, load_map
+
+    try:
+        grid = load_map(args.map)
+    except MapError as error:
+        raise InputError(str(error)) from None
+    start = args.start if args.start is not None else grid.start
+    goal = args.goal if args.goal is not None else grid.goal
+    if start is None or goal is None:
+        missing = 'start' if start is None else 'goal'
+        raise InputError(f'no {missing}: give --{missing} X,Y or put an '
+                         f'{"S" if missing == "start" else "G"} in the map')
+    overrides = {name: getattr(args, flag) for flag, name in OVERRIDES.items() if getattr(args, flag) is not None}
+    overrides['objective'] = args.objective
+    try:
+        params = aco.AcoParams.from_preset(args.preset, **overrides)
+        params.validate()
+        rules = MoveRules(args.corner_rule, args.max_turn)
+    except ValueError as error:
+        raise InputError(str(error)) from None
+
+    aco.warm_up()           # compiling / loading the kernels is start-up, not planning
+    result = aco.plan(grid, start, goal, params, rules, args.start_heading, args.seed)
+    if result.reason in ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied'):
+        raise InputError(result.message)
+    if args.json:
+        print(json.dumps(result.to_json(), allow_nan=False))
+    else:
+        print(replace(grid, start=start, goal=goal).to_text(result.path), end='')
+        if result.found:
+            print(f'{result.message}; {result.elapsed_s * 1000:.1f} ms, seed {args.seed}')
+        else:
+            print(f'no path ({result.reason}): {result.message}')
+    return 0 if result.found else NO_PATH

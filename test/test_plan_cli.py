@@ -1,0 +1,142 @@
+"""`aco-crawl plan`: run as a real subprocess for its output and exit statuses (0 found, 3 none, 2 bad input)."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from aco_crawl.planning.grid import MoveRules, parse_text_map
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / '.venv' / 'bin' / 'aco-crawl'
+COMMAND = [str(SCRIPT)] if SCRIPT.exists() else [sys.executable, '-m', 'aco_crawl.cli']
+
+MAP = '''
+S....#....
+.##..#.##.
+.#...#..#.
+.#.###..#.
+.........G
+'''
+WALLED = '''
+S..#....
+...#....
+...#...G
+'''
+
+
+def aco_crawl(*args, cwd=None):
+    return subprocess.run(COMMAND + ['plan', *map(str, args)], capture_output=True, text=True,
+                          timeout=120, cwd=cwd)
+
+
+@pytest.fixture
+def map_file(tmp_path):
+    def write(text, name='map.txt'):
+        path = tmp_path / name
+        path.write_text(text)
+        return path
+    return write
+
+
+def test_prints_the_map_with_the_path_and_a_summary(map_file):
+    proc = aco_crawl(map_file(MAP), '--ants', 20, '--generations', 20)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith('S') and lines[4].endswith('G') and '*' in proc.stdout
+    assert 'steps' in lines[-1] and len(lines) == 6
+
+
+def test_json_output_is_one_object_with_a_legal_path(map_file):
+    proc = aco_crawl(map_file(MAP), '--json', '--seed', 3, '--ants', 20, '--generations', 15)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout)
+    for key in ('found', 'path', 'steps', 'length', 'generations', 'elapsed_s', 'history'):
+        assert key in data
+    grid = parse_text_map(MAP)
+    path = [tuple(c) for c in data['path']]
+    assert path[0] == grid.start and path[-1] == grid.goal
+    assert MoveRules().path_problem(grid, path) is None
+    assert data['steps'] == len(path) - 1 and data['generations'] == 15
+    assert len(data['history']['best']) == len(data['history']['mean']) == 15
+
+
+def test_same_seed_same_output(map_file):
+    path = map_file(MAP)
+    runs = [json.loads(aco_crawl(path, '--json', '--seed', 9, '--preset', 'thesis').stdout) for _ in range(2)]
+    assert runs[0]['path'] == runs[1]['path'] and runs[0]['history'] == runs[1]['history']
+
+
+def test_explicit_start_and_goal_override_the_markers(map_file):
+    proc = aco_crawl(map_file(MAP), '--start', '0,0', '--goal', '9,4', '--json', '--objective', 'length',
+                     '--corner-rule', 'seed', '--max-turn', 135, '--start-heading', 90)
+    data = json.loads(proc.stdout)
+    assert proc.returncode == 0 and data['path'][0] == [0, 0] and data['path'][-1] == [9, 4]
+    assert data['objective'] == 'length'
+
+
+def test_no_path_exits_3(map_file):
+    proc = aco_crawl(map_file(WALLED))
+    assert proc.returncode == 3 and 'no_valid_path' in proc.stdout
+    proc = aco_crawl(map_file(WALLED), '--json')
+    assert proc.returncode == 3 and json.loads(proc.stdout)['found'] is False
+
+
+@pytest.mark.parametrize('text, args', [
+    (None, []),                                   # unreadable: missing file
+    ('', []),                                     # empty
+    ('S..\n..\n..G\n', []),                       # ragged
+    ('S.x\n..G\n', []),                           # unknown character
+    ('...\n...\n', []),                           # neither S nor --start
+    (MAP, ['--start', '20,1']), (MAP, ['--goal', '1,-1']),      # outside
+    (MAP, ['--start', '1,3']), (MAP, ['--goal', '5,4']),        # on an obstacle
+    (MAP, ['--ants', '0']), (MAP, ['--generations', '-5']), (MAP, ['--ants', '2.5']),
+    (MAP, ['--alpha', 'nan']), (MAP, ['--rho', '0']), (MAP, ['--q0', '1.2']), (MAP, ['--tau0', '-1']),
+    (MAP, ['--time-limit', '-1']), (MAP, ['--start-heading', 'inf']), (MAP, ['--max-turn', '270']),
+    (MAP, ['--start', '1;2']), (MAP, ['--goal', '1,2,3']), (MAP, ['--start', 'a,b']),
+    (MAP, ['--corner-rule', 'loose']), (MAP, ['--preset', 'best']), (MAP, ['--objective', 'time']),
+])
+def test_bad_input_is_one_line_and_exit_2(map_file, tmp_path, text, args):
+    path = tmp_path / 'missing.txt' if text is None else map_file(text)
+    proc = aco_crawl(path, *args)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert proc.stdout == '' and len(proc.stderr.strip().splitlines()) == 1
+    assert 'Traceback' not in proc.stderr and 'error' in proc.stderr
+
+
+def test_binary_file_is_bad_input(tmp_path):
+    path = tmp_path / 'map.txt'
+    path.write_bytes(b'\xff\xfe\x00S..G')
+    proc = aco_crawl(path)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_map_server_yaml_maps_are_accepted(tmp_path):
+    # 4x3 PGM: white free (254), black occupied (0); start and goal as cells
+    rows = [[254, 254, 254, 254], [254, 0, 0, 254], [254, 254, 254, 254]]
+    (tmp_path / 'm.pgm').write_bytes(b'P5\n4 3\n255\n' + bytes(v for row in rows for v in row))
+    (tmp_path / 'm.yaml').write_text('image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n'
+                                     'negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n')
+    proc = aco_crawl(tmp_path / 'm.yaml', '--start', '0,0', '--goal', '3,2', '--json')
+    assert proc.returncode == 0, proc.stderr
+    path = json.loads(proc.stdout)['path']
+    assert [1, 1] not in path and [2, 1] not in path
+
+
+@pytest.mark.skipif(not (ROOT / 'config' / 'boards' / 'board8.txt').exists(), reason='board8 not built yet')
+def test_the_thesis_board_plans():
+    proc = aco_crawl(ROOT / 'config' / 'boards' / 'board8.txt', '--json')
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)['found']
+
+
+def test_help_lists_every_option():
+    proc = subprocess.run(COMMAND + ['plan', '--help'], capture_output=True, text=True, timeout=60,
+                          env=dict(os.environ, COLUMNS='200'))
+    assert proc.returncode == 0
+    for flag in ('--start', '--goal', '--seed', '--ants', '--generations', '--alpha', '--beta', '--q0',
+                 '--rho', '--tau0', '--corner-rule', '--max-turn', '--start-heading', '--objective',
+                 '--time-limit', '--preset', '--json'):
+        assert flag in proc.stdout, flag
