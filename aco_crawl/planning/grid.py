@@ -191,7 +191,7 @@ def _read_pgm(path: Path) -> np.ndarray:
     if magic == b'P2':
         values = np.array(data[pos:].split(), dtype=np.int64)
     else:
-        dtype = np.dtype('>u2') if maxval > 255 else np.uint8
+        dtype = np.dtype('>u2') if maxval > 255 else np.dtype(np.uint8)
         body = data[pos + 1:]
         values = np.frombuffer(body, dtype=dtype, count=min(width * height, len(body) // dtype.itemsize))
     if values.size != width * height:
