@@ -47,7 +47,7 @@ def declare(node: Node, name: str, default: Any, description: str, *,
     return node.declare_parameter(name, default, descriptor).value
 
 
-def run_node(factory: Callable[[], Node], args=None) -> None:
+def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
     A ConfigError or a rejected parameter ends the process with one line on
@@ -62,7 +62,7 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, rclpy.exceptions.ParameterException) as error:
-        name = node.get_name() if node is not None else getattr(factory, '__name__', 'node')
+        name = node.get_name() if node is not None else (name or getattr(factory, '__name__', 'node'))
         print(f'{name}: error: {error}', file=sys.stderr)
         status = 2
     finally:

@@ -1,0 +1,62 @@
+"""Conversions between ROS messages and the cores' types (grids, cells, paths, headings)."""
+import math
+from typing import Optional, Sequence
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Quaternion
+from nav_msgs.msg import OccupancyGrid, Path
+
+from aco_crawl.planning.grid import Cell, Grid, direction_of, from_occupancy_values, to_occupancy_values
+
+
+def yaw_to_quaternion(yaw: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(q: Quaternion) -> Optional[float]:
+    """Yaw of a quaternion in radians, or None for the all-zero (unset) quaternion."""
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if norm < 1e-9:
+        return None
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
+    """An OccupancyGrid (0 free, 100 obstacle) of a Grid; origin at its lower-left corner."""
+    msg = OccupancyGrid()
+    msg.header.stamp = stamp
+    msg.header.frame_id = grid.frame_id
+    msg.info.map_load_time = stamp
+    msg.info.resolution = float(grid.resolution)
+    msg.info.width, msg.info.height = grid.width, grid.height
+    ox, oy, yaw = grid.origin
+    msg.info.origin.position.x, msg.info.origin.position.y = float(ox), float(oy)
+    msg.info.origin.orientation = yaw_to_quaternion(yaw)
+    msg.data = to_occupancy_values(grid).tolist()
+    return msg
+
+
+def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = 65, unknown_is_obstacle: bool = True) -> Grid:
+    """A Grid from an OccupancyGrid; raise MapError if the data does not match its size."""
+    info = msg.info
+    yaw = quaternion_to_yaw(info.origin.orientation) or 0.0
+    return from_occupancy_values(msg.data, info.width, info.height, info.resolution,
+                                 (info.origin.position.x, info.origin.position.y, yaw),
+                                 lethal_threshold, unknown_is_obstacle, msg.header.frame_id or 'map')
+
+
+def path_to_msg(grid: Grid, cells: Sequence[Cell], stamp: Time) -> Path:
+    """A nav_msgs/Path through the cells' centres, each pose facing its next move."""
+    msg = Path()
+    msg.header.stamp = stamp
+    msg.header.frame_id = grid.frame_id
+    yaw = 0.0
+    for i, cell in enumerate(cells):
+        if i + 1 < len(cells):
+            yaw = math.radians(45.0 * direction_of(cell, cells[i + 1])) + grid.origin[2]
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x, pose.pose.position.y = grid.cell_center(cell)
+        pose.pose.orientation = yaw_to_quaternion(yaw)
+        msg.poses.append(pose)
+    return msg

@@ -1,0 +1,115 @@
+"""Scenario files: obstacle changes at given times (thesis §4.2's dynamic obstacles), no ROS.
+
+A scenario is a YAML file::
+
+    # config/scenarios/board8_block.yaml
+    map: board8            # optional: the board it was written for (name or path)
+    events:
+      - time: 4.0          # seconds after the grid publisher started (node clock,
+        add: [[3, 4]]      #   simulated time under use_sim_time)
+      - time: 9.5
+        remove: [[3, 4]]
+        toggle: [[5, 5], [6, 5]]
+
+Cells are ``[x, y]`` map cells (x column, y row from the bottom). ``add`` makes
+cells obstacles, ``remove`` frees them, ``toggle`` flips them. Events are applied
+in time order.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import List, Optional, Tuple
+
+from .grid import Cell, Grid, MapError
+
+ACTIONS = ('add', 'remove', 'toggle')
+
+
+@dataclass(frozen=True)
+class ObstacleEvent:
+    """Obstacle changes due at ``time_s`` seconds after start."""
+
+    time_s: float
+    add: Tuple[Cell, ...] = ()
+    remove: Tuple[Cell, ...] = ()
+    toggle: Tuple[Cell, ...] = ()
+
+    def apply(self, grid: Grid) -> Grid:
+        """The grid after this event; raise MapError for a cell outside the map."""
+        grid = grid.with_occupied(self.add, True).with_occupied(self.remove, False)
+        for cell in self.toggle:
+            grid = grid.toggled(cell)
+        return grid
+
+    def cells(self) -> Tuple[Cell, ...]:
+        return self.add + self.remove + self.toggle
+
+
+@dataclass(frozen=True)
+class Scenario:
+    events: Tuple[ObstacleEvent, ...]
+    map: Optional[str] = None
+
+    def check(self, grid: Grid, source: str = 'scenario') -> None:
+        """Raise MapError if an event names a cell outside ``grid``."""
+        for event in self.events:
+            for cell in event.cells():
+                if not grid.in_bounds(cell):
+                    raise MapError(f'{source}: event at {event.time_s:g} s names cell {list(cell)}, '
+                                   f'outside the {grid.width}x{grid.height} map')
+
+
+def _cells(value, where: str) -> Tuple[Cell, ...]:
+    if value is None:
+        return ()
+    if not isinstance(value, list):
+        raise MapError(f'{where}: expected a list of [x, y] cells')
+    cells: List[Cell] = []
+    for item in value:
+        if (not isinstance(item, (list, tuple)) or len(item) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in item)):
+            raise MapError(f'{where}: {item!r} is not a cell [x, y] of two integers')
+        cells.append((item[0], item[1]))
+    return tuple(cells)
+
+
+def parse_scenario(data, source: str = 'scenario') -> Scenario:
+    """A Scenario from YAML data already loaded; raise MapError with one line if malformed."""
+    if not isinstance(data, dict) or not isinstance(data.get('events', []), list):
+        raise MapError(f'{source}: a scenario is a mapping with a list "events"')
+    unknown = sorted(set(data) - {'map', 'events', 'description'})
+    if unknown:
+        raise MapError(f'{source}: unknown key {unknown[0]!r} (use map, events, description)')
+    events: List[ObstacleEvent] = []
+    for index, item in enumerate(data.get('events') or []):
+        where = f'{source}: event {index + 1}'
+        if not isinstance(item, dict):
+            raise MapError(f'{where}: expected a mapping with time and add/remove/toggle')
+        extra = sorted(set(item) - {'time', *ACTIONS})
+        if extra:
+            raise MapError(f'{where}: unknown key {extra[0]!r} (use time, {", ".join(ACTIONS)})')
+        time_s = item.get('time')
+        if isinstance(time_s, bool) or not isinstance(time_s, (int, float)) or not math.isfinite(time_s) \
+                or time_s < 0:
+            raise MapError(f'{where}: time must be a number of seconds >= 0, not {time_s!r}')
+        events.append(ObstacleEvent(float(time_s), *(_cells(item.get(a), where) for a in ACTIONS)))
+    events.sort(key=lambda e: e.time_s)
+    name = data.get('map')
+    return Scenario(tuple(events), None if name is None else str(name))
+
+
+def load_scenario(path) -> Scenario:
+    """Read a scenario YAML file; raise MapError with one line if it is missing or malformed."""
+    import yaml
+    path = Path(path)
+    if not path.is_file():
+        raise MapError(f'{path}: scenario file not found')
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise MapError(f'{path}: cannot read the scenario ({error.__class__.__name__})') from None
+    except yaml.YAMLError as error:
+        raise MapError(f'{path}: not valid YAML ({str(error).splitlines()[0]})') from None
+    return parse_scenario(data if data is not None else {}, str(path))
