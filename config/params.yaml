@@ -44,8 +44,60 @@ aco_planner:
 
 # --- simulator ------------------------------------------------------------
 simulator:
-  ros__parameters: {}
+  ros__parameters:
+    time_step: 0.0041666666666667   # 1/240 s: about 6x real time alone on this 2-core machine (DESIGN.md, measured)
+    state_rate: 60.0                # Hz of simulated time: /joint_states, /odom, /load/*, /clock; the gait answers each
+    real_time_factor: 1.0           # 0 = as fast as possible
+    lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
+    lockstep_timeout: 2.0           # wall s; 0 = wait for ever
+    gui: false
+    start_x: 0.0
+    start_y: 0.0
+    start_heading: 0.0
+    start_at_map_start: true
+    default_board: board8           # config/boards/board8.txt until /map arrives; 'none' = empty floor
+    lethal_threshold: 65
+    friction: 0.8                   # lateral friction; PyBullet's default 0.5 lets the hands slip (measured)
+    load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (DESIGN.md, measured)
+    load_spike_cap: 400.0           # N, raw contact force clipped before the filter (about 1.2x body weight)
+    position_gain: 0.3
+    record_gif: ''
+    record_fps: 8.0
+    record_width: 320
+    record_height: 240
 
 # --- cpg_gait -------------------------------------------------------------
 cpg_gait:
-  ros__parameters: {}
+  ros__parameters:
+    gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
+    arm_amplitude: 0.30             # rad, sqrt(m) of shoulder pitch (tuned in PyBullet, bench/bench_crawl.py)
+    leg_amplitude: 0.30             # rad, sqrt(m) of hip pitch (tuned)
+    omega_stance: 6.0               # rad/s: stance pi/6 = 0.52 s (tuned; ~1.1 Hz, DESIGN.md trial gait)
+    omega_swing: 9.0                # rad/s: swing pi/9 = 0.35 s (tuned)
+    alpha: 50.0                     # eq. 3.4-3.5; large because x is in rad (m ~ 0.09): 2*alpha*m ~ 9 /s
+    f: 100.0                        # eq. 3.6 sigmoid steepness (Righetti & Ijspeert use a steep switch)
+    coupling: 1.0                   # k_ij = +-1 (Righetti & Ijspeert; RobotCub demo trot matrix)
+    b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
+    d: 10.0                         # eq. 3.1
+    speed_full: 0.3                 # m/s of /cmd_vel linear.x at full amplitude (measured 0.27-0.33 m/s)
+    turn_full: 0.35                 # rad/s of /cmd_vel angular.z for the full turn schema
+    turn_drive: 0.6                 # amplitude scale when turning on the spot (1.0 falls, measured)
+    min_drive: 0.05
+    torso_yaw_sign: 1.0             # + torso_yaw turns this model left (measured)
+    torso_roll_sign: 1.0
+    elbow_lift: 0.0
+    knee_lift: 0.0
+    hip_roll_lift: 0.0
+    heading_gain: 1.0               # cmd_vel angular.z = 0 holds the heading with torso yaw (measured: the trot wanders)
+    heading_max: 0.15
+    load_feedback: false            # thesis 3.1 u_i; off by default: slows and destabilises this model's trot (bench)
+    feedback_F: 4.0
+    contact_n: 20.0                 # N; static loads: ~37 N per hand, ~125 N per shank (measured)
+    unload_n: 10.0
+    support_n: 150.0
+    phase_edge: 0.15
+    max_hold_s: 0.15
+    turn_yaw_step: 0.05             # thesis 3.2
+    turn_roll_step: 0.012           # thesis 3.2
+    turn_factor_step: 0.025         # thesis 3.2
+    turn_max_yaw: 0.43              # thesis 3.2

@@ -1,0 +1,398 @@
+"""The crawling CPG of thesis §3.1: discrete and rhythmic unit generators, a 4-cell network, load feedback.
+
+Symbols follow the thesis (and Righetti & Ijspeert, whose network it uses):
+
+Discrete unit generator of every joint, eq. 3.1–3.3 (a critically damped
+system whose output ``y`` converges monotonically to its goal ``g``; ``h``
+rising from 0 to ``p`` gives the bell-shaped velocity profile)::
+
+    ḣ = d (p − h)                           (3.1)
+    ẏ = h⁴ v                                (3.2)
+    v̇ = p⁴ (−b²/4) (y − g) − b v            (3.3)
+
+Rhythmic unit generator of every limb, eq. 3.4–3.6, a Hopf oscillator around
+the discrete output ``y`` of its joint (the discrete movement injected into
+the rhythmic one)::
+
+    ẋ = α (m − r²)(x − y) − ω z                          (3.4)
+    ż = α (m − r²) z + ω (x − y) + Σ_j k_ij z_j + u      (3.5)
+    ω = ω_stance / (e^(−f z) + 1) + ω_swing / (e^(f z) + 1)   (3.6)
+
+with ``r² = (x − y)² + z²``. For ``m > 0`` the unit oscillates with amplitude
+√m at frequency ω around ``y``; ``m < 0`` stops it through the Hopf
+bifurcation. The thesis prints 3.6 with a dot on ω; it is the algebraic
+frequency of Righetti & Ijspeert (integrating a always-positive right-hand
+side would make ω grow without bound), and is implemented so. ``z > 0`` is
+the stance phase (ω → ω_stance), ``z < 0`` the swing phase.
+
+Load feedback u_i (thesis §3.1, after Righetti & Ijspeert; their oscillator
+state ``y`` is this ``z``)::
+
+    u = −sign(z) F                   fast transition
+    u = −ω (x − y) − Σ_j k_ij z_j    stop transition
+    u = 0                            otherwise
+
+Fast: in stance (z > 0) when the limb's load drops below ``unload_n``; in
+swing (z < 0) when it touches down (load above ``contact_n``). Stop: at the
+end of swing (z ≈ 0⁻) while the limb is not yet in contact, and at the end
+of stance (z ≈ 0⁺) while it still carries more than ``support_n``.
+
+No ROS and no PyBullet here.
+"""
+import math
+from dataclasses import dataclass, field
+from typing import Dict, Optional, Sequence
+
+import numpy as np
+
+# Couplings k_ij of the 4-cell network (thesis Fig. 3.1, Righetti & Ijspeert),
+# cell order LA, RA, LL, RL. +1 pulls two cells into phase, −1 into anti-phase.
+# Walk (asymmetric k_ij) gives the lateral-sequence walk infants crawl with:
+# LL, LA, RL, RA a quarter period apart. test_cpg checks the phase relation
+# each matrix produces (GAIT_PHASES).
+GAITS: Dict[str, np.ndarray] = {
+    'trot': np.array([[0, -1, -1, 1], [-1, 0, 1, -1], [-1, 1, 0, -1], [1, -1, -1, 0]], float),
+    'pace': np.array([[0, -1, 1, -1], [-1, 0, -1, 1], [1, -1, 0, -1], [-1, 1, -1, 0]], float),
+    'bound': np.array([[0, 1, -1, -1], [1, 0, -1, -1], [-1, -1, 0, 1], [-1, -1, 1, 0]], float),
+    'walk': np.array([[0, -1, 1, -1], [-1, 0, -1, 1], [-1, 1, 0, -1], [1, -1, -1, 0]], float),
+}
+
+#: The phase (fraction of a period) by which each cell lags LA in each gait, order LA, RA, LL, RL.
+GAIT_PHASES: Dict[str, Sequence[float]] = {
+    'trot': (0.0, 0.5, 0.5, 0.0),
+    'pace': (0.0, 0.5, 0.0, 0.5),
+    'bound': (0.0, 0.0, 0.5, 0.5),
+    'walk': (0.0, 0.5, 0.75, 0.25),
+}
+
+
+class DiscreteUnits:
+    """Discrete unit generators, eq. 3.1–3.3, one per joint (vectorised)."""
+
+    def __init__(self, goals: Sequence[float], b: float = 5.0, d: float = 10.0, p: float = 1.0):
+        self.b, self.d, self.p = float(b), float(d), float(p)
+        self.g = np.array(goals, float)
+        self.y = self.g.copy()
+        self.v = np.zeros_like(self.g)
+        self.h = np.full_like(self.g, self.p)
+
+    def reset(self, y: Sequence[float]) -> None:
+        """Start at rest at ``y`` with its goals there too."""
+        self.y = np.array(y, float)
+        self.g = self.y.copy()
+        self.v[:] = 0.0
+        self.h[:] = self.p
+
+    def set_goals(self, goals: Sequence[float]) -> None:
+        """New goals g; each unit whose goal moved restarts its h ramp (eq. 3.1) from 0."""
+        goals = np.asarray(goals, float)
+        moved = np.abs(goals - self.g) > 1e-9
+        self.h[moved] = 0.0
+        self.g = goals.copy()
+
+    def step(self, dt: float) -> np.ndarray:
+        b, p = self.b, self.p
+        self.h += dt * self.d * (p - self.h)                                       # (3.1)
+        self.v += dt * (p ** 4 * (-b * b / 4.0) * (self.y - self.g) - b * self.v)  # (3.3)
+        self.y += dt * self.h ** 4 * self.v                                        # (3.2)
+        return self.y
+
+
+@dataclass
+class LoadFeedback:
+    """Thresholds (N) and strength of the load feedback u_i; ``enabled=False`` gives u = 0.
+
+    Off by default: on this model the shanks slide on the floor instead of
+    lifting, so the knee loads never drop in swing, and the feedback (as
+    measured by bench/bench_crawl.py) slows the trot and destabilises it.
+    """
+    enabled: bool = False
+    F: float = 4.0                 # speed of a fast transition (rad/s²)
+    contact_n: float = 20.0        # a limb above this load is in contact with the ground
+    unload_n: float = 10.0         # in stance, a load below this triggers the fast swing onset
+    support_n: float = 150.0       # at the end of stance, a load above this holds the stance
+    edge: float = 0.15             # |z| below edge·√m counts as the end of a phase
+    max_hold_s: float = 0.15       # a stop transition holds at most this long
+
+
+class RhythmicNetwork:
+    """Four coupled Hopf rhythmic units, eq. 3.4–3.6, with load feedback u_i."""
+
+    def __init__(self, gait: str = 'trot', alpha: float = 50.0, omega_stance: float = 6.0,
+                 omega_swing: float = 9.0, f: float = 100.0, coupling: float = 1.0,
+                 feedback: Optional[LoadFeedback] = None):
+        if gait not in GAITS:
+            raise ValueError(f'unknown gait {gait!r}: one of {", ".join(GAITS)}')
+        self.gait = gait
+        self.k = coupling * GAITS[gait]
+        self.alpha, self.f = float(alpha), float(f)
+        self.omega_stance, self.omega_swing = float(omega_stance), float(omega_swing)
+        self.feedback = feedback or LoadFeedback(enabled=False)
+        self.m = np.full(4, -0.01)
+        self.x = np.zeros(4)
+        # A small start in each gait's phase relation, so the cells lock quickly.
+        phase = -2 * math.pi * np.array(GAIT_PHASES[gait])      # cell i lags LA by GAIT_PHASES[i]
+        self.x[:] = 0.02 * np.cos(phase)
+        self.z = 0.02 * np.sin(phase)
+        self.u = np.zeros(4)
+        self.mode = np.zeros(4, int)    # 0 none, 1 fast, 2 stop (for plots)
+        self._hold = np.zeros(4)
+        self._lifted = np.zeros(4, bool)   # the limb has been off the ground during this swing
+        self._loaded = np.zeros(4, bool)   # the limb has carried weight during this stance
+
+    def omega(self) -> np.ndarray:
+        """Eq. 3.6: ω_stance in stance (z > 0), ω_swing in swing (z < 0), a sigmoid in between."""
+        fz = np.clip(self.f * self.z, -60.0, 60.0)
+        return self.omega_stance / (np.exp(-fz) + 1.0) + self.omega_swing / (np.exp(fz) + 1.0)
+
+    def load_feedback(self, y: np.ndarray, loads: Optional[Sequence[float]], dt: float) -> np.ndarray:
+        """u_i of §3.1 from the limbs' loads (N), order LA, RA, LL, RL."""
+        u = np.zeros(4)
+        mode = np.zeros(4, int)
+        fb = self.feedback
+        if not fb.enabled or loads is None:
+            self.u, self.mode = u, mode
+            return u
+        loads = np.asarray(loads, float)
+        omega = self.omega()
+        coupled = self.k @ self.z
+        xt = self.x - y
+        amp = np.sqrt(np.maximum(self.m, 1e-6))
+        for i in range(4):
+            if self.m[i] <= 0:
+                continue
+            at_edge = abs(self.z[i]) < fb.edge * amp[i]
+            end_of_swing = at_edge and xt[i] > 0 and loads[i] < fb.contact_n
+            end_of_stance = at_edge and xt[i] < 0 and loads[i] > fb.support_n
+            if (end_of_swing or end_of_stance) and self._hold[i] < fb.max_hold_s:
+                u[i] = -omega[i] * xt[i] - coupled[i]            # stop transition
+                mode[i] = 2
+                self._hold[i] += dt
+                continue
+            if not at_edge:
+                self._hold[i] = 0.0
+            if self.z[i] > 0:
+                self._lifted[i] = False
+                self._loaded[i] |= loads[i] > fb.contact_n
+            else:
+                self._loaded[i] = False
+                self._lifted[i] |= loads[i] < fb.contact_n
+            # Fast transitions only on a change within the phase: the weight under a
+            # stance limb reduces, or a swinging limb that was in the air touches down.
+            if self.z[i] > 0 and not at_edge and self._loaded[i] and loads[i] < fb.unload_n:
+                u[i] = -fb.F                                     # fast: stance → swing
+                mode[i] = 1
+            elif self.z[i] < 0 and not at_edge and self._lifted[i] and loads[i] > fb.contact_n:
+                u[i] = fb.F                                      # fast: swing → stance (touch-down)
+                mode[i] = 1
+        self.u, self.mode = u, mode
+        return u
+
+    def step(self, dt: float, y: np.ndarray, loads: Optional[Sequence[float]] = None) -> None:
+        """One Euler step of eq. 3.4–3.5 around the offsets ``y`` (the rhythmic joints' discrete outputs)."""
+        u = self.load_feedback(y, loads, dt)
+        xt = self.x - y
+        r2 = xt * xt + self.z * self.z
+        omega = self.omega()
+        grow = self.alpha * (self.m - r2)
+        dx = grow * xt - omega * self.z                                   # (3.4)
+        dz = grow * self.z + omega * xt + self.k @ self.z + u             # (3.5)
+        self.x = self.x + dt * dx
+        self.z = self.z + dt * dz
+
+    @property
+    def amplitude(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.m, 0.0))
+
+
+@dataclass
+class PhaseTimer:
+    """Measures stance (z > 0) and swing (z < 0) durations of each cell."""
+    t: float = 0.0
+    last_sign: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    last_change: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
+    stance: list = field(default_factory=lambda: [[] for _ in range(4)])
+    swing: list = field(default_factory=lambda: [[] for _ in range(4)])
+
+    def update(self, t: float, z: np.ndarray) -> np.ndarray:
+        """Record phase changes at time ``t``; return a bool mask of the cells that just started a swing."""
+        sign = np.sign(z)
+        onset = np.zeros(4, bool)
+        for i in range(4):
+            if sign[i] == 0 or sign[i] == self.last_sign[i]:
+                continue
+            if self.last_sign[i] != 0 and not math.isnan(self.last_change[i]):
+                (self.stance if self.last_sign[i] > 0 else self.swing)[i].append(t - self.last_change[i])
+            if self.last_sign[i] > 0 and sign[i] < 0:
+                onset[i] = True
+            self.last_sign[i] = sign[i]
+            self.last_change[i] = t
+        return onset
+
+    def summary(self, skip: int = 2) -> Dict[str, float]:
+        """Mean stance and swing durations (s) over all cells, the first ``skip`` of each left out."""
+        st = [d for cell in self.stance for d in cell[skip:]]
+        sw = [d for cell in self.swing for d in cell[skip:]]
+        mean = (lambda v: float(np.mean(v)) if v else float('nan'))
+        return {'stance_s': mean(st), 'swing_s': mean(sw), 'stance_n': len(st), 'swing_n': len(sw),
+                'duty_factor': mean(st) / (mean(st) + mean(sw)) if st and sw else float('nan')}
+
+
+@dataclass
+class GaitParams:
+    """Everything that shapes the crawl; defaults are the tuned values (config/params.yaml has sources)."""
+    gait: str = 'trot'
+    arm_amplitude: float = 0.30        # √m of the arms' rhythmic units (rad)
+    leg_amplitude: float = 0.30        # √m of the legs' rhythmic units (rad)
+    omega_stance: float = 6.0          # rad/s (eq. 3.6)
+    omega_swing: float = 9.0           # rad/s (eq. 3.6)
+    alpha: float = 50.0                # convergence to the limit cycle (eq. 3.4–3.5)
+    f: float = 100.0                   # stance/swing switching steepness (eq. 3.6)
+    coupling: float = 1.0              # scale of the network's k_ij
+    b: float = 5.0                     # discrete convergence (eq. 3.3; RobotCub demo b = 5)
+    d: float = 10.0                    # h ramp rate (eq. 3.1)
+    speed_full: float = 0.3            # /cmd_vel linear.x (m/s) that gives the full amplitude
+    turn_full: float = 0.35            # /cmd_vel angular.z (rad/s) that gives the full turn
+    turn_drive: float = 0.6            # amplitude scale when turning without forward command
+    min_drive: float = 0.05            # below this the rhythmic units stop (m < 0)
+    torso_yaw_sign: float = 1.0        # torso_yaw joint sign for a left turn
+    torso_roll_sign: float = 1.0       # torso_roll joint sign for a left turn
+    elbow_lift: float = 0.0            # extra elbow flexion at the middle of a swing (rad)
+    knee_lift: float = 0.0             # extra knee flexion at the middle of a swing (rad)
+    hip_roll_lift: float = 0.0         # extra hip abduction at the middle of a swing (rad)
+    heading_gain: float = 1.0          # torso yaw (rad) per rad of heading error when going straight
+    heading_max: float = 0.15          # at most this much torso yaw for holding the heading (rad)
+    max_substep: float = 0.002         # integration step (s)
+
+
+class CrawlGait:
+    """The whole crawl controller: discrete units on every joint, the rhythmic network, §3.2 turning.
+
+    ``set_command(forward, turn)`` takes /cmd_vel's linear.x (m/s) and angular.z
+    (rad/s); ``step(dt, loads)`` advances the generators and returns the joint
+    targets in :data:`aco_crawl.locomotion.icub.JOINTS` order.
+    """
+
+    def __init__(self, params: Optional[GaitParams] = None, feedback: Optional[LoadFeedback] = None,
+                 turning=None, posture: Optional[Dict[str, float]] = None):
+        from aco_crawl.locomotion import icub
+        from aco_crawl.locomotion.turning import TurningSchema
+        self.icub = icub
+        self.params = params or GaitParams()
+        prm = self.params
+        self.turning = turning or TurningSchema()
+        self.posture = dict(icub.CRAWL_POSTURE)
+        self.posture.update(posture or {})
+        self.discrete = DiscreteUnits([self.posture[j] for j in icub.JOINTS], b=prm.b, d=prm.d)
+        self.network = RhythmicNetwork(prm.gait, alpha=prm.alpha, omega_stance=prm.omega_stance,
+                                       omega_swing=prm.omega_swing, f=prm.f, coupling=prm.coupling,
+                                       feedback=feedback)
+        idx = {name: k for k, name in enumerate(icub.JOINTS)}
+        self._rhythmic = np.array([idx[icub.RHYTHMIC_JOINT[limb]] for limb in icub.LIMBS])
+        self._sign = np.array([icub.STANCE_SIGN[limb] for limb in icub.LIMBS], float)
+        self._lift = [(idx[j], limb, attr) for limb, joints in icub.SWING_LIFT.items()
+                      for j, attr in joints]
+        self._torso_yaw, self._torso_roll = idx['torso_yaw'], idx['torso_roll']
+        self.network.x = self.network.x + self.discrete.y[self._rhythmic]
+        self.timer = PhaseTimer()
+        self.t = 0.0
+        self.forward = 0.0
+        self.turn = 0.0
+        self.steps = 0
+        self.heading: Optional[float] = None        # from odometry, when there is some
+        self.heading_ref: Optional[float] = None    # held while the command is straight
+        self.heading_correction = 0.0
+        self.targets = self.discrete.y.copy()
+
+    @property
+    def drive(self) -> float:
+        """Amplitude scale 0..1 from the forward command (turning alone crawls at ``turn_drive``)."""
+        prm = self.params
+        drive = min(1.0, max(0.0, self.forward / prm.speed_full))
+        if self.turn_direction != 0.0:
+            drive = max(drive, prm.turn_drive)
+        return drive if drive >= prm.min_drive else 0.0
+
+    @property
+    def turn_direction(self) -> float:
+        """The turn command as −1..1 (> 0 left); small commands count as straight."""
+        d = max(-1.0, min(1.0, self.turn / self.params.turn_full))
+        return 0.0 if abs(d) < 0.05 else d
+
+    def set_command(self, forward: float, turn: float) -> None:
+        self.forward, self.turn = float(forward), float(turn)
+        if self.turn_direction == 0.0:
+            self.turning.reset()
+        self._update_goals()
+
+    def set_heading(self, heading: float) -> None:
+        """The trunk's heading (rad, from odometry): held while the command is straight.
+
+        /cmd_vel's angular.z is a yaw-rate command, so 0 means keep the heading;
+        the crawl's own yaw wander is corrected with a small torso yaw,
+        proportional to the heading error and capped at ``heading_max``.
+        """
+        self.heading = float(heading)
+        if self.turn_direction != 0.0 or self.drive == 0.0 or self.params.heading_gain == 0.0:
+            self.heading_ref = None
+            correction = 0.0
+        else:
+            if self.heading_ref is None:
+                self.heading_ref = self.heading
+            error = math.remainder(self.heading_ref - self.heading, 2 * math.pi)
+            correction = max(-self.params.heading_max, min(self.params.heading_max,
+                                                            self.params.heading_gain * error))
+        if abs(correction - self.heading_correction) > 0.01:
+            self.heading_correction = correction
+            self._update_goals()
+
+    def _update_goals(self) -> None:
+        icub, prm, tr = self.icub, self.params, self.turning
+        goals = np.array([self.posture[j] for j in icub.JOINTS])
+        goals[self._torso_yaw] += prm.torso_yaw_sign * (tr.yaw + self.heading_correction)
+        goals[self._torso_roll] += prm.torso_roll_sign * tr.roll
+        self.discrete.set_goals(goals)
+        drive = self.drive
+        base = np.array([prm.arm_amplitude, prm.arm_amplitude, prm.leg_amplitude, prm.leg_amplitude])
+        factor = np.array([tr.left_factor, tr.right_factor, tr.left_factor, tr.right_factor])
+        amp = base * drive * factor
+        # m > 0: oscillate with amplitude √m; m < 0 stops through the Hopf bifurcation.
+        self.network.m = np.where(amp > 0, amp ** 2, -np.maximum(base, 0.1) ** 2)
+
+    def step(self, dt: float, loads: Optional[Sequence[float]] = None) -> np.ndarray:
+        """Advance ``dt`` seconds with the limbs' loads (N, order LA, RA, LL, RL); return joint targets."""
+        n = max(1, int(math.ceil(dt / self.params.max_substep - 1e-9)))
+        h = dt / n
+        for _ in range(n):
+            y = self.discrete.step(h)
+            self.network.step(h, y[self._rhythmic], loads)
+            self.t += h
+            onsets = self.timer.update(self.t, self.network.z)
+            if onsets.any() and self.turn_direction != 0.0:
+                for _ in range(int(onsets.sum())):
+                    self.turning.crawl_step(self.turn_direction)
+                    self.steps += 1
+                self._update_goals()
+        return self._outputs()
+
+    def _outputs(self) -> np.ndarray:
+        q = self.discrete.y.copy()
+        net = self.network
+        xt = net.x - q[self._rhythmic]
+        # Stance (z > 0, x decreasing) must move each limb backward: STANCE_SIGN orients the joint.
+        q[self._rhythmic] += self._sign * xt
+        amp = np.maximum(net.amplitude, 1e-6)
+        swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
+        limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
+        for j, limb, attr in self._lift:
+            k = limb_index[limb]
+            q[j] += getattr(self.params, attr) * swing[k] * (net.amplitude[k] > 0)
+        self.targets = q
+        return q
+
+    def state(self) -> Dict[str, np.ndarray]:
+        """The oscillator states for plots: x − y, z, ω, m, u, feedback mode, per cell."""
+        net = self.network
+        y = self.discrete.y[self._rhythmic]
+        return {'x': net.x - y, 'z': net.z.copy(), 'omega': net.omega(), 'm': net.m.copy(),
+                'u': net.u.copy(), 'mode': net.mode.astype(float), 'y': y.copy()}

@@ -1,0 +1,247 @@
+"""The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
+import math
+import time
+from typing import Optional
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PointStamped, WrenchStamped
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt32
+
+from aco_crawl.locomotion import icub
+from aco_crawl.ros_common import LATCHED_QOS, STREAM_QOS, ConfigError, declare, run_node
+
+LOAD_TOPIC = '/load/{}'          # /load/l_hand, /load/r_hand, /load/l_knee, /load/r_knee
+
+
+def _stamp(seconds: float) -> Time:
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1000000000)
+
+
+def stamp_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class Simulator(Node):
+    def __init__(self):
+        super().__init__('simulator')
+        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        self.time_step = d('time_step', 1.0 / 240.0, 'physics step (s)', lo=1e-4, hi=0.02, read_only=True)
+        self.state_rate = d('state_rate', 60.0, 'rate of /joint_states, /odom, loads and /clock (Hz of '
+                            'simulated time); the gait answers each /joint_states', lo=1.0, hi=1000.0,
+                            read_only=True)
+        self.rtf = d('real_time_factor', 1.0, 'simulated s per wall s; 0 = as fast as possible', lo=0.0, hi=100.0)
+        self.lockstep = d('lockstep', False, 'wait for the joint command answering each state before '
+                          'stepping on (deterministic runs)', read_only=True)
+        self.lockstep_timeout = d('lockstep_timeout', 2.0, 'in lockstep, step on anyway after this many '
+                                  'wall seconds without a command (0 = wait for ever)', lo=0.0, hi=3600.0)
+        gui = d('gui', False, "open PyBullet's viewer", read_only=True)
+        self.start = (d('start_x', 0.0, 'start position x (m, map frame)', lo=-1000.0, hi=1000.0),
+                      d('start_y', 0.0, 'start position y (m, map frame)', lo=-1000.0, hi=1000.0),
+                      d('start_heading', 0.0, 'start heading (rad, map frame)', lo=-7.0, hi=7.0))
+        self.start_cell = d('start_at_map_start', True, "when the default board has a start cell S, "
+                            "start there (overrides start_x/start_y)", read_only=True)
+        self.board = d('default_board', 'board8', 'board of config/boards used until /map arrives '
+                       "('none' = an empty floor)", read_only=True)
+        self.lethal = d('lethal_threshold', 65, 'OccupancyGrid value from which a cell holds a box',
+                        lo=1, hi=100)
+        self.gif_path = d('record_gif', '', 'write the run to this GIF when the node stops (\'\' = no)',
+                          read_only=True)
+        self.gif_fps = d('record_fps', 8.0, 'frames per simulated second in the GIF', lo=0.5, hi=30.0,
+                         read_only=True)
+        self.gif_size = (d('record_width', 320, 'GIF width (px)', lo=64, hi=1920, read_only=True),
+                         d('record_height', 240, 'GIF height (px)', lo=48, hi=1080, read_only=True))
+        world_args = dict(
+            friction=d('friction', 0.8, 'lateral friction of the robot and the floor', lo=0.05, hi=3.0,
+                       read_only=True),
+            load_filter_tau=d('load_filter_tau', 0.03, 'time constant of the load sensors\' low-pass '
+                              'filter (s)', lo=0.0, hi=1.0, read_only=True),
+            load_spike_cap=d('load_spike_cap', 400.0, 'raw contact force clipped to this before '
+                             'filtering (N): single-step spikes exceed 1 kN', lo=1.0, hi=1e5, read_only=True),
+            position_gain=d('position_gain', 0.3, 'position-control gain of the joint motors',
+                            lo=0.01, hi=1.0, read_only=True))
+        self.steps_per_state = max(1, int(round(1.0 / (self.state_rate * self.time_step))))
+        from aco_crawl.sim.world import World
+        try:
+            self.world = World(time_step=self.time_step, gui=gui, **world_args)
+        except Exception as error:   # pybullet.error or a missing model: one line, exit 2
+            raise ConfigError(f'cannot build the world: {error}') from error
+        self._load_default_board()
+        self.world.reset_robot(*self.start)
+        self.world.settle(0.5)
+        self.sim_offset = self.world.sim_time      # /clock starts at 0 after the settle
+        self.frames = []
+        self._next_frame = 0.0
+
+        self.pub_odom = self.create_publisher(Odometry, '/odom', STREAM_QOS)
+        self.pub_joints = self.create_publisher(JointState, '/joint_states', STREAM_QOS)
+        self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
+        self.pub_loads = {name: self.create_publisher(WrenchStamped, LOAD_TOPIC.format(name), STREAM_QOS)
+                          for name in icub.LOAD_LINKS}
+        self.pub_collision = self.create_publisher(PointStamped, '/collisions', STREAM_QOS)
+        self.pub_collision_count = self.create_publisher(UInt32, '/collision_count', LATCHED_QOS)
+        self.create_subscription(JointState, '/joint_commands', self.on_command, STREAM_QOS)
+        self.create_subscription(OccupancyGrid, '/map', self.on_map, LATCHED_QOS)
+        self._collisions_seen = 0
+        self._waiting_since: Optional[float] = None
+        self._answered = True
+        self._wall0 = time.monotonic()
+        self._sim0 = 0.0
+        self.publish_state()
+        self.pub_collision_count.publish(UInt32(data=0))
+        self.create_timer(0.0005 if self.rtf == 0.0 else min(0.01, self.steps_per_state * self.time_step
+                                                             / self.rtf / 2), self.tick)
+        self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg), step {self.time_step:.5f} s, '
+                               f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}')
+
+    @property
+    def sim_time(self) -> float:
+        return self.world.sim_time - self.sim_offset
+
+    def _load_default_board(self) -> None:
+        if self.board in ('', 'none'):
+            return
+        from aco_crawl.paths import board_path
+        from aco_crawl.planning.grid import MapError, load_map
+        path = board_path(self.board)
+        if not path.is_file():
+            self.get_logger().info(f'no board {self.board!r} in config/boards: an empty floor until /map')
+            return
+        try:
+            grid = load_map(path)
+        except MapError as error:
+            raise ConfigError(str(error)) from error
+        self.world.set_map(grid)
+        if self.start_cell and grid.start is not None:
+            x, y = grid.cell_center(grid.start)
+            self.start = (x, y, self.start[2])
+
+    # ----------------------------------------------------------- callbacks
+    def on_map(self, msg: OccupancyGrid) -> None:
+        from aco_crawl.planning.grid import MapError, from_occupancy_values
+        from aco_crawl.sim.world import yaw_of
+        o = msg.info.origin
+        origin = (o.position.x, o.position.y, yaw_of((o.orientation.x, o.orientation.y, o.orientation.z,
+                                                      o.orientation.w)))
+        try:
+            grid = from_occupancy_values(msg.data, msg.info.width, msg.info.height, msg.info.resolution,
+                                         origin, lethal_threshold=self.lethal)
+        except MapError as error:
+            self.get_logger().error(f'ignoring /map: {error}')
+            return
+        self.world.set_map(grid)
+        self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution} m, '
+                               f'{len(self.world.boxes)} boxes')
+
+    def on_command(self, msg: JointState) -> None:
+        if len(msg.position) != len(msg.name):
+            self.get_logger().warning('ignoring a joint command whose name and position differ in length')
+            return
+        try:
+            self.world.set_targets(msg.position, msg.name)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a joint command: {error}')
+            return
+        if stamp_seconds(msg.header.stamp) >= self.sim_time - 1e-6:
+            self._answered = True
+
+    def tick(self) -> None:
+        if self.lockstep and not self._answered:
+            now = time.monotonic()
+            if self._waiting_since is None:
+                self._waiting_since = now
+            if not self.lockstep_timeout or now - self._waiting_since < self.lockstep_timeout:
+                if now - self._last_publish > 0.25:     # the gait may not have been listening yet
+                    self.publish_state()
+                return
+            self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
+        self._waiting_since = None
+        if self.rtf > 0.0:
+            due = self._sim0 + (time.monotonic() - self._wall0) * self.rtf
+            if self.sim_time > due:
+                return
+            if due - self.sim_time > 0.5:       # fell far behind (a pause): do not try to catch up
+                self._wall0, self._sim0 = time.monotonic(), self.sim_time
+        for _ in range(self.steps_per_state):
+            self.world.step()
+        self._answered = False
+        try:
+            self.publish_state()
+        except RCLError:
+            if self.context.ok():
+                raise
+            return                      # SIGINT/SIGTERM shut the context down mid-tick
+        self.record_frame()
+
+    # ------------------------------------------------------------- outputs
+    def publish_state(self) -> None:
+        self._last_publish = time.monotonic()
+        stamp = _stamp(self.sim_time)
+        self.pub_clock.publish(Clock(clock=stamp))
+        for name, force in self.world.loads.items():
+            msg = WrenchStamped()
+            msg.header.stamp = stamp
+            msg.header.frame_id = icub.LOAD_LINKS[name]
+            msg.wrench.force.z = float(force)
+            self.pub_loads[name].publish(msg)
+        trunk = self.world.trunk()
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = 'map'
+        odom.child_frame_id = 'base_link'
+        pose = odom.pose.pose
+        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in trunk.position)
+        q = pose.orientation
+        q.x, q.y, q.z, q.w = (float(v) for v in trunk.orientation)
+        # Twist in the child frame (base_link), as nav_msgs/Odometry specifies.
+        rot = trunk.rotation
+        lin, ang = rot.T @ trunk.linear, rot.T @ trunk.angular
+        t = odom.twist.twist
+        t.linear.x, t.linear.y, t.linear.z = (float(v) for v in lin)
+        t.angular.x, t.angular.y, t.angular.z = (float(v) for v in ang)
+        self.pub_odom.publish(odom)
+        pos, vel, eff = self.world.joint_states()
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(icub.JOINTS)
+        js.position, js.velocity, js.effort = pos.tolist(), vel.tolist(), eff.tolist()
+        self.pub_joints.publish(js)
+        if self.world.collision_count != self._collisions_seen:
+            self._collisions_seen = self.world.collision_count
+            hit = self.world.last_collision
+            point = PointStamped()
+            point.header.stamp = stamp
+            point.header.frame_id = 'map'
+            point.point.x, point.point.y, point.point.z = (float(v) for v in hit.point)
+            self.pub_collision.publish(point)
+            self.pub_collision_count.publish(UInt32(data=self.world.collision_count))
+            self.get_logger().info(f'collision {hit.count}: {hit.link} with the {hit.obstacle}')
+
+    def record_frame(self) -> None:
+        if not self.gif_path or self.sim_time < self._next_frame:
+            return
+        self._next_frame += 1.0 / self.gif_fps
+        self.frames.append(self.world.render(*self.gif_size))
+
+    def destroy_node(self) -> None:
+        if self.gif_path and self.frames:
+            from aco_crawl.sim.world import save_gif
+            save_gif(self.frames, self.gif_path, fps=self.gif_fps)
+            self.get_logger().info(f'wrote {len(self.frames)} frames to {self.gif_path}')
+            self.frames = []
+        if getattr(self, 'world', None) is not None:
+            self.world.close()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    run_node(Simulator, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,445 @@
+"""PyBullet world of the crawling iCub: the real model, a board built from an occupancy grid, load sensors.
+
+No ROS here: the simulator node only translates messages to and from a
+:class:`World`.
+
+Frames
+- map: x east, y north, z up; the board's cell (0, 0) has its lower-left
+  corner at ``origin``, as in nav_msgs/OccupancyGrid.
+- base_link: the iCub's root link position with a clean crawling orientation:
+  x forward (where the head points), y to the robot's left, z out of its back.
+  The model's own root frame has x backward, y right, z towards the head; and
+  PyBullet reports the root's *inertial* frame, which is converted here.
+"""
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+import pybullet as p
+
+from aco_crawl.locomotion import icub
+
+# base_link axes in the model's root frame (columns: forward, left, up).
+_ROOT_TO_BASE = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+
+WALL_HEIGHT = 0.30
+BOX_HEIGHT = 0.30
+WALL_THICKNESS = 0.05
+
+
+def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5') -> str:
+    """Write the iCub URDF without its inertia-less leaf links, with absolute mesh paths; return its path.
+
+    174 of the model's 213 links (skin, IMU, frames) have no <inertial>; PyBullet
+    would give each 1 kg (207 kg in all). They are all leaves on fixed joints,
+    so removing them leaves the real 33.06 kg robot.
+    """
+    import icub_models
+    src = str(icub_models.get_model_file(model))
+    share = os.path.dirname(os.path.dirname(os.path.dirname(src)))  # <prefix>/share/iCub
+    cache_dir = cache_dir or os.path.join(tempfile.gettempdir(), f'aco_crawl-{os.getuid()}')
+    os.makedirs(cache_dir, exist_ok=True)
+    out = os.path.join(cache_dir, f'{model}-stripped.urdf')
+    if os.path.exists(out) and os.path.getmtime(out) >= os.path.getmtime(src):
+        return out
+    tree = ET.parse(src)
+    root = tree.getroot()
+    while True:
+        parents = {j.find('parent').get('link') for j in root.findall('joint')}
+        drop = {link.get('name') for link in root.findall('link')
+                if link.find('inertial') is None and link.get('name') not in parents}
+        if not drop:
+            break
+        for link in root.findall('link'):
+            if link.get('name') in drop:
+                root.remove(link)
+        for joint in root.findall('joint'):
+            if joint.find('child').get('link') in drop:
+                root.remove(joint)
+    for element in root.findall('gazebo'):
+        root.remove(element)
+    for mesh in root.iter('mesh'):
+        mesh.set('filename', mesh.get('filename').replace('package://iCub', share))
+    tmp = f'{out}.{os.getpid()}.tmp'
+    tree.write(tmp)
+    os.replace(tmp, out)
+    return out
+
+
+def yaw_of(quaternion: Sequence[float]) -> float:
+    """Yaw (rad) of a quaternion (x, y, z, w)."""
+    x, y, z, w = quaternion
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@dataclass
+class TrunkState:
+    """The trunk (base_link) in the map frame."""
+    position: np.ndarray            # x, y, z (m)
+    orientation: np.ndarray         # quaternion x, y, z, w
+    rpy: np.ndarray                 # roll, pitch, yaw (rad); pitch < 0 is head-up
+    linear: np.ndarray              # velocity (m/s), map frame
+    angular: np.ndarray             # angular velocity (rad/s), map frame
+
+    @property
+    def heading(self) -> float:
+        return float(self.rpy[2])
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """base_link axes in the map frame (3x3, columns forward, left, up)."""
+        return np.array(p.getMatrixFromQuaternion(self.orientation.tolist())).reshape(3, 3)
+
+    @property
+    def forward_speed(self) -> float:
+        """Velocity along the heading, in the ground plane (m/s)."""
+        return float(self.linear[0] * math.cos(self.heading) + self.linear[1] * math.sin(self.heading))
+
+
+@dataclass
+class Collision:
+    """A new contact of the robot with a wall or an obstacle box."""
+    count: int
+    link: str
+    point: Tuple[float, float, float]
+    obstacle: str                    # 'wall' or 'box x,y'
+
+
+@dataclass
+class Board:
+    """The board now built: obstacle mask [y, x], cell size (m), lower-left corner (x, y, yaw)."""
+    occupied: np.ndarray
+    resolution: float
+    origin: Tuple[float, float, float]
+
+    def to_map(self, lx: float, ly: float) -> Tuple[float, float]:
+        """Board-frame (from the lower-left corner, along the rows) to map-frame coordinates."""
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        return ox + c * lx - s * ly, oy + s * lx + c * ly
+
+
+#: Fall thresholds: a roll beyond this (rad), a trunk lower than this (m), or a head-down pitch.
+FALL_ROLL = 1.0
+FALL_HEIGHT = 0.16
+FALL_PITCH_DOWN = 0.6
+
+
+class World:
+    """The iCub on a board of square cells, with a wall around it and a box on every obstacle cell.
+
+    ``step()`` advances one fixed physics step; joint targets set with
+    :meth:`set_targets` are tracked by position motors with the force caps of
+    :data:`aco_crawl.locomotion.icub.FORCE_LIMITS`.
+    """
+
+    def __init__(self, time_step: float = 1.0 / 240.0, gui: bool = False,
+                 load_filter_tau: float = 0.03, load_spike_cap: float = 400.0,
+                 friction: float = 0.8, position_gain: float = 0.3,
+                 solver_iterations: int = 30, cache_dir: Optional[str] = None):
+        self.time_step = float(time_step)
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self._p = dict(physicsClientId=self.client)
+        p.resetSimulation(**self._p)
+        p.setGravity(0, 0, -9.81, **self._p)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSolverIterations=solver_iterations,
+                                    **self._p)
+        if gui:
+            p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, **self._p)
+        self.friction = friction
+        self.position_gain = position_gain
+        self.load_filter_tau = load_filter_tau
+        self.load_spike_cap = load_spike_cap
+        self.sim_time = 0.0
+        self.steps = 0
+        self.collision_count = 0
+        self.last_collision: Optional[Collision] = None
+        self.grid: Optional[Board] = None
+        self._boxes: Dict[Tuple[int, int], int] = {}
+        self._walls: List[int] = []
+        self._tiles: List[int] = []
+        self._touching: set = set()
+        plane = p.createCollisionShape(p.GEOM_PLANE, **self._p)
+        self.ground = p.createMultiBody(0, plane, **self._p)
+        p.changeDynamics(self.ground, -1, lateralFriction=friction, **self._p)
+        self.robot = p.loadURDF(stripped_urdf(cache_dir), [0, 0, 1], useFixedBase=False,
+                                flags=p.URDF_USE_INERTIA_FROM_FILE, **self._p)
+        self._index: Dict[str, int] = {}
+        self._link_index: Dict[str, int] = {'root_link': -1}
+        for i in range(p.getNumJoints(self.robot, **self._p)):
+            info = p.getJointInfo(self.robot, i, **self._p)
+            self._link_index[info[12].decode()] = i
+            if info[2] == p.JOINT_REVOLUTE:
+                self._index[info[1].decode()] = i
+        missing = [j for j in icub.JOINTS if j not in self._index]
+        if missing:
+            raise RuntimeError(f'the iCub model lacks joints {missing}')
+        self.joint_ids = [self._index[j] for j in icub.JOINTS]
+        self._link_names = {i: n for n, i in self._link_index.items()}
+        self.forces = [icub.FORCE_LIMITS[j] for j in icub.JOINTS]
+        self.limits = np.array([p.getJointInfo(self.robot, i, **self._p)[8:10] for i in self.joint_ids])
+        self.load_link_ids = {name: self._link_index[link] for name, link in icub.LOAD_LINKS.items()}
+        for link in [-1, *range(p.getNumJoints(self.robot, **self._p))]:
+            p.changeDynamics(self.robot, link, lateralFriction=friction, **self._p)
+        self._inertial = p.getDynamicsInfo(self.robot, -1, **self._p)[3:5]
+        self._inv_inertial = p.invertTransform(*self._inertial)
+        self.loads = {name: 0.0 for name in icub.LOAD_LINKS}
+        self.targets = np.array(icub.posture())
+
+    # ----------------------------------------------------------------- robot
+    @property
+    def mass(self) -> float:
+        n = p.getNumJoints(self.robot, **self._p)
+        return sum(p.getDynamicsInfo(self.robot, i, **self._p)[0] for i in range(-1, n))
+
+    def reset_robot(self, x: float = 0.0, y: float = 0.0, heading: float = 0.0,
+                    pitch: float = -0.3, height: float = 0.40,
+                    joints: Optional[Sequence[float]] = None) -> None:
+        """Place the robot prone at (x, y) facing ``heading`` (rad), joints at ``joints`` (crawl posture)."""
+        joints = icub.posture() if joints is None else list(joints)
+        base = p.getQuaternionFromEuler([0.0, pitch, heading])
+        root_rot = np.array(p.getMatrixFromQuaternion(base)).reshape(3, 3) @ _ROOT_TO_BASE.T
+        root_q = _quat_from_matrix(root_rot)
+        pos, orn = p.multiplyTransforms([x, y, height], root_q, *self._inertial)
+        p.resetBasePositionAndOrientation(self.robot, pos, orn, **self._p)
+        p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], **self._p)
+        for i, q in zip(self.joint_ids, joints):
+            p.resetJointState(self.robot, i, q, 0.0, **self._p)
+        self.set_targets(joints)
+        self.loads = {name: 0.0 for name in icub.LOAD_LINKS}
+        self._touching = set()
+
+    def settle(self, seconds: float = 1.0) -> None:
+        """Let the robot drop onto its hands and knees holding the current targets."""
+        for _ in range(int(round(seconds / self.time_step))):
+            self.step()
+
+    def set_targets(self, positions: Sequence[float], names: Optional[Sequence[str]] = None) -> None:
+        """Joint position targets (rad), in JOINTS order or for the given joint names; clipped to limits."""
+        if names is None:
+            self.targets = np.clip(np.asarray(positions, float), self.limits[:, 0], self.limits[:, 1])
+        else:
+            for name, q in zip(names, positions):
+                k = icub.JOINTS.index(name)
+                self.targets[k] = min(max(float(q), self.limits[k, 0]), self.limits[k, 1])
+        p.setJointMotorControlArray(self.robot, self.joint_ids, p.POSITION_CONTROL,
+                                    targetPositions=self.targets.tolist(), forces=self.forces,
+                                    positionGains=[self.position_gain] * len(self.joint_ids),
+                                    **self._p)
+
+    def step(self) -> None:
+        """One physics step; then the load filters and collision count are updated."""
+        p.stepSimulation(**self._p)
+        self.steps += 1
+        self.sim_time = self.steps * self.time_step
+        self._update_loads()
+        self._update_collisions()
+
+    def _update_loads(self) -> None:
+        alpha = self.time_step / (self.time_step + self.load_filter_tau)
+        contacts = p.getContactPoints(bodyA=self.robot, **self._p)
+        raw = {name: 0.0 for name in self.load_link_ids}
+        by_link = {i: name for name, i in self.load_link_ids.items()}
+        for c in contacts:
+            if c[2] == self.robot:
+                continue
+            name = by_link.get(c[3])
+            if name is not None:
+                raw[name] += c[9]
+        for name, force in raw.items():
+            force = min(force, self.load_spike_cap)   # single-step spikes exceed 1 kN
+            self.loads[name] += alpha * (force - self.loads[name])
+
+    def _update_collisions(self) -> None:
+        obstacles = {b: 'wall' for b in self._walls}
+        obstacles.update({b: f'box {x},{y}' for (x, y), b in self._boxes.items()})
+        now = set()
+        for body, what in obstacles.items():
+            for c in p.getContactPoints(bodyA=self.robot, bodyB=body, **self._p):
+                key = (body, c[3])
+                now.add(key)
+                if key not in self._touching:
+                    self.collision_count += 1
+                    self.last_collision = Collision(self.collision_count, self._link_names.get(c[3], '?'),
+                                                    tuple(c[6]), what)
+        self._touching = now
+
+    def trunk(self) -> TrunkState:
+        """Pose and twist of base_link in the map frame."""
+        pos, orn = p.getBasePositionAndOrientation(self.robot, **self._p)
+        lin, ang = p.getBaseVelocity(self.robot, **self._p)
+        root_pos, root_orn = p.multiplyTransforms(pos, orn, *self._inv_inertial)
+        rot = np.array(p.getMatrixFromQuaternion(root_orn)).reshape(3, 3) @ _ROOT_TO_BASE
+        quat = _quat_from_matrix(rot)
+        # Linear velocity of the root link origin (PyBullet's is the centre of mass's).
+        offset = np.array(root_pos) - np.array(pos)
+        lin = np.array(lin) + np.cross(np.array(ang), offset)
+        rpy = np.array(p.getEulerFromQuaternion(quat))
+        return TrunkState(np.array(root_pos), np.array(quat), rpy, lin, np.array(ang))
+
+    def joint_states(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions (rad), velocities (rad/s) and applied torques (N·m), in JOINTS order."""
+        states = p.getJointStates(self.robot, self.joint_ids, **self._p)
+        return (np.array([s[0] for s in states]), np.array([s[1] for s in states]),
+                np.array([s[3] for s in states]))
+
+    def fallen(self) -> bool:
+        """True when the robot is no longer on hands and knees (rolled over, collapsed or nose-down)."""
+        trunk = self.trunk()
+        return bool(abs(trunk.rpy[0]) > FALL_ROLL or trunk.position[2] < FALL_HEIGHT
+                    or trunk.rpy[1] > FALL_PITCH_DOWN)
+
+    def link_position(self, link: str) -> np.ndarray:
+        state = p.getLinkState(self.robot, self._link_index[link], **self._p)
+        return np.array(state[4])
+
+    def contact_links(self) -> List[str]:
+        """Names of the robot links touching the ground or the board now."""
+        links = {c[3] for c in p.getContactPoints(bodyA=self.robot, bodyB=self.ground, **self._p)}
+        return sorted(self._link_names.get(i, '?') for i in links)
+
+    # ------------------------------------------------------------------ grid
+    def set_map(self, grid) -> None:
+        """Build the world of an :class:`aco_crawl.planning.grid.Grid` (obstacles, cell size, origin)."""
+        self.set_grid(grid.occupied, grid.resolution, grid.origin)
+
+    def set_grid(self, occupied: np.ndarray, resolution: float,
+                 origin: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        """Build the board, the wall and a box on every obstacle cell; update only what changed.
+
+        ``occupied[y, x]`` is a bool array with y counted from the bottom (row 0
+        is the lowest row), as nav_msgs/OccupancyGrid; ``resolution`` is the cell
+        size (m) and ``origin`` the map pose (x, y[, yaw]) of the lower-left corner.
+        """
+        occupied = np.asarray(occupied, bool)
+        if occupied.ndim != 2 or occupied.size == 0:
+            raise ValueError('occupied must be a non-empty 2-D array [y, x]')
+        if not resolution > 0:
+            raise ValueError('resolution must be positive')
+        origin = tuple(float(v) for v in origin) + (0.0,) * (3 - len(origin))
+        board = Board(occupied.copy(), float(resolution), origin[:3])
+        same_frame = (self.grid is not None and self.grid.occupied.shape == occupied.shape
+                      and self.grid.resolution == board.resolution and self.grid.origin == board.origin)
+        if not same_frame:
+            self._clear_grid()
+            self._build_board(board)
+        wanted = {(int(x), int(y)) for y, x in zip(*np.nonzero(occupied))}
+        for cell in list(self._boxes):
+            if cell not in wanted:
+                p.removeBody(self._boxes.pop(cell), **self._p)
+        new = sorted(wanted - set(self._boxes))
+        if new:
+            half = [resolution / 2, resolution / 2, BOX_HEIGHT / 2]
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **self._p)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.3, 0.2, 1], **self._p)
+            orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
+            for x, y in new:
+                cx, cy = board.to_map((x + 0.5) * resolution, (y + 0.5) * resolution)
+                self._boxes[(x, y)] = p.createMultiBody(0, col, vis, [cx, cy, BOX_HEIGHT / 2], orn, **self._p)
+        self.grid = board
+
+    @property
+    def boxes(self) -> List[Tuple[int, int]]:
+        """Cells (x, y) that carry an obstacle box now."""
+        return sorted(self._boxes)
+
+    def cell_centre(self, x: int, y: int) -> Tuple[float, float]:
+        g = self.grid
+        if g is None:
+            return float(x), float(y)
+        return g.to_map((x + 0.5) * g.resolution, (y + 0.5) * g.resolution)
+
+    def _clear_grid(self) -> None:
+        for body in [*self._boxes.values(), *self._walls, *self._tiles]:
+            p.removeBody(body, **self._p)
+        self._boxes.clear()
+        self._walls = []
+        self._tiles = []
+        self._touching = set()
+
+    def _build_board(self, board: Board) -> None:
+        rows, cols = board.occupied.shape
+        res = board.resolution
+        width, depth = cols * res, rows * res
+        t, h = WALL_THICKNESS, WALL_HEIGHT
+        orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
+        for (hx, hy), (lx, ly) in (
+                ((width / 2 + t, t / 2), (width / 2, -t / 2)),
+                ((width / 2 + t, t / 2), (width / 2, depth + t / 2)),
+                ((t / 2, depth / 2), (-t / 2, depth / 2)),
+                ((t / 2, depth / 2), (width + t / 2, depth / 2))):
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, h / 2], **self._p)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[hx, hy, h / 2],
+                                      rgbaColor=[0.55, 0.55, 0.6, 1], **self._p)
+            px, py = board.to_map(lx, ly)
+            self._walls.append(p.createMultiBody(0, col, vis, [px, py, h / 2], orn, **self._p))
+        # A chess-like board: thin visual-only tiles (no collision shape).
+        half = [res / 2, res / 2, 0.0005]
+        dark = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.25, 0.25, 0.3, 1], **self._p)
+        light = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.85, 0.8, 1], **self._p)
+        for y in range(rows):
+            for x in range(cols):
+                cx, cy = board.to_map((x + 0.5) * res, (y + 0.5) * res)
+                self._tiles.append(p.createMultiBody(0, -1, dark if (x + y) % 2 == 0 else light,
+                                                     [cx, cy, 0.0005], orn, **self._p))
+
+    # ------------------------------------------------------------- rendering
+    def render(self, width: int = 320, height: int = 240, distance: float = 1.6,
+               yaw: float = 45.0, pitch: float = -30.0, target: Optional[Sequence[float]] = None) -> np.ndarray:
+        """An RGB image (height, width, 3) from a camera looking at ``target`` (default: the trunk)."""
+        if target is None:
+            target = self.trunk().position.tolist()
+            target[2] = 0.2
+        view = p.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2, **self._p)
+        proj = p.computeProjectionMatrixFOV(60, width / height, 0.05, 30, **self._p)
+        img = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                               shadow=0, **self._p)
+        return np.reshape(np.asarray(img[2], np.uint8), (height, width, 4))[:, :, :3]
+
+    def close(self) -> None:
+        if self.client is not None:
+            try:
+                p.disconnect(**self._p)
+            except p.error:
+                pass
+            self.client = None
+
+    def __enter__(self) -> 'World':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def save_gif(frames: Sequence[np.ndarray], path: str, fps: float = 10.0) -> None:
+    """Write RGB frames to an animated GIF (Pillow)."""
+    from PIL import Image
+    images = [Image.fromarray(f).convert('P', palette=Image.ADAPTIVE, colors=128) for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
+                   optimize=True)
+
+
+def _quat_from_matrix(m: np.ndarray) -> List[float]:
+    """Quaternion (x, y, z, w) of a rotation matrix."""
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0:
+        s = 0.5 / math.sqrt(trace + 1.0)
+        w, x = 0.25 / s, (m[2, 1] - m[1, 2]) * s
+        y, z = (m[0, 2] - m[2, 0]) * s, (m[1, 0] - m[0, 1]) * s
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        w, x = (m[2, 1] - m[1, 2]) / s, 0.25 * s
+        y, z = (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        w, x = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s
+        y, z = 0.25 * s, (m[1, 2] + m[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        w, x = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s
+        y, z = (m[1, 2] + m[2, 1]) / s, 0.25 * s
+    return [x, y, z, w]

@@ -1,0 +1,206 @@
+"""CPG core (thesis §3.1, eq. 3.1–3.6) and the §3.2 turning schema, without ROS or PyBullet."""
+import math
+
+import numpy as np
+import pytest
+
+from aco_crawl.locomotion.cpg import (GAIT_PHASES, GAITS, CrawlGait, DiscreteUnits, GaitParams,
+                                      LoadFeedback, PhaseTimer, RhythmicNetwork)
+from aco_crawl.locomotion.turning import TurningSchema
+
+DT = 0.001
+
+
+def run_network(net, seconds, y=None, loads=None):
+    y = np.zeros(4) if y is None else y
+    xs, zs = [], []
+    for _ in range(int(seconds / DT)):
+        net.step(DT, y, loads)
+        xs.append(net.x.copy())
+        zs.append(net.z.copy())
+    return np.array(xs), np.array(zs)
+
+
+def test_limit_cycle_amplitude_is_sqrt_m():
+    net = RhythmicNetwork('trot', coupling=0.0, omega_stance=6.0, omega_swing=6.0)
+    net.m[:] = [0.04, 0.09, 0.16, 0.25]
+    xs, zs = run_network(net, 6.0)
+    amplitude = np.sqrt(xs[-2000:] ** 2 + zs[-2000:] ** 2).mean(axis=0)
+    assert amplitude == pytest.approx(np.sqrt(net.m), rel=0.02)
+    assert xs[-2000:].max(axis=0) == pytest.approx(np.sqrt(net.m), rel=0.03)
+
+
+def test_frequency_follows_stance_and_swing_omegas():
+    net = RhythmicNetwork('trot', coupling=0.0, omega_stance=4.0, omega_swing=8.0)
+    net.m[:] = 0.09
+    timer = PhaseTimer()
+    for k in range(int(10.0 / DT)):
+        net.step(DT, np.zeros(4))
+        timer.update(k * DT, net.z)
+    timing = timer.summary()
+    # Half a turn at each frequency: stance π/ω_stance, swing π/ω_swing.
+    assert timing['stance_s'] == pytest.approx(math.pi / 4.0, rel=0.05)
+    assert timing['swing_s'] == pytest.approx(math.pi / 8.0, rel=0.05)
+
+
+def test_negative_m_stops_the_oscillation_hopf_bifurcation():
+    net = RhythmicNetwork('trot')
+    net.m[:] = 0.09
+    run_network(net, 3.0)
+    net.m[:] = -0.09
+    xs, zs = run_network(net, 3.0)
+    assert np.abs(xs[-1]).max() < 1e-3 and np.abs(zs[-1]).max() < 1e-3
+
+
+def test_oscillation_is_centred_on_the_discrete_output():
+    net = RhythmicNetwork('trot', coupling=0.0)
+    net.m[:] = 0.04
+    y = np.array([-1.5, -1.5, 1.4, 1.4])
+    net.x = y + 0.01
+    xs, _ = run_network(net, 5.0, y=y)
+    assert xs[-3000:].mean(axis=0) == pytest.approx(y, abs=0.02)
+
+
+def test_discrete_unit_converges_monotonically_to_its_goal():
+    units = DiscreteUnits([0.0, 1.0], b=5.0)
+    units.set_goals([0.8, -0.5])
+    trace = np.array([units.step(DT).copy() for _ in range(int(4.0 / DT))])
+    assert trace[-1] == pytest.approx([0.8, -0.5], abs=1e-3)
+    assert np.all(np.diff(trace[:, 0]) >= -1e-12) and np.all(np.diff(trace[:, 1]) <= 1e-12)
+    assert trace[:, 0].max() <= 0.8 + 1e-6 and trace[:, 1].min() >= -0.5 - 1e-6   # no overshoot
+
+
+def test_discrete_velocity_profile_is_bell_shaped():
+    units = DiscreteUnits([0.0], b=5.0, d=10.0)
+    units.set_goals([1.0])
+    trace = np.array([units.step(DT)[0] for _ in range(int(3.0 / DT))])
+    speed = np.diff(trace) / DT
+    peak = int(np.argmax(speed))
+    assert speed[0] < 0.05 * speed[peak]          # starts slowly (h ramps from 0, eq. 3.1)
+    assert 0 < peak < len(speed) - 1 and speed[-1] < 0.05 * speed[peak]
+
+
+def phase_lags(gait, seconds=30.0):
+    net = RhythmicNetwork(gait, omega_stance=6.0, omega_swing=6.0)
+    net.m[:] = 0.09
+    run_network(net, seconds)
+    phase = np.arctan2(net.z, net.x)
+    return ((phase[0] - phase) / (2 * math.pi)) % 1.0
+
+
+@pytest.mark.parametrize('gait', sorted(GAITS))
+def test_each_gait_locks_into_its_phase_relation(gait):
+    lags = phase_lags(gait)
+    expected = np.array(GAIT_PHASES[gait])
+    error = np.abs((lags - expected + 0.5) % 1.0 - 0.5)
+    assert error.max() < 0.04, f'{gait}: lags {np.round(lags, 2)} instead of {expected}'
+
+
+def test_gaits_differ():
+    assert len({tuple(np.round(phase_lags(g, 20.0), 1) % 1.0) for g in GAITS}) == 4
+
+
+def test_fast_transition_cuts_stance_short_when_the_limb_unloads():
+    def stance_time(feedback):
+        net = RhythmicNetwork('trot', coupling=0.0, omega_stance=4.0, omega_swing=8.0, feedback=feedback)
+        net.m[:] = 0.09
+        timer = PhaseTimer()
+        for k in range(int(8.0 / DT)):
+            # Each limb carries weight in the first half of its stance (x > 0) and unloads after.
+            loads = np.where((net.z > 0) & (net.x > 0), 50.0, 0.0)
+            net.step(DT, np.zeros(4), loads=loads)
+            timer.update(k * DT, net.z)
+        return timer.summary()['stance_s']
+    off = stance_time(LoadFeedback(enabled=False))
+    on = stance_time(LoadFeedback(enabled=True, F=2.0, unload_n=10.0, contact_n=-1.0))
+    assert on < 0.8 * off
+
+
+def test_fast_transition_rule_is_minus_sign_z_times_F():
+    net = RhythmicNetwork('trot', feedback=LoadFeedback(enabled=True, F=3.0, unload_n=10.0, contact_n=20.0))
+    net.m[:] = 0.09
+    net.x[:] = 0.0
+    net.z[:] = [0.3, 0.3, -0.3, -0.3]
+    net._lifted[:] = True
+    net._loaded[:] = True
+    u = net.load_feedback(np.zeros(4), loads=[0.0, 50.0, 50.0, 0.0], dt=DT)
+    # stance & unloaded -> −F; stance & loaded -> 0; swing & touching down -> +F; swing in the air -> 0
+    assert u == pytest.approx([-3.0, 0.0, 3.0, 0.0])
+
+
+def test_stop_transition_holds_the_end_of_stance_while_the_limb_carries_weight():
+    fb = LoadFeedback(enabled=True, support_n=60.0, edge=0.2, max_hold_s=10.0)
+    net = RhythmicNetwork('trot', coupling=0.0, feedback=fb)
+    net.m[:] = 0.09
+    net.x[:] = -0.3                 # end of stance: x − y at −√m, z just above 0
+    net.z[:] = 0.01
+    run_network(net, 1.0, loads=[100.0, 0.0, 100.0, 0.0])
+    # Loaded cells 0 and 2 are held at the edge; the unloaded ones went on into swing and beyond.
+    assert abs(net.z[0]) < 0.2 * 0.3 and abs(net.z[2]) < 0.2 * 0.3
+    assert net.x[0] < -0.25
+    u = net.load_feedback(np.zeros(4), [100.0, 0.0, 100.0, 0.0], DT)
+    assert u[0] == pytest.approx(-net.omega()[0] * net.x[0] - (net.k @ net.z)[0])
+
+
+def test_stop_transition_holds_the_end_of_swing_until_contact():
+    fb = LoadFeedback(enabled=True, contact_n=20.0, edge=0.2, max_hold_s=10.0)
+    net = RhythmicNetwork('trot', coupling=0.0, feedback=fb)
+    net.m[:] = 0.09
+    net.x[:] = 0.3                  # end of swing: x − y at +√m, z just below 0
+    net.z[:] = -0.01
+    run_network(net, 1.0, loads=[0.0, 0.0, 0.0, 0.0])
+    assert np.all(net.x > 0.25) and np.all(np.abs(net.z) < 0.06)
+    run_network(net, 0.5, loads=[100.0] * 4)        # touch-down releases them into stance
+    assert np.all(net.z > 0.06) or np.all(net.x < 0.25)
+
+
+def test_turning_schema_ramps_per_step_up_to_the_yaw_limit():
+    schema = TurningSchema()
+    for _ in range(30):
+        schema.crawl_step(-1.0)                      # right turn
+    assert schema.yaw == pytest.approx(-0.45)        # 9 steps of 0.05: the first at or over 0.43
+    assert schema.roll == pytest.approx(-9 * 0.012)
+    assert schema.left_factor == pytest.approx(1 + 9 * 0.025)     # outer (left) limbs step longer
+    assert schema.right_factor == pytest.approx(1 - 9 * 0.025)
+
+
+def test_turning_schema_resets_when_straight():
+    schema = TurningSchema()
+    for _ in range(4):
+        schema.crawl_step(0.7)
+    assert schema.yaw > 0 and schema.right_factor > 1 > schema.left_factor
+    schema.crawl_step(0.0)
+    assert (schema.yaw, schema.roll, schema.left_factor, schema.right_factor) == (0.0, 0.0, 1.0, 1.0)
+
+
+def test_turning_schema_scales_the_limit_with_the_command():
+    schema = TurningSchema()
+    for _ in range(30):
+        schema.crawl_step(0.5)
+    assert schema.yaw == pytest.approx(0.25)
+
+
+def test_gait_forward_command_starts_and_stops_the_crawl():
+    gait = CrawlGait(GaitParams())
+    gait.set_command(0.3, 0.0)
+    assert np.all(gait.network.m > 0)
+    for _ in range(300):
+        gait.step(0.01)
+    assert np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(100)]) > 0.3
+    gait.set_command(0.0, 0.0)
+    assert np.all(gait.network.m < 0)
+    for _ in range(300):
+        gait.step(0.01)
+    assert np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(50)]) < 0.01
+
+
+def test_gait_turn_command_applies_torso_yaw_and_outer_amplitude():
+    gait = CrawlGait(GaitParams())
+    gait.set_command(0.3, 0.35)                       # full left turn
+    for _ in range(500):
+        gait.step(0.01)
+    assert gait.turning.yaw > 0.3
+    k = {j: i for i, j in enumerate(gait.icub.JOINTS)}['torso_yaw']
+    assert gait.targets[k] == pytest.approx(gait.params.torso_yaw_sign * gait.turning.yaw, abs=0.05)
+    amp = gait.network.amplitude
+    assert amp[1] > amp[0] and amp[3] > amp[2]        # right limbs are the outer ones

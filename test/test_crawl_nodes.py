@@ -1,0 +1,44 @@
+"""The simulator and cpg_gait nodes as real processes talking over DDS (loopback, private domain)."""
+import os
+import signal
+
+import pytest
+
+from aco_crawl.process import NodeProcess, ros_env
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def test_two_nodes_crawl_forward_over_dds():
+    from aco_crawl.commands.crawl import CrawlRun
+    with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
+        result = crawl.run(6.0, 0.3, 0.0, timeout=60.0)
+    assert not result['fell']
+    assert result['sim_s'] >= 5.9
+    assert result['speed_mps'] > 0.1, result
+    assert result['distance_m'] > 0.5, result
+
+
+def test_simulator_stops_cleanly_on_sigterm():
+    node = NodeProcess('simulator', {'real_time_factor': 0.0, 'default_board': 'none'},
+                       env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
+    try:
+        node.proc.wait(4.0)                  # it must still be running after 4 s
+        pytest.fail(f'the simulator exited early: {node.stderr_text()}')
+    except Exception as error:
+        if 'TimeoutExpired' not in type(error).__name__:
+            raise
+    os.killpg(node.proc.pid, signal.SIGTERM)
+    assert node.proc.wait(10.0) == 0
+    assert 'Traceback' not in node.stderr_text()
+
+
+@pytest.mark.parametrize('name, param', [('cpg_gait', {'gait': 'gallop'}),
+                                         ('cpg_gait', {'omega_stance': -1.0}),
+                                         ('simulator', {'time_step': 0.5})])
+def test_bad_parameter_is_one_line_and_exit_2(name, param):
+    node = NodeProcess(name, param, env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
+    code = node.proc.wait(30.0)
+    lines = [ln for ln in node.stderr_text().splitlines() if ln.strip() and 'pybullet build time' not in ln]
+    assert code == 2
+    assert len(lines) == 1 and 'error' in lines[0], lines
