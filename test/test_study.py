@@ -1,0 +1,245 @@
+"""The parameter study (thesis §2.6): `aco-crawl study` writes one CSV row per run, the figures and a report
+whose numbers are those of the CSV; bad input exits 2; Ctrl-C keeps the finished runs."""
+import csv
+import math
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import fields
+from pathlib import Path
+
+import pytest
+
+from aco_crawl.analysis import study
+from aco_crawl.cli import main
+from aco_crawl.planning.aco import AcoParams
+
+REPO = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.timeout(120)
+
+
+@pytest.fixture(scope='module')
+def quick(tmp_path_factory):
+    """One quick study (both presets, one process), shared by the tests that read its output."""
+    out = tmp_path_factory.mktemp('study')
+    capture = pytest.MonkeyPatch()
+    stderr = out / 'stderr.txt'
+    with open(stderr, 'w') as stream:
+        capture.setattr(sys, 'stderr', stream)
+        status = main(['study', '--quick', '--jobs', '1', '--out', str(out)])
+        capture.undo()
+    return {'out': out, 'status': status, 'stderr': stderr.read_text()}
+
+
+def csv_rows(path):
+    with open(path, newline='') as f:
+        return list(csv.DictReader(f))
+
+
+def markdown_table(report: str, heading: str):
+    """The rows (lists of cells) of the first table after ``heading``."""
+    lines = report[report.index(heading):].splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith('|'))
+    table = []
+    for line in lines[start:]:
+        if not line.startswith('|'):
+            break
+        table.append([cell.strip() for cell in line.strip('|').split('|')])
+    return table[2:]          # without the header and the --- line
+
+
+def summary(values):
+    """What the report prints for a setting, computed here from the CSV cells."""
+    steps = [float(v) for v in values]
+    return f'{statistics.mean(steps):.1f} ± {statistics.stdev(steps):.1f} (best {min(steps):.0f})'
+
+
+@pytest.mark.timeout(110)
+def test_quick_study_exits_0_and_draws_a_progress_bar(quick):
+    assert quick['status'] == 0
+    assert 'study [' in quick['stderr'] and '100%' in quick['stderr']
+
+
+def test_results_csv_has_one_row_per_run_and_a_column_per_parameter(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    expected = study.tasks(study.select_sweeps(quick=True), study.PRESET_CHOICES, study.QUICK_RUNS)
+    assert len(rows) == len(expected)
+    header = list(rows[0])
+    for name in [f.name for f in fields(AcoParams)] + ['environment', 'seed', 'best_steps',
+                                                        'mean_generation_best_steps', 'best_generation',
+                                                        'elapsed_s']:
+        assert name in header
+    assert {r['preset'] for r in rows} == {'thesis', 'default'}
+    assert {r['environment'] for r in rows} == {'env1', 'env2', 'env3'}
+    assert [(r['sweep'], r['preset'], r['run']) for r in rows] == \
+        [(t.sweep, t.preset, str(t.run)) for t in expected]
+
+
+def test_no_run_beats_the_optimum_and_every_default_run_finds_a_path(quick):
+    optimum = {'env1': 21, 'env2': 32, 'env3': 34}
+    for row in csv_rows(quick['out'] / 'results.csv'):
+        assert int(row['optimum_steps']) == optimum[row['environment']]
+        if row['found'] == 'True':
+            assert int(row['best_steps']) >= optimum[row['environment']]
+        else:
+            assert row['preset'] == 'thesis' and row['best_steps'] == ''
+
+
+def test_report_counts_the_runs_without_a_path(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    failed = sum(r['found'] == 'False' for r in rows if r['preset'] == 'thesis')
+    total = sum(r['preset'] == 'thesis' for r in rows)
+    report = (quick['out'] / 'report.md').read_text()
+    assert f'{failed} of {total} runs under the thesis rules found no path' in report
+
+
+def test_thesis_preset_rows_carry_the_thesis_switches(quick):
+    for row in csv_rows(quick['out'] / 'results.csv'):
+        improved = row['preset'] == 'default'
+        assert row['dead_ends'] == row['max_min'] == row['ant_shortcut'] == str(improved)
+        assert (row['restart_after'] != '0') == improved
+
+
+def test_each_thesis_figure_has_a_small_png(quick):
+    for figure in study.FIGURES:
+        png = quick['out'] / figure.filename
+        data = png.read_bytes()
+        assert data[:8] == b'\x89PNG\r\n\x1a\n', figure.number
+        assert len(data) < 150_000, figure.number
+
+
+def test_report_thesis_table_is_computed_from_the_csv(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    report = (quick['out'] / 'report.md').read_text()
+    table = markdown_table(report, '## Thesis against ours')
+    claims = {c.figure: c for c in study.THESIS_CLAIMS}
+    assert [row[1] for row in table] == list(claims)
+    for env, figure, _, thesis, optimum, ours_thesis, ours_default in table:
+        sweep = next(s for s in study.sweeps(quick=True) if s.figure == figure)
+        last = max(float(r[sweep.parameter]) for r in rows if r['sweep'] == figure)
+        at = [r for r in rows if r['sweep'] == figure and float(r[sweep.parameter]) == last]
+        assert ours_thesis == summary(r['best_steps'] for r in at if r['preset'] == 'thesis')
+        assert ours_default == summary(r['best_steps'] for r in at if r['preset'] == 'default')
+        assert thesis == f'≈ {claims[figure].thesis_steps:g}' and env == claims[figure].env
+        assert optimum == at[0]['optimum_steps']
+
+
+def test_report_figure_tables_are_computed_from_the_csv(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    report = (quick['out'] / 'report.md').read_text()
+    for number, parameter in (('2.3', 'generations'), ('2.10', 'alpha')):
+        table = markdown_table(report, f'### Fig. {number}:')
+        for value, ours_thesis, ours_default in table:
+            at = [r for r in rows if r['sweep'] == number and float(r[parameter]) == float(value)]
+            assert ours_thesis == summary(r['best_steps'] for r in at if r['preset'] == 'thesis')
+            assert ours_default == summary(r['best_steps'] for r in at if r['preset'] == 'default')
+
+
+def test_report_explanation_quotes_the_csv(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    report = (quick['out'] / 'report.md').read_text()
+    longest = [r for r in rows if r['sweep'] == '2.9' and r['preset'] == 'thesis'
+               and r['generations'] == max((r['generations'] for r in rows if r['sweep'] == '2.9'), key=int)]
+    mean_ant = statistics.mean(float(r['mean_ant_steps']) for r in longest)
+    assert f'{mean_ant:.1f} for Fig. 2.9' in report
+    assert f': {len(rows)} runs ({study.QUICK_RUNS} per setting' in report
+
+
+def test_generation_sweep_runs_share_seeds_so_more_generations_never_end_worse(quick):
+    rows = [r for r in csv_rows(quick['out'] / 'results.csv') if r['sweep'] == '2.8']
+    for preset in ('thesis', 'default'):
+        for run in {r['run'] for r in rows}:
+            mine = sorted((int(r['generations']), int(r['colony_steps'])) for r in rows
+                          if r['preset'] == preset and r['run'] == run)
+            steps = [s for _, s in mine]
+            assert steps == sorted(steps, reverse=True), (preset, run, mine)
+
+
+@pytest.mark.timeout(60)
+def test_parallel_study_gives_the_serial_results(tmp_path):
+    serial = study.run_study(tmp_path / 'one', quick=True, runs=2, jobs=1, only=['2.9'])
+    parallel = study.run_study(tmp_path / 'two', quick=True, runs=2, jobs=2, only=['2.9'])
+    def key(path):
+        return [(r['preset'], r['generations'], r['run'], r['best_steps'], r['best_generation'])
+                for r in csv_rows(path)]
+    assert key(serial['csv']) == key(parallel['csv'])
+    assert len(csv_rows(serial['csv'])) == 2 * 3 * 2
+
+
+@pytest.mark.parametrize('jobs', [1, 2])
+def test_interrupted_run_keeps_the_rows_it_finished(tmp_path, jobs):
+    todo = study.tasks(study.select_sweeps(quick=True, only=['2.2']), ('thesis',), 3)
+
+    def stop_after_four(done, total):
+        if done == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        study.execute(todo, tmp_path / 'results.csv', jobs, stop_after_four)
+    kept = study.read_rows(tmp_path / 'results.csv')
+    assert len(kept) == 4 and all(r['found'] for r in kept)
+
+
+@pytest.mark.timeout(90)
+def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
+    out = tmp_path / 'full'
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, '-m', 'aco_crawl.cli', 'study', '--jobs', '2', '--out', str(out)],
+                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if (out / 'results.csv').exists() and len(csv_rows(out / 'results.csv')) >= 20:
+                break
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGINT)     # what a terminal's Ctrl-C does: the whole group
+        _, stderr = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130
+    assert 'interrupted' in stderr.decode() and 'Traceback' not in stderr.decode()
+    kept = csv_rows(out / 'results.csv')
+    assert len(kept) >= 20 and all(r['best_steps'] for r in kept)
+    assert not (out / 'report.md').exists()
+
+
+def exit_status(argv):
+    """main()'s status, whether it returns it or argparse exits with it."""
+    try:
+        return main(argv)
+    except SystemExit as stop:
+        return stop.code
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--runs', '0'], 'must be a positive integer'),
+    (['--jobs', 'two'], 'invalid int value'),
+    (['--jobs', '-1'], 'must be a positive integer'),
+    (['--preset', 'fast'], 'invalid choice'),
+    (['--only', '2.7'], "no thesis figure '2.7'"),
+    (['--only', ','], 'at least one figure'),
+])
+def test_bad_input_is_one_line_on_stderr_and_exit_2(tmp_path, capsys, argv, message):
+    assert exit_status(['study', '--quick', '--out', str(tmp_path / 'out')] + argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / 'out' / 'results.csv').exists()
+
+
+def test_missing_out_is_bad_input(capsys):
+    assert exit_status(['study', '--quick']) == 2
+    assert '--out' in capsys.readouterr().err
+
+
+def test_out_that_is_a_file_is_bad_input(tmp_path, capsys):
+    target = tmp_path / 'file.txt'
+    target.write_text('x')
+    assert exit_status(['study', '--quick', '--out', str(target)]) == 2
+    err = capsys.readouterr().err
+    assert 'not a folder' in err and len(err.strip().splitlines()) == 1
