@@ -24,11 +24,17 @@ $(STAMP): requirements.txt setup.py setup.cfg
 test: venv
 	$(BIN)/python -m pytest -q test
 
+# The planner on the thesis's 8x8 board and on environment 3, then the iCub
+# crawling for 10 simulated seconds (simulator and cpg_gait nodes over DDS).
 demo: venv
 	$(BIN)/aco-crawl plan config/boards/board8.txt
+	$(BIN)/aco-crawl plan config/boards/env3.txt
+	$(BIN)/aco-crawl crawl --seconds 10
 
 bench: venv
 	$(BIN)/python bench/bench_planner.py
+	$(BIN)/python bench/bench_plan_service.py
+	$(BIN)/python bench/bench_crawl.py
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
