@@ -541,7 +541,7 @@ def write_report(rows: Sequence[dict], out: Path, selected: Sequence[Sweep], inf
              f'process{"es" if info["jobs"] != 1 else ""} '
              f'in {info["wall_s"]:.0f} s wall time. Every number below is computed from the runs (`results.csv` '
              'in the output folder, one row per run); the seeds are fixed (seed = run index), so the command '
-             'reproduces them all except the times.', '',
+             f'reproduces them all except the times. Planner source: {info["revision"]}.', '',
              'Move rules: corner rule `strict`, largest turn 90° (grid.MoveRules defaults). Preset `thesis` '
              'is the colony of thesis §2.1–2.5 (Q = 1 deposit, no dead-end handling, no pheromone bounds, '
              'no shortcuts, no restarts, no path optimisation); the defaults switch these improvements on. '
@@ -641,12 +641,13 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
         thesis_rows = select(gen_rows, preset='thesis')
         j = float(np.median([r['best_steps'] for r in thesis_rows]))
         tau0, rho = thesis_rows[0]['tau0'], thesis_rows[0]['rho']
-        g_star = math.log(tau0 * j) / -math.log(1.0 - rho)
-        text = (f'Learning under the thesis rules is slow: the deposit Q/J with Q = 1 and J ≈ {j:.0f} steps is '
-                f'1/{tau0 * j:.0f} of τ0 = {tau0:g}, so the pheromone only starts to steer the ants once '
-                f'evaporation (ρ = {rho:g}) has brought τ down to the deposit\'s size, after about '
-                f'ln(τ0·J)/−ln(1−ρ) = {g_star:.0f} generations; in the generation sweeps\' longest runs the best '
-                f'path was found in generation {stats(thesis_rows).median_best_generation:.0f} (median)')
+        g_star = math.log(tau0 * rho * j / 2.0) / -math.log(1.0 - rho)
+        text = (f'Learning under the thesis rules is slow: with Q = 1 and J ≈ {j:.0f} steps the two elitist '
+                f'deposits give a path cell at most about 2/(ρ·J) = {2.0 / (rho * j):.2f} of pheromone, beside '
+                f'τ0 = {tau0:g} on every cell, so the pheromone only starts to steer the ants once evaporation '
+                f'(ρ = {rho:g}) has brought the uniform τ down to that size, after about '
+                f'ln(τ0·ρ·J/2)/−ln(1−ρ) = {g_star:.0f} generations; in the generation sweeps\' longest runs '
+                f'the best path was found in generation {stats(thesis_rows).median_best_generation:.0f} (median)')
         if 'default' in presets:
             text += (f' under the thesis rules and in generation '
                      f'{stats(select(gen_rows, preset="default")).median_best_generation:.0f} with the '
@@ -784,6 +785,20 @@ def select_sweeps(quick: bool, only: Optional[Sequence[str]] = None) -> List[Swe
     return [s for s in every if s.figure in wanted]
 
 
+def revision() -> str:
+    """The planner's source revision: git commit, and whether planning/ differs from it."""
+    import subprocess
+    repo = Path(__file__).resolve().parent.parent.parent
+    try:
+        head = subprocess.run(['git', '-C', str(repo), 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(['git', '-C', str(repo), 'status', '--porcelain', '--', 'aco_crawl/planning'],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown (not a git checkout)'
+    return f'commit {head}' + (' with uncommitted changes in aco_crawl/planning' if dirty else '')
+
+
 def run_study(out: Path, quick: bool = False, runs: Optional[int] = None, jobs: int = 1,
               presets: Sequence[str] = PRESET_CHOICES, only: Optional[Sequence[str]] = None,
               progress: Optional[Callable[[int, int], None]] = None, command: str = 'aco-crawl study') -> dict:
@@ -796,7 +811,7 @@ def run_study(out: Path, quick: bool = False, runs: Optional[int] = None, jobs: 
     rows = execute(todo, out / 'results.csv', jobs, progress)
     wall = time.perf_counter() - t0
     info = {'command': command, 'date': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
-            'runs': runs, 'jobs': jobs, 'wall_s': wall}
+            'runs': runs, 'jobs': jobs, 'wall_s': wall, 'revision': revision()}
     figures = write_figures(rows, out, selected)
     report = write_report(rows, out, selected, info)
     return {'runs': len(rows), 'wall_s': wall, 'figures': figures, 'report': report,
