@@ -243,3 +243,11 @@ def test_out_that_is_a_file_is_bad_input(tmp_path, capsys):
     assert exit_status(['study', '--quick', '--out', str(target)]) == 2
     err = capsys.readouterr().err
     assert 'not a folder' in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_variance_note_quotes_the_csv_standard_deviations(quick):
+    rows = [r for r in csv_rows(quick['out'] / 'results.csv') if r['sweep'] == '2.2' and r['preset'] == 'thesis']
+    ants = sorted({int(r['ants']) for r in rows})
+    std = {a: statistics.stdev(float(r['best_steps']) for r in rows if int(r['ants']) == a) for a in ants}
+    report = (quick['out'] / 'report.md').read_text()
+    assert f'({std[ants[0]]:.2f} at {ants[0]} ants, {std[ants[-1]]:.2f} at {ants[-1]} ants)' in report

@@ -686,9 +686,11 @@ def _convergence_note(rows, named, presets) -> List[str]:
         for p in presets:
             series = by_value(rows, sweep, p)
             first = next((x for x, s in series if s.failures == 0 and s.mean <= optimum(sweep.env) + 1), None)
-            reached.append(f'{PRESET_STYLE[p]["label"]} '
-                           + (f'from {_number(first)}' if first is not None
-                              else f'not within {_number(series[-1][0])}'))
+            if first is None:
+                when = f'not within {_number(series[-1][0])}'
+            else:
+                when = ('already at ' if first == series[0][0] else 'from ') + _number(first)
+            reached.append(f'{PRESET_STYLE[p]["label"]} {when}')
         parts.append(f'Fig. {sweep.figure} ({sweep.env}): ' + ', '.join(reached))
     if not parts:
         return []
@@ -736,8 +738,7 @@ def _factor_notes(rows, named, presets) -> List[str]:
         for p in presets:
             a = by_value(rows, named[fa], p)
             b = by_value(rows, named[fb], p)
-            best_a = min(a, key=lambda xs: (xs[1].mean, xs[0]))
-            best_b = min(b, key=lambda xs: (xs[1].mean, xs[0]))
+            best_a, best_b = _best_setting(a), _best_setting(b)
             parts.append(f'{PRESET_STYLE[p]["label"]}: best α = {_number(best_a[0])} ({best_a[1].mean:.1f}), '
                          f'largest α = {_number(a[-1][0])} gives {a[-1][1].mean:.1f}; best β = '
                          f'{_number(best_b[0])} ({best_b[1].mean:.1f}), largest β = {_number(b[-1][0])} gives '
@@ -747,6 +748,11 @@ def _factor_notes(rows, named, presets) -> List[str]:
                         else ', a large β is worse because the Euclidean heuristic leads into blocked areas')
                      + ') — ' + '; '.join(parts) + '.')
     return notes
+
+
+def _best_setting(series: Sequence[Tuple[float, Stats]]) -> Tuple[float, Stats]:
+    """The x with the lowest mean among those where every run found a path (ties: the smaller x)."""
+    return min(series, key=lambda xs: (xs[1].failures > 0, xs[1].mean, xs[0]))
 
 
 def _grid_note(rows, named, presets) -> List[str]:
@@ -759,11 +765,14 @@ def _grid_note(rows, named, presets) -> List[str]:
     for p in presets:
         spreads = []
         for g in (gens[0], gens[-1]):
-            cells = {(a, b): stats(select(rows, sweep='2.14', preset=p, alpha=a, beta=b, generations=g)).mean
+            cells = {(a, b): stats(select(rows, sweep='2.14', preset=p, alpha=a, beta=b, generations=g))
                      for a in values['alpha'] for b in values['beta']}
-            best = min(cells, key=lambda k: (cells[k], k))
+            best = min(cells, key=lambda k: (cells[k].failures > 0, cells[k].mean, k))
+            failed = sum(s.failures for s in cells.values())
+            cells = {k: s.mean for k, s in cells.items()}
             spreads.append(f'after {g} generations the {len(cells)} means span {min(cells.values()):.1f}–'
-                           f'{max(cells.values()):.1f}, best α = {_number(best[0])}, β = {_number(best[1])}')
+                           f'{max(cells.values()):.1f}, best α = {_number(best[0])}, β = {_number(best[1])}'
+                           + (f' ({failed} runs without a path)' if failed else ''))
         parts.append(f'{PRESET_STYLE[p]["label"]}: ' + '; '.join(spreads))
     return ['α × β on env3 (Fig. 2.14; thesis: all combinations end at about the same quality, at different '
             'speeds, α = 2, β = 1 among the fastest) — ' + ' | '.join(parts) + '.']
