@@ -1,7 +1,6 @@
 """The parameter study (thesis §2.6): `aco-crawl study` writes one CSV row per run, the figures and a report
 whose numbers are those of the CSV; bad input exits 2; Ctrl-C keeps the finished runs."""
 import csv
-import math
 import os
 import signal
 import statistics
@@ -204,6 +203,8 @@ def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
             proc.wait()
     assert proc.returncode == 130
     assert 'interrupted' in stderr.decode() and 'Traceback' not in stderr.decode()
+    with pytest.raises(ProcessLookupError):     # no worker outlives the command
+        os.killpg(proc.pid, 0)
     kept = csv_rows(out / 'results.csv')
     assert len(kept) >= 20 and all(r['best_steps'] for r in kept)
     assert not (out / 'report.md').exists()
