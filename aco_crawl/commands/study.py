@@ -15,13 +15,21 @@ import time
 INTERRUPTED = 130
 
 
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:          # not on Linux
+        return os.cpu_count() or 1
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', required=True, metavar='DIR', help='output folder (created if missing)')
     parser.add_argument('--quick', action='store_true',
                         help='a small slice: 3 values per sweep, 3 runs, for tests (well under 2 minutes)')
     parser.add_argument('--runs', type=int, metavar='N',
                         help='runs per setting (default 10 as in the thesis, 3 with --quick)')
-    parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1, metavar='N',
+    parser.add_argument('--jobs', type=int, default=_cores(), metavar='N',
                         help='worker processes (default: the number of cores)')
     parser.add_argument('--preset', choices=('thesis', 'default', 'both'), default='both',
                         help="planner preset: 'thesis' (the thesis's rules), 'default' (improvements on) "
