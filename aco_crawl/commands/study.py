@@ -104,5 +104,5 @@ def run(args) -> int:
         print(f'\ninterrupted: {kept} finished runs kept in {out / "results.csv"}', file=sys.stderr)
         return INTERRUPTED
     print(f'{summary["runs"]} runs in {summary["wall_s"]:.1f} s: {summary["csv"]}, {summary["report"]}, '
-          f'{len(summary["figures"])} figures in {out}')
+          f'{len(summary["figures"])} figure{"s" if len(summary["figures"]) != 1 else ""} in {out}')
     return 0
