@@ -262,7 +262,7 @@ class GaitParams:
     hip_roll_lift: float = 0.0         # extra hip abduction at the middle of a swing (rad)
     heading_gain: float = 1.0          # torso yaw (rad) per rad of heading error when going straight
     heading_max: float = 0.15          # at most this much torso yaw for holding the heading (rad)
-    max_substep: float = 0.002         # integration step (s)
+    max_substep: float = 0.004         # integration step (s)
 
 
 class CrawlGait:

@@ -94,8 +94,13 @@ class Simulator(Node):
         self._sim0 = 0.0
         self.publish_state()
         self.pub_collision_count.publish(UInt32(data=0))
-        self.create_timer(0.0005 if self.rtf == 0.0 else min(0.01, self.steps_per_state * self.time_step
-                                                             / self.rtf / 2), self.tick)
+        # Lockstep at full speed steps from on_command (no polling); the timer only re-sends the
+        # state nobody answered. Otherwise the timer paces the simulation.
+        if self.rtf == 0.0:
+            period = 0.02 if self.lockstep else 0.0005
+        else:
+            period = min(0.01, self.steps_per_state * self.time_step / self.rtf / 2)
+        self.create_timer(period, self.tick)
         self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg), step {self.time_step:.5f} s, '
                                f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}')
 
@@ -147,8 +152,10 @@ class Simulator(Node):
         except ValueError as error:
             self.get_logger().warning(f'ignoring a joint command: {error}')
             return
-        if stamp_seconds(msg.header.stamp) >= self.sim_time - 1e-6:
+        if stamp_seconds(msg.header.stamp) >= self.sim_time - 1e-6 and not self._answered:
             self._answered = True
+            if self.lockstep:
+                self.tick()
 
     def tick(self) -> None:
         if self.lockstep and not self._answered:
