@@ -89,17 +89,43 @@ def test_no_run_beats_the_optimum_and_every_default_run_finds_a_path(quick):
 
 def test_report_counts_the_runs_without_a_path(quick):
     rows = csv_rows(quick['out'] / 'results.csv')
-    failed = sum(r['found'] == 'False' for r in rows if r['preset'] == 'thesis')
-    total = sum(r['preset'] == 'thesis' for r in rows)
+    sweeps = [r for r in rows if r['preset'] == 'thesis' and '+' not in r['sweep']]
+    failed = sum(r['found'] == 'False' for r in sweeps)
+    total = len(sweeps)
     report = (quick['out'] / 'report.md').read_text()
     assert f'{failed} of {total} runs under the thesis rules found no path' in report
 
 
+def switches_on(row):
+    return {name for name in AcoParams.improvement_fields() if row[name] not in ('False', '0')}
+
+
 def test_thesis_preset_rows_carry_the_thesis_switches(quick):
     for row in csv_rows(quick['out'] / 'results.csv'):
-        improved = row['preset'] == 'default'
-        assert row['dead_ends'] == row['max_min'] == row['ant_shortcut'] == str(improved)
-        assert (row['restart_after'] != '0') == improved
+        if '+' in row['sweep']:
+            continue
+        expected = set(AcoParams.improvement_fields()) if row['preset'] == 'default' else set()
+        assert switches_on(row) == expected, row['sweep']
+
+
+def test_ablation_runs_switch_exactly_one_improvement_on_over_the_thesis_rules(quick):
+    rows = [r for r in csv_rows(quick['out'] / 'results.csv') if '+' in r['sweep']]
+    claims = {c.figure for c in study.THESIS_CLAIMS}
+    assert {r['sweep'] for r in rows} == {f'{f}+{n}' for f in claims for n in AcoParams.improvement_fields()}
+    for row in rows:
+        figure, name = row['sweep'].split('+')
+        assert row['preset'] == 'thesis' and switches_on(row) == {name}
+
+
+def test_report_ablation_table_is_computed_from_the_csv(quick):
+    rows = csv_rows(quick['out'] / 'results.csv')
+    table = markdown_table((quick['out'] / 'report.md').read_text(), '## One improvement at a time')
+    names = AcoParams.improvement_fields()
+    assert [row[0].split()[0] for row in table] == [c.figure for c in study.THESIS_CLAIMS]
+    for row in table:
+        figure = row[0].split()[0]
+        for name, cell in zip(names, row[2:-1]):
+            assert cell == summary(r['best_steps'] for r in rows if r['sweep'] == f'{figure}+{name}')
 
 
 def test_each_thesis_figure_has_a_small_png(quick):
@@ -165,7 +191,8 @@ def test_parallel_study_gives_the_serial_results(tmp_path):
         return [(r['preset'], r['generations'], r['run'], r['best_steps'], r['best_generation'])
                 for r in csv_rows(path)]
     assert key(serial['csv']) == key(parallel['csv'])
-    assert len(csv_rows(serial['csv'])) == 2 * 3 * 2
+    improvements = len(AcoParams.improvement_fields())
+    assert len(csv_rows(serial['csv'])) == 2 * 3 * 2 + improvements * 2   # presets × values × runs + ablation
 
 
 @pytest.mark.parametrize('jobs', [1, 2])

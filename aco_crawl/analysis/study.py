@@ -16,6 +16,10 @@ not in the text, so the values below are chosen to span what the text discusses
   Runs go over a process pool; each result is appended to results.csv as it
   arrives, so an interrupted study keeps what it did; the finished file is
   rewritten in a fixed order.
+* Ablation: under preset thesis, the setting of each result the thesis text
+  reports (``THESIS_CLAIMS``) is also run with one improvement at a time
+  switched back on (sweep label ``<figure>+<improvement>``), so the report can
+  say which improvement closes the gap to the optimum.
 * ``write_figures`` / ``write_report``: the figures (matplotlib Agg) and
   report.md, every number computed from the rows.
 
@@ -201,14 +205,44 @@ class Task:
         return AcoParams.from_preset(self.preset, **dict(self.point))
 
 
+ABLATION = '+'          # sweep label of an ablation run: '<figure>+<improvement>'
+
+
+def improvements() -> Tuple[str, ...]:
+    """The planner switches preset thesis turns off (aco.THESIS_OVERRIDES)."""
+    return AcoParams.improvement_fields()
+
+
+def ablation_label(figure: str, improvement: str) -> str:
+    return f'{figure}{ABLATION}{improvement}'
+
+
 def tasks(selected: Sequence[Sweep], presets: Sequence[str], runs: int) -> List[Task]:
-    """Every run of the study, in report order."""
+    """Every run of the study, in report order.
+
+    With preset thesis, the setting of each thesis claim in ``selected`` is also run
+    with one improvement at a time switched back on (sweep '<figure>+<improvement>'),
+    to show which improvement closes the gap.
+    """
     out: List[Task] = []
+
+    def add(label: str, env: str, preset: str, point: dict) -> None:
+        for run in range(runs):
+            out.append(Task(len(out), label, env, preset, tuple(point.items()), run))
+
     for sweep in selected:
         for preset in presets:
             for point in sweep.points():
-                for run in range(runs):
-                    out.append(Task(len(out), sweep.figure, sweep.env, preset, tuple(point.items()), run))
+                add(sweep.figure, sweep.env, preset, point)
+    if 'thesis' in presets:
+        named = {s.figure: s for s in selected}
+        defaults = AcoParams()
+        for claim in THESIS_CLAIMS:
+            if claim.figure in named:
+                last = named[claim.figure].points()[-1]
+                for name in improvements():
+                    add(ablation_label(claim.figure, name), claim.env, 'thesis',
+                        dict(last, **{name: getattr(defaults, name)}))
     return out
 
 
@@ -566,6 +600,8 @@ def write_report(rows: Sequence[dict], out: Path, selected: Sequence[Sweep], inf
     lines += ['', 'Thesis wording: ' + '; '.join(f'Fig. {c.figure}: {c.quote}' for c in claims) + '.', '']
     lines += ['## Where and why the results differ', '']
     lines += [f'- {text}' for text in explain(rows, selected, presets)]
+    if 'thesis' in presets and claims:
+        lines += [''] + _ablation_table(rows, named, claims, presets)[:-1]
     lines += ['', '## Figures', '']
     for figure in FIGURES:
         sweep = named.get(figure.sweep)
@@ -669,7 +705,8 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
                      'bounds make the pheromone matter from the first generation without freezing it, and '
                      'the per-ant shortcut removes detours before they are reinforced.')
     notes += _convergence_note(rows, named, presets)
-    notes += _failure_note(rows, presets)
+    notes += _failure_note(rows, named, presets)
+    notes += _ablation_note(rows, named, claims)
     notes += _variance_note(rows, named, presets)
     notes += _factor_notes(rows, named, presets)
     notes += _grid_note(rows, named, presets)
@@ -697,10 +734,10 @@ def _convergence_note(rows, named, presets) -> List[str]:
     return ['Generations until the mean best is within one step of the optimum — ' + '; '.join(parts) + '.']
 
 
-def _failure_note(rows, presets) -> List[str]:
+def _failure_note(rows, named, presets) -> List[str]:
     notes = []
     for p in presets:
-        mine = select(rows, preset=p)
+        mine = [r for r in select(rows, preset=p) if r['sweep'] in named]
         failed = [r for r in mine if not r['found']]
         text = f'{len(failed)} of {len(mine)} runs under the {"thesis rules" if p == "thesis" else "defaults"} ' \
                'found no path'
@@ -713,6 +750,52 @@ def _failure_note(rows, presets) -> List[str]:
                         'generations can all die'
         notes.append(text + '.')
     return notes
+
+
+def _ablation_cells(rows, claim: Claim) -> List[Tuple[str, Stats]]:
+    """(improvement, Stats) of the claim's setting under the thesis rules with that improvement on."""
+    out = []
+    for name in improvements():
+        mine = select(rows, sweep=ablation_label(claim.figure, name))
+        if mine:
+            out.append((name, stats(mine)))
+    return out
+
+
+def _ablation_note(rows, named, claims) -> List[str]:
+    parts = []
+    for c in claims:
+        cells = _ablation_cells(rows, c)
+        if not cells:
+            continue
+        thesis = _last_point(rows, named[c.figure], 'thesis')[1]
+        name, best = min(cells, key=lambda ns: (ns[1].failures > 0, ns[1].mean, ns[0]))
+        if best.mean < thesis.mean:
+            parts.append(f'Fig. {c.figure}: {name} ({thesis.mean:.1f} → {best.mean:.1f})')
+        else:
+            parts.append(f'Fig. {c.figure}: none ({thesis.mean:.1f} already)')
+    if not parts:
+        return []
+    return ['Switched on alone over the thesis rules (table below), the improvement that shortens the path '
+            'most is ' + '; '.join(parts) + '.']
+
+
+def _ablation_table(rows, named, claims, presets) -> List[str]:
+    names = improvements()
+    lines = ['## One improvement at a time', '',
+             'The thesis rules with a single improvement switched back on, at the settings of the table above '
+             '(mean ± std (best) of the runs\' steps); the last column has them all (the defaults).', '',
+             '| Figure | thesis rules | ' + ' | '.join(f'+ {n}' for n in names) + ' | all (defaults) |',
+             '| --- | --- | ' + ' | '.join('---' for _ in names) + ' | --- |']
+    for c in claims:
+        cells = dict(_ablation_cells(rows, c))
+        if not cells:
+            continue
+        ends = [_last_point(rows, named[c.figure], p)[1].text() if p in presets else 'not run'
+                for p in PRESET_CHOICES]
+        lines.append(f'| {c.figure} ({c.env}) | {ends[0]} | ' + ' | '.join(cells[n].text() for n in names)
+                     + f' | {ends[1]} |')
+    return lines + ['']
 
 
 def _variance_note(rows, named, presets) -> List[str]:

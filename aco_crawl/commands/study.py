@@ -2,7 +2,8 @@
 
 Every sweep of thesis §2.6 (ants, generations, α, β on env1–3 and the α×β grid
 on env3), 10 runs per setting, under preset thesis, the improved defaults, or
-both, over --jobs processes. Progress goes to stderr. Ctrl-C stops the workers;
+both, over --jobs processes; with preset thesis also each reported setting with
+one improvement at a time switched on. Progress goes to stderr. Ctrl-C stops the workers;
 the runs finished so far stay in DIR/results.csv. --quick runs a small slice
 (fewer values, 3 runs) in well under two minutes.
 Exit status: 0 done, 2 bad input, 130 interrupted.
