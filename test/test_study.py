@@ -174,8 +174,10 @@ def test_report_explanation_quotes_the_csv(quick):
 
 
 def test_generation_sweep_runs_share_seeds_so_more_generations_never_end_worse(quick):
+    # under the thesis rules nothing depends on the generation count (no restarts), so
+    # with shared seeds a longer run continues the shorter one
     rows = [r for r in csv_rows(quick['out'] / 'results.csv') if r['sweep'] == '2.8']
-    for preset in ('thesis', 'default'):
+    for preset in ('thesis',):
         for run in {r['run'] for r in rows}:
             mine = sorted((int(r['generations']), int(r['colony_steps'])) for r in rows
                           if r['preset'] == preset and r['run'] == run)

@@ -11,8 +11,9 @@ not in the text, so the values below are chosen to span what the text discusses
   standard deviation of Fig. 2.2's runs, so it shares that sweep).
 * ``run_study``: every (sweep point, preset, run) is one ``planning.aco.plan``
   call with seed = run index (the same seeds at every setting: common random
-  numbers, so a difference between two settings is not seed noise, and a run of
-  G generations is the first G generations of the same seed's longer run).
+  numbers, so a difference between two settings is not seed noise; under preset
+  thesis a run of G generations is the first G generations of the same seed's
+  longer run).
   Runs go over a process pool; each result is appended to results.csv as it
   arrives, so an interrupted study keeps what it did; the finished file is
   rewritten in a fixed order.
