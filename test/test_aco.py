@@ -111,18 +111,35 @@ def test_connectivity_check_agrees_with_the_exact_planner(max_turn):
         free = [(x, y) for y in range(8) for x in range(8) if grid.is_free((x, y))]
         start, goal = free[0], free[-1]
         for heading in (None, 180.0):
-            nbr = aco.neighbour_table(grid, rules)
-            got = aco._reachable(nbr, aco.turn_table(rules, heading), start[1] * 8 + start[0],
-                                 goal[1] * 8 + goal[0])
+            turn_ok = aco.turn_table(rules, heading)
+            live = aco._live_moves(aco.neighbour_table(grid, rules), turn_ok, goal[1] * 8 + goal[0])
+            got = bool(live[start[1] * 8 + start[0]] & aco.turn_masks(turn_ok)[aco.START_HEADING])
             assert got == exact.reachable(grid, start, goal, rules, heading), (seed, heading)
 
 
 def test_heuristic_is_inverse_euclidean_distance_to_the_goal():
     grid = Grid(np.zeros((4, 5), bool))
-    eta = aco.heuristic(grid, (4, 0), beta=1.0)
-    assert eta[0 * 5 + 0] == pytest.approx(1 / 4)
-    assert eta[3 * 5 + 1] == pytest.approx(1 / math.hypot(3, 3))
-    assert aco.heuristic(grid, (4, 0), beta=2.0)[0] == pytest.approx(1 / 16)
+    steps = aco.plain_moves(aco.neighbour_table(grid, MoveRules()))
+    eta = aco.heuristic_table(grid, (4, 0), 1.0, steps, progress=False)
+    # from (0, 0) east to (1, 0): h = 3; north-east to (1, 1): h = sqrt(10); west: no move
+    assert eta[0, 0] == pytest.approx(1 / 3) and eta[0, 1] == pytest.approx(1 / math.sqrt(10))
+    assert eta[0, 4] == 0.0
+    assert aco.heuristic_table(grid, (4, 0), 2.0, steps, False)[0, 0] == pytest.approx(1 / 9)
+
+
+def test_progress_heuristic_measures_the_distance_from_the_ant():
+    grid = Grid(np.zeros((4, 5), bool))
+    steps = aco.plain_moves(aco.neighbour_table(grid, MoveRules()))
+    eta = aco.heuristic_table(grid, (4, 0), 1.0, steps, progress=True)
+    offset = aco.PROGRESS_OFFSET
+    assert eta[0, 0] == pytest.approx(1 / (offset + 3 - 4))                     # one step closer
+    assert eta[0, 2] == pytest.approx(1 / (offset + math.hypot(4, 1) - 4))     # sideways
+    # 199 cells from the goal, a step towards it still weighs 3x a step sideways; 1/h: 1.005x
+    far = Grid(np.zeros((3, 200), bool))
+    far_steps = aco.plain_moves(aco.neighbour_table(far, MoveRules()))
+    progress = aco.heuristic_table(far, (199, 0), 1.0, far_steps, True)
+    thesis = aco.heuristic_table(far, (199, 0), 1.0, far_steps, False)
+    assert progress[0, 0] / progress[0, 2] > 2.9 and thesis[0, 0] / thesis[0, 2] < 1.01
 
 
 # -- the thesis's rules ----------------------------------------------------------
@@ -147,9 +164,10 @@ def test_thesis_ants_die_in_a_dead_end_and_ours_back_out():
 
 
 def _one_generation(params, grid, start, goal, seed=0):
-    tables = {'nbr': aco.neighbour_table(grid, MoveRules()), 'turn_ok': aco.turn_table(MoveRules(), None),
-              'enterable': np.ones(grid.width * grid.height, bool),
-              'eta_beta': aco.heuristic(grid, goal, params.beta),
+    steps = aco.plain_moves(aco.neighbour_table(grid, MoveRules()))
+    tables = {'moves': steps, 'steps': steps,
+              'turns': aco.turn_masks(aco.turn_table(MoveRules(), None)), 'offset': aco.offsets(grid.width),
+              'eta_beta': aco.heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
               'start': start[1] * grid.width + start[0], 'goal': goal[1] * grid.width + goal[0]}
     run = aco._Execution(tables, params, seed, 0)
     run.run(1)
@@ -190,6 +208,8 @@ def test_stagnation_restart_resets_the_pheromone():
     grid = Grid(np.zeros((4, 4), bool))
     result = plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=3))
     assert result.found and result.restarts >= 5
+    # no restart when fewer than restart_after generations would remain after it
+    assert plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=16)).restarts == 0
     assert plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=0)).restarts == 0
 
 

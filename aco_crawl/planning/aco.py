@@ -21,8 +21,14 @@ Method (thesis §2.1–2.5; the symbols are the thesis's):
 Improvements, on by default on top of the thesis's values; preset ``thesis``
 switches every one of them off (and the output optimisations of §4.1):
 
-* ``dead_ends``: cells that cannot reach the goal are never entered, and an ant
-  that runs into a dead end backs out of it (the cell stays taboo for that ant)
+* ``progress_heuristic``: η_i = 1/(1.5 + h_i − h_c) with h_c the distance of the
+  ant's own cell: the same Euclidean distance, taken relative to the ant, so it
+  guides as firmly 100 cells from the goal as next to it (1/h_i differs by under
+  1 % between neighbours there). Halves the gap to the optimum on 128x128 maps.
+* ``dead_ends``: no ant makes a move after which the goal cannot be reached
+  (an exact reverse search over (cell, heading) states, so with a heading limit a
+  corridor the robot could not turn round in is never entered), and an ant that
+  traps itself in its own trail backs out (the cell stays taboo for that ant)
   instead of dying.
 * ``normalised_deposit``: Q = ρ·τ0·J_best, so the best ant's deposit balances the
   evaporation at τ0 (with the thesis's Q = 1 a deposit of ~1/30 beside τ0 = 10
@@ -33,7 +39,8 @@ switches every one of them off (and the output optimisations of §4.1):
   adjacent to an earlier one is jumped to, where the move rules allow) before
   it is scored and deposits — a cheap local search.
 * ``restart_after``: pheromone reset to τ0 after that many generations without
-  improvement (stagnation restart; the best path is kept).
+  improvement (stagnation restart; the best path is kept), provided at least as
+  many generations remain for the colony to converge again.
 * ``optimise_path``: the returned path gets the thesis Fig. 4.4 optimisations and
   the same shortening (smoothing.optimise), each applied only where it stays legal.
 
@@ -74,6 +81,11 @@ def _compiled(function):
     return _njit(cache=True, nogil=True)(function) if USE_NUMBA else function
 
 
+def _inlined(function):
+    """A kernel helper, inlined into its caller by numba (saves the per-call array reference counting)."""
+    return _njit(cache=True, nogil=True, inline='always')(function) if USE_NUMBA else function
+
+
 # ---------------------------------------------------------------------------
 # Parameters
 # ---------------------------------------------------------------------------
@@ -104,6 +116,9 @@ class AcoParams:
     preset: str = field(default='default', metadata=_meta(
         "'default' (improvements on) or 'thesis' (every improvement off); see AcoParams.from_preset"))
     # -- improvements over the thesis (all off in preset 'thesis') -------------
+    progress_heuristic: bool = field(default=True, metadata=_meta(
+        'improvement: η = 1/(1.5 + h_next - h_here), the distance to the goal relative to the ant, '
+        'instead of 1/h_next, whose pull fades far from the goal'))
     dead_ends: bool = field(default=True, metadata=_meta(
         'improvement: never enter cells that cannot reach the goal; ants back out of dead ends'))
     normalised_deposit: bool = field(default=True, metadata=_meta(
@@ -114,8 +129,9 @@ class AcoParams:
         'τ_min as a fraction of τ_max when max_min is on', 0.0, 1.0))
     ant_shortcut: bool = field(default=True, metadata=_meta(
         'improvement: shorten every arriving ant path (jump to later adjacent path cells) before scoring'))
-    restart_after: int = field(default=25, metadata=_meta(
-        'improvement: reset the pheromone after this many generations without improvement (0 = never)', 0, None))
+    restart_after: int = field(default=50, metadata=_meta(
+        'improvement: reset the pheromone after this many generations without improvement, if as many '
+        'remain (0 = never)', 0, None))
     optimise_path: bool = field(default=True, metadata=_meta(
         'apply the thesis Fig. 4.4 optimisations and shortening to the returned path'))
 
@@ -175,6 +191,7 @@ class AcoParams:
 
 # Preset 'thesis': the colony of thesis chapter 2 exactly as §2.1-2.5 describe it.
 THESIS_OVERRIDES = {
+    'progress_heuristic': False,
     'dead_ends': False,
     'normalised_deposit': False,
     'max_min': False,
@@ -238,7 +255,7 @@ class PlanResult:
 _M1, _M2 = 4294967087, 4294944443
 
 
-@_compiled
+@_inlined
 def _uniform(s):
     """Next uniform in (0, 1) from the state s (int64[6]), advanced in place."""
     p1 = (1403580 * s[1] - 810728 * s[0]) % 4294967087
@@ -270,106 +287,124 @@ def _rng_state(seed: int, execution: int) -> np.ndarray:
 # h (h = 8: the start, whose heading comes from the request).
 # ---------------------------------------------------------------------------
 START_HEADING = 8
-SQRT2 = math.sqrt(2.0)
+# Offset of the progress heuristic: above sqrt 2 (the largest step towards the goal)
+# so η stays positive; 1.5 was best of 1.45/1.5/1.75/2 on 128x128 maps, 25 % obstacles
+# (bench/bench_planner.py), with no loss on the 18x18 maps.
+PROGRESS_OFFSET = 1.5
 
 
 @_compiled
-def _goal_connected(nbr, goal):
-    """Cells from which the goal can be reached, heading ignored (moves are reversible)."""
+def _live_moves(nbr, turn_ok, goal):
+    """Bit k of moves[c]: the move from c in direction k is allowed and the goal can still be
+    reached after it (arriving with heading k; the no-revisit rule ignored, so this never
+    removes a move of a real path). A reverse search over (cell, heading) states."""
     n = nbr.shape[0]
-    seen = np.zeros(n, dtype=np.bool_)
-    queue = np.empty(n, dtype=np.int64)
-    seen[goal] = True
-    queue[0] = goal
-    head, tail = 0, 1
+    live = np.zeros((n, 8), dtype=np.bool_)
+    queue = np.empty(n * 8, dtype=np.int64)
+    for k in range(8):
+        live[goal, k] = True
+        queue[k] = goal * 8 + k
+    head, tail = 0, 8
     while head < tail:
-        c = queue[head]
+        m = queue[head] // 8
+        k = queue[head] % 8
         head += 1
-        for k in range(8):
-            m = nbr[c, k]
-            if m >= 0 and not seen[m]:
-                seen[m] = True
-                queue[tail] = m
+        c = nbr[m, (k + 4) % 8]        # moves are reversible: the cell that reaches m in direction k
+        if c < 0:
+            continue
+        for h in range(8):
+            if turn_ok[h, k] and not live[c, h]:
+                live[c, h] = True
+                queue[tail] = c * 8 + h
                 tail += 1
-    return seen
-
-
-@_compiled
-def _reachable(nbr, turn_ok, start, goal):
-    """Exact connectivity over (cell, heading) states: can the goal be reached under the rules?"""
-    n = nbr.shape[0]
-    seen = np.zeros((n, 9), dtype=np.bool_)
-    queue = np.empty(n * 9, dtype=np.int64)
-    if start == goal:
-        return True
-    seen[start, 8] = True
-    queue[0] = start * 9 + 8
-    head, tail = 0, 1
-    while head < tail:
-        c = queue[head] // 9
-        h = queue[head] % 9
-        head += 1
+    moves = np.zeros(n, dtype=np.int64)
+    for c in range(n):
         for k in range(8):
             m = nbr[c, k]
-            if m < 0 or not turn_ok[h, k] or seen[m, k]:
-                continue
-            if m == goal:
-                return True
-            seen[m, k] = True
-            queue[tail] = m * 9 + k
-            tail += 1
-    return False
+            if m >= 0 and live[m, k]:
+                moves[c] |= 1 << k
+    return moves
 
 
-@_compiled
-def _walk(nbr, turn_ok, enterable, weights, start, goal, q0, backtrack, rng,
-          visited, stamp, path, heading):
-    """One ant from start (eq. 2.1 at each step); returns the path's cell count, 0 if it failed.
+def plain_moves(nbr: np.ndarray) -> np.ndarray:
+    """Bit k of moves[c]: the move from c in direction k is allowed (dead ends included)."""
+    return ((nbr >= 0) * (1 << np.arange(8, dtype=np.int64))).sum(axis=1).astype(np.int64)
 
-    path[i] is the i-th cell, heading[i] the direction of the move into it (8 for
-    the start). visited[c] == stamp marks the cells this ant has been on.
+
+def turn_masks(turn_ok: np.ndarray) -> np.ndarray:
+    """Bit k of turns[h]: direction k may follow heading h (h = 8: the start)."""
+    return (turn_ok * (1 << np.arange(8, dtype=np.int64))).sum(axis=1).astype(np.int64)
+
+
+def offsets(width: int) -> np.ndarray:
+    """Flat index step of each direction."""
+    return np.array([dx + dy * width for dx, dy in DIRECTIONS], dtype=np.int64)
+
+
+@_inlined
+def _walk(moves, steps, turns, offset, weights, eta, start, goal, q0, backtrack, rng,
+          visited, stamp, path, heading, cand, cand_w):
+    """One ant from start (eq. 2.1 at each step).
+
+    Returns (cells, loops): the path's cell count (0 if the ant failed), and whether
+    a path cell is a neighbour of an earlier one other than its predecessor (only
+    then can ``_shortcut`` shorten the path). path[i] is the i-th cell, heading[i]
+    the direction of the move into it (8 for the start); visited[c] == stamp marks
+    the cells this ant has been on.
     """
-    cand = np.empty(8, dtype=np.int64)
-    cand_w = np.empty(8, dtype=np.float64)
     path[0] = start
     heading[0] = START_HEADING
     visited[start] = stamp
     size = 1
+    loops = False
     while True:
         c = path[size - 1]
+        previous = path[size - 2] if size > 1 else -1
         if c == goal:
-            return size
-        h = heading[size - 1]
+            near = steps[c]
+            for k in range(8):
+                if (near >> k) & 1:
+                    m = c + offset[k]
+                    if visited[m] == stamp and m != previous:
+                        loops = True
+            return size, loops
+        near = steps[c]
+        allowed = moves[c] & turns[heading[size - 1]]
         count = 0
         chosen = -1
+        best = 0
+        total = 0.0
         for k in range(8):
-            m = nbr[c, k]
-            if m < 0 or not turn_ok[h, k] or not enterable[m] or visited[m] == stamp:
+            if not (near >> k) & 1:
+                continue
+            m = c + offset[k]
+            if visited[m] == stamp:
+                if m != previous:
+                    loops = True
+                continue
+            if not (allowed >> k) & 1:
                 continue
             if m == goal:                      # η = 1/0: the goal wins every draw
                 chosen = k
-                break
+                continue
+            w = weights[m] * eta[c, k]
             cand[count] = k
-            cand_w[count] = weights[m]
+            cand_w[count] = w
+            total += w
+            if w > cand_w[best]:
+                best = count
             count += 1
         if chosen < 0:
             if count == 0:
                 if backtrack and size > 1:     # dead end: back out, the cell stays taboo
                     size -= 1
                     continue
-                return 0
+                return 0, False
             q = _uniform(rng)
             if q < q0:                         # exploitation: argmax τ^α η^β
-                best = 0
-                for i in range(1, count):
-                    if cand_w[i] > cand_w[best]:
-                        best = i
                 chosen = cand[best]
             else:                              # biased exploration: P(S_i) of eq. (2.1)
-                total = 0.0
-                for i in range(count):
-                    total += cand_w[i]
-                r = _uniform(rng)
+                r = (q - q0) / (1.0 - q0)      # q given q >= q0 is uniform again
                 if total > 0.0:
                     target = r * total
                     pick = count - 1
@@ -382,17 +417,19 @@ def _walk(nbr, turn_ok, enterable, weights, start, goal, q0, backtrack, rng,
                 else:                          # all weights underflowed: uniform
                     pick = min(int(r * count), count - 1)
                 chosen = cand[pick]
-        m = nbr[c, chosen]
+        m = c + offset[chosen]
         path[size] = m
         heading[size] = chosen
         visited[m] = stamp
         size += 1
 
 
-@_compiled
-def _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp):
+@_inlined
+def _shortcut(moves, turns, offset, path, heading, size, where, mark, stamp):
     """Shorten a path in place: from each cell jump to the latest adjacent path cell
     the move rules allow (the turn into it and the turn out of it); returns the new size."""
+    if size <= 2:
+        return size
     for i in range(size):
         where[path[i]] = i
         mark[path[i]] = stamp
@@ -408,14 +445,17 @@ def _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp):
             return out
         best_j = i + 1
         best_k = heading[i + 1]
+        allowed = moves[c] & turns[h]
         for k in range(8):
-            m = nbr[c, k]
-            if m < 0 or mark[m] != stamp:
+            if not (allowed >> k) & 1:
+                continue
+            m = c + offset[k]
+            if mark[m] != stamp:
                 continue
             j = where[m]
-            if j <= best_j or not turn_ok[h, k]:
+            if j <= best_j or j >= size:
                 continue
-            if j < size - 1 and not turn_ok[k, heading[j + 1]]:
+            if j < size - 1 and not (turns[k] >> heading[j + 1]) & 1:
                 continue
             best_j = j
             best_k = k
@@ -423,7 +463,7 @@ def _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp):
         i = best_j
 
 
-@_compiled
+@_inlined
 def _score(heading, size, steps_objective):
     """(objective, tie-break) of a path: (steps, length) or (length, steps)."""
     diagonals = 0
@@ -438,7 +478,7 @@ def _score(heading, size, steps_objective):
 
 
 @_compiled
-def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
+def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_beta, start, goal,
             ants, alpha, q0, rho, tau0, backtrack, shortcut, max_min, tau_min_ratio,
             normalised, restart_after, steps_objective,
             tau, rng, visited, where, mark, ints, floats,
@@ -451,6 +491,8 @@ def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
     """
     n = tau.shape[0]
     weights = np.empty(n, dtype=np.float64)
+    cand = np.empty(8, dtype=np.int64)
+    cand_w = np.empty(8, dtype=np.float64)
     for g in range(first_gen, last_gen):
         # τ^α η^β once per generation
         for c in range(n):
@@ -460,7 +502,7 @@ def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
                 t = tau[c] * tau[c]
             else:
                 t = tau[c] ** alpha
-            weights[c] = t * eta_beta[c]
+            weights[c] = t
         gen_size = 0
         gen_obj = np.inf
         gen_tie = np.inf
@@ -469,12 +511,12 @@ def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
         for _ in range(ants):
             ints[0] += 1
             stamp = ints[0]
-            size = _walk(nbr, turn_ok, enterable, weights, start, goal, q0, backtrack, rng,
-                         visited, stamp, path, heading)
+            size, loops = _walk(moves, steps, turns, offset, weights, eta_beta, start, goal, q0, backtrack, rng,
+                                visited, stamp, path, heading, cand, cand_w)
             if size == 0:
                 continue
-            if shortcut:
-                size = _shortcut(nbr, turn_ok, path, heading, size, where, mark, stamp)
+            if shortcut and loops:
+                size = _shortcut(moves, turns, offset, path, heading, size, where, mark, stamp)
             obj, tie = _score(heading, size, steps_objective)
             arrived += 1
             total += obj
@@ -528,8 +570,8 @@ def _colony(first_gen, last_gen, nbr, turn_ok, enterable, eta_beta, start, goal,
                         tau[c] = tau_max
                     elif tau[c] < tau_min:
                         tau[c] = tau_min
-        # stagnation restart (§2.5)
-        if restart_after > 0 and ints[3] >= restart_after:
+        # stagnation restart (§2.5), when enough generations remain to converge again
+        if restart_after > 0 and ints[3] >= restart_after and generations - 1 - g >= restart_after:
             for c in range(n):
                 tau[c] = tau0
             ints[2] = 0
@@ -575,15 +617,23 @@ def turn_table(rules: MoveRules, start_heading_deg: Optional[float]) -> np.ndarr
     return table
 
 
-def heuristic(grid: Grid, goal: Cell, beta: float) -> np.ndarray:
-    """η^β per flat cell, η = 1/h with h the Euclidean distance to the goal, eq. (2.2).
+def heuristic_table(grid: Grid, goal: Cell, beta: float, steps: np.ndarray, progress: bool) -> np.ndarray:
+    """eta[c, k] = η^β of the move from c in direction k (0 where there is no move).
 
-    The goal itself (h = 0) gets 0 here; the ant walk takes it whenever it is a neighbour.
+    Thesis, eq. (2.2): η = 1/h_i, h_i the Euclidean distance from the cell entered to
+    the goal. ``progress``: η = 1/(PROGRESS_OFFSET + h_i - h_c), the same distance
+    taken relative to the ant's cell c, so the pull towards the goal does not fade
+    far from it. The goal itself is not weighed: the walk takes it when it can.
     """
+    n = grid.width * grid.height
     ys, xs = np.mgrid[0:grid.height, 0:grid.width]
     h = np.hypot(xs - goal[0], ys - goal[1]).ravel()
-    eta = np.divide(1.0, h, out=np.zeros_like(h), where=h > 0)
-    return eta ** beta
+    has_move = ((steps[:, None] >> np.arange(8)) & 1) > 0
+    target = np.where(has_move, np.arange(n)[:, None] + offsets(grid.width)[None, :], 0)
+    denominator = (PROGRESS_OFFSET + h[target] - h[:, None]) if progress else h[target]
+    ok = has_move & (denominator > 0)
+    eta = np.divide(1.0, denominator, out=np.zeros((n, 8)), where=ok)
+    return np.ascontiguousarray(eta ** beta * ok)
 
 
 # ---------------------------------------------------------------------------
@@ -623,7 +673,7 @@ class _Execution:
     def __init__(self, tables, params: AcoParams, seed: int, index: int):
         self.tables = tables
         self.params = params
-        n = tables['nbr'].shape[0]
+        n = tables['moves'].shape[0]
         self.tau = np.full(n, params.tau0, dtype=np.float64)
         self.rng = _rng_state(seed, index)
         self.visited = np.zeros(n, dtype=np.int64)
@@ -643,7 +693,7 @@ class _Execution:
     def run(self, generations: int) -> None:
         p, t = self.params, self.tables
         last = min(self.done + generations, p.generations)
-        _colony(self.done, last, t['nbr'], t['turn_ok'], t['enterable'], t['eta_beta'],
+        _colony(self.done, last, p.generations, t['moves'], t['steps'], t['turns'], t['offset'], t['eta_beta'],
                 t['start'], t['goal'], p.ants, float(p.alpha), float(p.q0), float(p.rho),
                 float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
                 p.normalised_deposit, p.restart_after, p.objective == 'steps',
@@ -689,13 +739,16 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
     nbr = neighbour_table(grid, rules)
     turn_ok = turn_table(rules, start_heading_deg)
     s, g = start[1] * width + start[0], goal[1] * width + goal[0]
-    if not _reachable(nbr, turn_ok, s, g):
+    live = _live_moves(nbr, turn_ok, g)
+    turns = turn_masks(turn_ok)
+    if not live[s] & turns[START_HEADING]:
         return _failure('no_valid_path', f'no path from {start} to {goal} under the move rules '
                         f'(corner rule {rules.corner_rule}, max turn {rules.max_turn_deg:g} deg)',
                         t0, params, seed)
-    enterable = _goal_connected(nbr, g) if params.dead_ends else np.ones(nbr.shape[0], np.bool_)
-    tables = {'nbr': nbr, 'turn_ok': turn_ok, 'enterable': enterable,
-              'eta_beta': heuristic(grid, goal, params.beta), 'start': s, 'goal': g}
+    steps = plain_moves(nbr)
+    tables = {'moves': live if params.dead_ends else steps, 'steps': steps, 'turns': turns,
+              'offset': offsets(width), 'eta_beta': heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
+              'start': s, 'goal': g}
 
     deadline = t0 + params.time_limit_s if params.time_limit_s > 0 else math.inf
     chunk = 1 if (progress is not None or math.isfinite(deadline)) else params.generations
