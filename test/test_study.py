@@ -110,22 +110,40 @@ def test_thesis_preset_rows_carry_the_thesis_switches(quick):
 
 def test_ablation_runs_switch_exactly_one_improvement_on_over_the_thesis_rules(quick):
     rows = [r for r in csv_rows(quick['out'] / 'results.csv') if '+' in r['sweep']]
-    claims = {c.figure for c in study.THESIS_CLAIMS}
-    assert {r['sweep'] for r in rows} == {f'{f}+{n}' for f in claims for n in AcoParams.improvement_fields()}
+    variants = study.ablation_variants()
+    early = f'@{study.EARLY_GENERATIONS}'
+    assert {r['sweep'] for r in rows} == {f'{c.figure}{cut}+{v}' for c in study.THESIS_CLAIMS
+                                          for cut in ('', early) for v in variants}
     for row in rows:
-        figure, name = row['sweep'].split('+')
-        assert row['preset'] == 'thesis' and switches_on(row) == {name}
+        figure, variant = row['sweep'].split('+')
+        if variant == 'all':
+            assert row['preset'] == 'default' and switches_on(row) == set(AcoParams.improvement_fields())
+        else:
+            assert row['preset'] == 'thesis'
+            assert switches_on(row) == (set() if variant == 'none' else {variant})
+        if figure.endswith(early):
+            assert int(row['generations']) == study.EARLY_GENERATIONS
 
 
-def test_report_ablation_table_is_computed_from_the_csv(quick):
+def test_report_ablation_tables_are_computed_from_the_csv(quick):
     rows = csv_rows(quick['out'] / 'results.csv')
-    table = markdown_table((quick['out'] / 'report.md').read_text(), '## One improvement at a time')
-    names = AcoParams.improvement_fields()
-    assert [row[0].split()[0] for row in table] == [c.figure for c in study.THESIS_CLAIMS]
-    for row in table:
-        figure = row[0].split()[0]
-        for name, cell in zip(names, row[2:-1]):
-            assert cell == summary(r['best_steps'] for r in rows if r['sweep'] == f'{figure}+{name}')
+    report = (quick['out'] / 'report.md').read_text()
+    for heading, cut in (('### At the reported settings', ''),
+                         (f'### Cut to {study.EARLY_GENERATIONS} generations', f'@{study.EARLY_GENERATIONS}')):
+        table = markdown_table(report, heading)
+        assert [row[0].split()[0] for row in table] == [c.figure for c in study.THESIS_CLAIMS]
+        for row in table:
+            figure = row[0].split()[0]
+            for variant, cell in zip(study.ablation_variants(), row[1:]):
+                at = [r['best_steps'] for r in rows if r['sweep'] == f'{figure}{cut}+{variant}']
+                assert cell == summary(at), (figure, variant)
+
+
+def test_thesis_only_study_runs_no_default_preset(tmp_path):
+    study.run_study(tmp_path, quick=True, runs=2, jobs=1, presets=('thesis',), only=['2.9'])
+    rows = csv_rows(tmp_path / 'results.csv')
+    assert {r['preset'] for r in rows} == {'thesis'}
+    assert 'not run' in (tmp_path / 'report.md').read_text()
 
 
 def test_each_thesis_figure_has_a_small_png(quick):
@@ -193,8 +211,9 @@ def test_parallel_study_gives_the_serial_results(tmp_path):
         return [(r['preset'], r['generations'], r['run'], r['best_steps'], r['best_generation'])
                 for r in csv_rows(path)]
     assert key(serial['csv']) == key(parallel['csv'])
-    improvements = len(AcoParams.improvement_fields())
-    assert len(csv_rows(serial['csv'])) == 2 * 3 * 2 + improvements * 2   # presets × values × runs + ablation
+    variants = len(study.ablation_variants())
+    # presets × values × runs, then the ablation: variants × (reported setting, early cut) × runs
+    assert len(csv_rows(serial['csv'])) == 2 * 3 * 2 + variants * 2 * 2
 
 
 @pytest.mark.parametrize('jobs', [1, 2])

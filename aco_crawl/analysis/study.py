@@ -206,7 +206,10 @@ class Task:
         return AcoParams.from_preset(self.preset, **dict(self.point))
 
 
-ABLATION = '+'          # sweep label of an ablation run: '<figure>+<improvement>'
+# Ablation: the thesis rules with one improvement switched back on, at each reported setting
+# and at the same setting cut to EARLY_GENERATIONS generations (how fast, not only how far).
+NONE, ALL = 'none', 'all'           # variants: the thesis rules as they are / every improvement (defaults)
+EARLY_GENERATIONS = 20
 
 
 def improvements() -> Tuple[str, ...]:
@@ -214,16 +217,26 @@ def improvements() -> Tuple[str, ...]:
     return AcoParams.improvement_fields()
 
 
-def ablation_label(figure: str, improvement: str) -> str:
-    return f'{figure}{ABLATION}{improvement}'
+def ablation_variants() -> Tuple[str, ...]:
+    return (NONE,) + improvements() + (ALL,)
+
+
+def ablation_label(figure: str, variant: str, early: bool = False) -> str:
+    """The sweep label of an ablation run: '<figure>+<variant>', '<figure>@<generations>+<variant>'."""
+    return f'{figure}{f"@{EARLY_GENERATIONS}" if early else ""}+{variant}'
+
+
+def ablation_budgets(point: dict) -> Tuple[bool, ...]:
+    """(False,) or (False, True): the reported setting, and its early cut if it runs longer."""
+    return (False, True) if point['generations'] > EARLY_GENERATIONS else (False,)
 
 
 def tasks(selected: Sequence[Sweep], presets: Sequence[str], runs: int) -> List[Task]:
     """Every run of the study, in report order.
 
     With preset thesis, the setting of each thesis claim in ``selected`` is also run
-    with one improvement at a time switched back on (sweep '<figure>+<improvement>'),
-    to show which improvement closes the gap.
+    under every ablation variant (the thesis rules, each improvement alone, all of
+    them), at the reported generations and cut to EARLY_GENERATIONS.
     """
     out: List[Task] = []
 
@@ -239,11 +252,17 @@ def tasks(selected: Sequence[Sweep], presets: Sequence[str], runs: int) -> List[
         named = {s.figure: s for s in selected}
         defaults = AcoParams()
         for claim in THESIS_CLAIMS:
-            if claim.figure in named:
-                last = named[claim.figure].points()[-1]
-                for name in improvements():
-                    add(ablation_label(claim.figure, name), claim.env, 'thesis',
-                        dict(last, **{name: getattr(defaults, name)}))
+            if claim.figure not in named:
+                continue
+            last = named[claim.figure].points()[-1]
+            for early in ablation_budgets(last):
+                point = dict(last, generations=EARLY_GENERATIONS) if early else last
+                for variant in ablation_variants():
+                    if variant == ALL and 'default' not in presets:
+                        continue
+                    switch = {variant: getattr(defaults, variant)} if variant not in (NONE, ALL) else {}
+                    add(ablation_label(claim.figure, variant, early), claim.env,
+                        'default' if variant == ALL else 'thesis', dict(point, **switch))
     return out
 
 
@@ -602,7 +621,7 @@ def write_report(rows: Sequence[dict], out: Path, selected: Sequence[Sweep], inf
     lines += ['## Where and why the results differ', '']
     lines += [f'- {text}' for text in explain(rows, selected, presets)]
     if 'thesis' in presets and claims:
-        lines += [''] + _ablation_table(rows, named, claims, presets)[:-1]
+        lines += [''] + _ablation_tables(rows, claims)[:-1]
     lines += ['', '## Figures', '']
     for figure in FIGURES:
         sweep = named.get(figure.sweep)
@@ -702,12 +721,10 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
         if 'thesis' in presets:
             t_hits = sum(_last_point(rows, named[c.figure], 'thesis')[1].at_optimum for c in claims)
             text += f' Under the thesis rules {t_hits} of {total} do.'
-        notes.append(text + ' Dead-end handling keeps every ant alive, the normalised deposit and MAX-MIN '
-                     'bounds make the pheromone matter from the first generation without freezing it, and '
-                     'the per-ant shortcut removes detours before they are reinforced.')
+        notes.append(text)
     notes += _convergence_note(rows, named, presets)
     notes += _failure_note(rows, named, presets)
-    notes += _ablation_note(rows, named, claims)
+    notes += _ablation_note(rows, claims)
     notes += _variance_note(rows, named, presets)
     notes += _factor_notes(rows, named, presets)
     notes += _grid_note(rows, named, presets)
@@ -753,50 +770,60 @@ def _failure_note(rows, named, presets) -> List[str]:
     return notes
 
 
-def _ablation_cells(rows, claim: Claim) -> List[Tuple[str, Stats]]:
-    """(improvement, Stats) of the claim's setting under the thesis rules with that improvement on."""
-    out = []
-    for name in improvements():
-        mine = select(rows, sweep=ablation_label(claim.figure, name))
+def _ablation_cells(rows, claim: Claim, early: bool) -> Dict[str, Stats]:
+    """variant -> Stats of the claim's setting (or its early cut) under that ablation variant."""
+    out = {}
+    for variant in ablation_variants():
+        mine = select(rows, sweep=ablation_label(claim.figure, variant, early))
         if mine:
-            out.append((name, stats(mine)))
+            out[variant] = stats(mine)
     return out
 
 
-def _ablation_note(rows, named, claims) -> List[str]:
-    parts = []
-    for c in claims:
-        cells = _ablation_cells(rows, c)
-        if not cells:
-            continue
-        thesis = _last_point(rows, named[c.figure], 'thesis')[1]
-        name, best = min(cells, key=lambda ns: (ns[1].failures > 0, ns[1].mean, ns[0]))
-        if best.mean < thesis.mean:
-            parts.append(f'Fig. {c.figure}: {name} ({thesis.mean:.1f} → {best.mean:.1f})')
-        else:
-            parts.append(f'Fig. {c.figure}: none ({thesis.mean:.1f} already)')
-    if not parts:
-        return []
-    return ['Switched on alone over the thesis rules (table below), the improvement that shortens the path '
-            'most is ' + '; '.join(parts) + '.']
+def _ablation_note(rows, claims) -> List[str]:
+    notes = []
+    for early in (False, True):
+        parts = []
+        for c in claims:
+            cells = _ablation_cells(rows, c, early)
+            if not cells:
+                continue
+            none = cells[NONE]
+            every = f'; all: {cells[ALL].mean:.1f}' if ALL in cells else ''
+            singles = [(n, cells[n]) for n in improvements()]
+            name, best = min(singles, key=lambda ns: (ns[1].failures > 0, ns[1].mean, ns[0]))
+            if best.mean < none.mean:
+                parts.append(f'Fig. {c.figure}: {name} ({none.mean:.1f} → {best.mean:.1f}{every})')
+            else:
+                parts.append(f'Fig. {c.figure}: none helps alone ({none.mean:.1f}{every})')
+        if parts:
+            budget = f'cut to {EARLY_GENERATIONS} generations' if early else 'at the reported settings'
+            notes.append(f'One improvement at a time over the thesis rules, {budget} (tables below), the one '
+                         'that shortens the path most: ' + '; '.join(parts) + '.')
+    return notes
 
 
-def _ablation_table(rows, named, claims, presets) -> List[str]:
-    names = improvements()
+def _ablation_tables(rows, claims) -> List[str]:
+    names = ablation_variants()
+    heads = {NONE: 'thesis rules', ALL: 'all (defaults)'}
     lines = ['## One improvement at a time', '',
-             'The thesis rules with a single improvement switched back on, at the settings of the table above '
-             '(mean ± std (best) of the runs\' steps); the last column has them all (the defaults).', '',
-             '| Figure | thesis rules | ' + ' | '.join(f'+ {n}' for n in names) + ' | all (defaults) |',
-             '| --- | --- | ' + ' | '.join('---' for _ in names) + ' | --- |']
-    for c in claims:
-        cells = dict(_ablation_cells(rows, c))
-        if not cells:
-            continue
-        ends = [_last_point(rows, named[c.figure], p)[1].text() if p in presets else 'not run'
-                for p in PRESET_CHOICES]
-        lines.append(f'| {c.figure} ({c.env}) | {ends[0]} | ' + ' | '.join(cells[n].text() for n in names)
-                     + f' | {ends[1]} |')
-    return lines + ['']
+             'The thesis rules with a single improvement switched back on (mean ± std (best) of the runs\' '
+             'steps), at the settings of the first table and with the same settings cut to '
+             f'{EARLY_GENERATIONS} generations. The switches (aco.AcoParams):', '']
+    help_of = {f.name: f.metadata.get('help', '') for f in fields(AcoParams)}
+    lines += [f'- `{name}`: {help_of[name].removeprefix("improvement: ")}' for name in improvements()] + ['']
+    for early in (False, True):
+        body = []
+        for c in claims:
+            cells = _ablation_cells(rows, c, early)
+            if cells:
+                body.append(f'| {c.figure} ({c.env}) | '
+                            + ' | '.join(cells[n].text() if n in cells else 'not run' for n in names) + ' |')
+        if body:
+            lines += [f'### {f"Cut to {EARLY_GENERATIONS} generations" if early else "At the reported settings"}',
+                      '', '| Figure | ' + ' | '.join(heads.get(n, f'+ {n}') for n in names) + ' |',
+                      '| --- | ' + ' | '.join('---' for _ in names) + ' |'] + body + ['']
+    return lines
 
 
 def _variance_note(rows, named, presets) -> List[str]:
