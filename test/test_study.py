@@ -300,3 +300,15 @@ def test_report_variance_note_quotes_the_csv_standard_deviations(quick):
     std = {a: statistics.stdev(float(r['best_steps']) for r in rows if int(r['ants']) == a) for a in ants}
     report = (quick['out'] / 'report.md').read_text()
     assert f'({std[ants[0]]:.2f} at {ants[0]} ants, {std[ants[-1]]:.2f} at {ants[-1]} ants)' in report
+
+
+def test_first_best_generation_is_where_the_generation_best_first_equals_the_run_best():
+    nan = float('nan')
+    assert study.first_best_generation([nan, 40.0, 35.0, 36.0, 35.0]) == 2
+    assert study.first_best_generation([nan, nan]) == -1
+
+
+def test_first_best_generation_never_follows_the_planner_best_generation(quick):
+    for row in csv_rows(quick['out'] / 'results.csv'):
+        if row['found'] == 'True':
+            assert 0 <= int(row['first_best_generation']) <= int(row['best_generation'])

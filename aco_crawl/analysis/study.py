@@ -184,7 +184,7 @@ THESIS_CLAIMS = (
 # ---------------------------------------------------------------------------
 PARAM_COLUMNS = tuple(f.name for f in fields(AcoParams) if f.name != 'preset')
 METRIC_COLUMNS = ('found', 'best_steps', 'colony_steps', 'mean_generation_best_steps', 'mean_ant_steps',
-                  'best_generation', 'generations_run', 'restarts', 'elapsed_s')
+                  'best_generation', 'first_best_generation', 'generations_run', 'restarts', 'elapsed_s')
 COLUMNS = (('sweep', 'environment', 'preset', 'run', 'seed') + PARAM_COLUMNS
            + ('corner_rule', 'max_turn_deg', 'optimum_steps') + METRIC_COLUMNS)
 
@@ -293,6 +293,18 @@ def _nanmean(values) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
+def first_best_generation(history_best: Sequence[float]) -> int:
+    """The first generation whose generation-best equals the run's best (-1: no ant arrived).
+
+    Unlike PlanResult.best_generation this ignores later paths of the same steps that
+    only win the tie-break on length.
+    """
+    finite = [v for v in history_best if math.isfinite(v)]
+    if not finite:
+        return -1
+    return next(g for g, v in enumerate(history_best) if v == min(finite))
+
+
 def run_task(task: Task) -> dict:
     """One planner run: a results.csv row."""
     from aco_crawl.planning.aco import plan
@@ -308,7 +320,9 @@ def run_task(task: Task) -> dict:
                 'colony_steps': result.colony_steps if result.found else math.nan,
                 'mean_generation_best_steps': _nanmean(result.history_best),
                 'mean_ant_steps': _nanmean(result.history_mean),
-                'best_generation': result.best_generation, 'generations_run': result.generations,
+                'best_generation': result.best_generation,
+                'first_best_generation': first_best_generation(result.history_best),
+                'generations_run': result.generations,
                 'restarts': result.restarts, 'elapsed_s': result.elapsed_s})
     return row
 
@@ -394,7 +408,7 @@ def _cost(task: Task) -> float:
 def read_rows(csv_path: Path) -> List[dict]:
     """results.csv back as rows with numbers, booleans and NaN (empty cells) restored."""
     ints = {'run', 'seed', 'ants', 'generations', 'executions', 'restart_after', 'optimum_steps',
-            'best_generation', 'generations_run', 'restarts'}
+            'best_generation', 'first_best_generation', 'generations_run', 'restarts'}
     bools = {f.name for f in fields(AcoParams) if f.type in ('bool', bool)} | {'found'}
     texts = {'sweep', 'environment', 'preset', 'objective', 'corner_rule'}
     rows = []
@@ -429,7 +443,7 @@ class Stats:
     at_optimum: int              # runs whose best equals the optimum
     mean_generation_best: float
     mean_ant: float
-    median_best_generation: float
+    median_first_best_generation: float    # of first_best_generation
 
     def text(self) -> str:
         if self.n == self.failures:
@@ -449,7 +463,7 @@ def stats(rows: Sequence[dict]) -> Stats:
                  int(sum(r['best_steps'] == r['optimum_steps'] for r in found)),
                  _nanmean([r['mean_generation_best_steps'] for r in found]),
                  _nanmean([r['mean_ant_steps'] for r in found]),
-                 float(np.median([r['best_generation'] for r in found])))
+                 float(np.median([r['first_best_generation'] for r in found])))
 
 
 def select(rows: Sequence[dict], **where) -> List[dict]:
@@ -703,11 +717,12 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
                 f'τ0 = {tau0:g} on every cell, so the pheromone only starts to steer the ants once evaporation '
                 f'(ρ = {rho:g}) has brought the uniform τ down to that size, after about '
                 f'ln(τ0·ρ·J/2)/−ln(1−ρ) = {g_star:.0f} generations; in the generation sweeps\' longest runs '
-                f'the best path was found in generation {stats(thesis_rows).median_best_generation:.0f} (median)')
+                f'the colony\'s shortest path first appeared in generation '
+                f'{stats(thesis_rows).median_first_best_generation:.0f} (median)')
         if 'default' in presets:
             text += (f' under the thesis rules and in generation '
-                     f'{stats(select(gen_rows, preset="default")).median_best_generation:.0f} with the '
-                     'normalised deposit of the defaults (Q = ρ·τ0·J)')
+                     f'{stats(select(gen_rows, preset="default")).median_first_best_generation:.0f} under the '
+                     'defaults (normalised deposit Q = ρ·τ0·J among them)')
         notes.append(text + '.')
     if 'default' in presets and claims:
         parts, total, hits = [], 0, 0
