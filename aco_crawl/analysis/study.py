@@ -610,9 +610,10 @@ def write_report(rows: Sequence[dict], out: Path, selected: Sequence[Sweep], inf
              f'in {info["wall_s"]:.0f} s wall time. Every number below is computed from the runs (`results.csv` '
              'in the output folder, one row per run); the seeds are fixed (seed = run index), so the command '
              f'reproduces them all except the times. Planner source: {info["revision"]}.', '',
-             'Move rules: corner rule `strict`, largest turn 90° (grid.MoveRules defaults). Preset `thesis` '
-             'is the colony of thesis §2.1–2.5 (Q = 1 deposit, no dead-end handling, no pheromone bounds, '
-             'no shortcuts, no restarts, no path optimisation); the defaults switch these improvements on. '
+             f'Move rules: corner rule `{RULES.corner_rule}`, largest turn {RULES.max_turn_deg:g}° '
+             '(grid.MoveRules defaults). Preset `thesis` is the colony of thesis §2.1–2.5 with every '
+             f'improvement off ({", ".join(f"`{n}`" for n in improvements())}); the thesis makes the deposit '
+             '"proportional to 1/J" and the preset takes Q = 1. The defaults switch the improvements on. '
              'Steps are those of the returned path; mean ± sample standard deviation over the runs, '
              'best = the shortest of the runs.', '',
              '| Environment | Optimum (exact) |', '| --- | --- |']
