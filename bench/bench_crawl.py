@@ -22,7 +22,7 @@ TARGETS = {'speed_mps': 0.25, 'drift': 0.05, 'yaw_rate_dps': 15.0, 'real_time_fa
 def dds_runs(straight_s: float, turn_s: float) -> dict:
     from aco_crawl.commands.crawl import CrawlRun
     with CrawlRun() as crawl:
-        straight = crawl.run(straight_s, 0.3, 0.0)
+        straight = crawl.run(straight_s, 0.5, 0.0)
     with CrawlRun() as crawl:
         turning = crawl.run(turn_s, 0.0, 0.35)
     return {'straight': straight, 'turning': turning}
@@ -37,7 +37,7 @@ def core_run(seconds: float, feedback: bool, frames=None, fps: float = 8.0) -> d
         gait = CrawlGait(feedback=LoadFeedback(enabled=feedback))
         world.reset_robot()
         world.settle(0.5)
-        gait.set_command(0.3, 0.0)
+        gait.set_command(0.5, 0.0)
         start = world.trunk()
         per_tick = 4                                   # 240 Hz physics, 60 Hz control
         dt = world.time_step * per_tick

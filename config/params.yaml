@@ -70,22 +70,22 @@ simulator:
 cpg_gait:
   ros__parameters:
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
-    arm_amplitude: 0.30             # rad, sqrt(m) of shoulder pitch (tuned in PyBullet, bench/bench_crawl.py)
-    leg_amplitude: 0.30             # rad, sqrt(m) of hip pitch (tuned)
-    omega_stance: 6.0               # rad/s: stance pi/6 = 0.52 s (tuned; ~1.1 Hz, DESIGN.md trial gait)
-    omega_swing: 9.0                # rad/s: swing pi/9 = 0.35 s (tuned)
+    arm_amplitude: 0.25             # rad, sqrt(m) of shoulder pitch (random search of 40 gaits, 30 s each)
+    leg_amplitude: 0.35             # rad, sqrt(m) of hip pitch (same search)
+    omega_stance: 7.0               # rad/s: stance pi/7 = 0.45 s (same search; ~1.2 Hz)
+    omega_swing: 9.0                # rad/s: swing pi/9 = 0.35 s (same search)
     alpha: 50.0                     # eq. 3.4-3.5; large because x is in rad (m ~ 0.09): 2*alpha*m ~ 9 /s
     f: 100.0                        # eq. 3.6 sigmoid steepness (Righetti & Ijspeert use a steep switch)
     coupling: 1.0                   # k_ij = +-1 (Righetti & Ijspeert; RobotCub demo trot matrix)
     b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
     d: 10.0                         # eq. 3.1
-    speed_full: 0.3                 # m/s of /cmd_vel linear.x at full amplitude (measured 0.27-0.33 m/s)
+    speed_full: 0.5                 # m/s of /cmd_vel linear.x at full amplitude (measured ~0.49 m/s)
     turn_full: 0.35                 # rad/s of /cmd_vel angular.z for the full turn schema
-    turn_drive: 0.6                 # amplitude scale when turning on the spot (1.0 falls, measured)
+    turn_drive: 1.0                 # amplitude scale when turning on the spot (0.6 turns 2-3x slower, measured)
     min_drive: 0.05
-    torso_yaw_sign: 1.0             # + torso_yaw turns this model left (measured)
+    torso_yaw_sign: 1.0             # + torso_yaw turns this model left; -1 also turns but rolls over at 0.075/step (measured)
     torso_roll_sign: 1.0
-    elbow_lift: 0.0
+    elbow_lift: 0.4                 # rad at mid-swing: lifts the hand (same search; 0 drags it)
     knee_lift: 0.0
     hip_roll_lift: 0.0
     heading_gain: 1.0               # cmd_vel angular.z = 0 holds the heading with torso yaw (measured: the trot wanders)
@@ -99,5 +99,5 @@ cpg_gait:
     max_hold_s: 0.15
     turn_yaw_step: 0.05             # thesis 3.2
     turn_roll_step: 0.012           # thesis 3.2
-    turn_factor_step: 0.025         # thesis 3.2
+    turn_factor_step: 0.05          # thesis 3.2 says 0.025: 3-5 deg/s here; 0.05: 21-26 deg/s; 0.1 rolls over (measured)
     turn_max_yaw: 0.43              # thesis 3.2

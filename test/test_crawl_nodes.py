@@ -12,11 +12,11 @@ pytestmark = pytest.mark.timeout(120)
 def test_two_nodes_crawl_forward_over_dds():
     from aco_crawl.commands.crawl import CrawlRun
     with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-        result = crawl.run(6.0, 0.3, 0.0, timeout=60.0)
+        result = crawl.run(6.0, 0.5, 0.0, timeout=60.0)
     # The gait's stability is bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
     assert result['sim_s'] >= 5.9
-    assert result['speed_mps'] > 0.1, result
-    assert result['distance_m'] > 0.5, result
+    assert result['speed_mps'] > 0.2, result
+    assert result['distance_m'] > 1.0, result
 
 
 def test_simulator_stops_cleanly_on_sigterm():

@@ -159,8 +159,8 @@ def summarise(samples, wall_s: float, collisions: int = 0) -> dict:
 
 def add_arguments(parser) -> None:
     parser.add_argument('--seconds', type=float, default=10.0, metavar='S', help='simulated seconds (default 10)')
-    parser.add_argument('--forward', type=float, default=0.3, metavar='F',
-                        help='/cmd_vel linear.x in m/s (default 0.3)')
+    parser.add_argument('--forward', type=float, default=0.5, metavar='F',
+                        help='/cmd_vel linear.x in m/s (default 0.5, the full crawl)')
     parser.add_argument('--turn', type=float, default=0.0, metavar='T',
                         help='/cmd_vel angular.z in rad/s, > 0 turns left (default 0)')
     parser.add_argument('--gait', choices=GAITS, default=None,

@@ -242,22 +242,22 @@ class PhaseTimer:
 class GaitParams:
     """Everything that shapes the crawl; defaults are the tuned values (config/params.yaml has sources)."""
     gait: str = 'trot'
-    arm_amplitude: float = 0.30        # √m of the arms' rhythmic units (rad)
-    leg_amplitude: float = 0.30        # √m of the legs' rhythmic units (rad)
-    omega_stance: float = 6.0          # rad/s (eq. 3.6)
+    arm_amplitude: float = 0.25        # √m of the arms' rhythmic units (rad)
+    leg_amplitude: float = 0.35        # √m of the legs' rhythmic units (rad)
+    omega_stance: float = 7.0          # rad/s (eq. 3.6)
     omega_swing: float = 9.0           # rad/s (eq. 3.6)
     alpha: float = 50.0                # convergence to the limit cycle (eq. 3.4–3.5)
     f: float = 100.0                   # stance/swing switching steepness (eq. 3.6)
     coupling: float = 1.0              # scale of the network's k_ij
     b: float = 5.0                     # discrete convergence (eq. 3.3; RobotCub demo b = 5)
     d: float = 10.0                    # h ramp rate (eq. 3.1)
-    speed_full: float = 0.3            # /cmd_vel linear.x (m/s) that gives the full amplitude
+    speed_full: float = 0.5            # /cmd_vel linear.x (m/s) that gives the full amplitude
     turn_full: float = 0.35            # /cmd_vel angular.z (rad/s) that gives the full turn
-    turn_drive: float = 0.6            # amplitude scale when turning without forward command
+    turn_drive: float = 1.0            # amplitude scale when turning without forward command
     min_drive: float = 0.05            # below this the rhythmic units stop (m < 0)
     torso_yaw_sign: float = 1.0        # torso_yaw joint sign for a left turn
     torso_roll_sign: float = 1.0       # torso_roll joint sign for a left turn
-    elbow_lift: float = 0.0            # extra elbow flexion at the middle of a swing (rad)
+    elbow_lift: float = 0.4            # extra elbow flexion at the middle of a swing (rad)
     knee_lift: float = 0.0             # extra knee flexion at the middle of a swing (rad)
     hip_roll_lift: float = 0.0         # extra hip abduction at the middle of a swing (rad)
     heading_gain: float = 1.0          # torso yaw (rad) per rad of heading error when going straight

@@ -38,10 +38,12 @@ RHYTHMIC_JOINT = {'LA': 'l_shoulder_pitch', 'RA': 'r_shoulder_pitch',
 #: Retuned from the RobotCub demo values (arm −1.2, 0.35, 0.26, 0.42; leg 1.4,
 #: 0.4, 0, −2.0) for this model in PyBullet, by a settle-and-measure sweep:
 #: with the demo's knee −2.0 and ankle 0 the feet, not the shanks, carry the
-#: legs; knee −2.15 (near its −2.16 limit), ankle 0.3 and hip roll 0.15 put
-#: the shanks on the ground; shoulder pitch −1.5 with elbow 0.7 gives a trunk
-#: about 16° head-up (a horizontal trunk leaves the arms no room to swing)
-#: with both hands and both shanks loaded (about 37 N per hand, 125 N per knee).
+#: legs; knee −2.15 (near its −2.16 limit) and ankle 0.3 put the shanks on
+#: the ground; shoulder pitch −1.5 with elbow 0.7 gives a trunk about 16°
+#: head-up (a horizontal trunk leaves the arms no room to swing) with both
+#: hands and both shanks loaded (about 37 N per hand, 125 N per knee); hip
+#: roll 0.3 (knees apart) came out of a random search of 40 gaits (30 s each)
+#: as the stable one: with 0.15 the trot rolls over within a minute.
 CRAWL_POSTURE: Dict[str, float] = {
     'torso_yaw': 0.0, 'torso_roll': 0.0, 'torso_pitch': 0.0,
     'neck_pitch': 0.3, 'neck_roll': 0.0, 'neck_yaw': 0.0,
@@ -49,9 +51,9 @@ CRAWL_POSTURE: Dict[str, float] = {
     'l_wrist_prosup': 0.0, 'l_wrist_pitch': 0.0, 'l_wrist_yaw': 0.0,
     'r_shoulder_pitch': -1.5, 'r_shoulder_roll': 0.35, 'r_shoulder_yaw': 0.26, 'r_elbow': 0.7,
     'r_wrist_prosup': 0.0, 'r_wrist_pitch': 0.0, 'r_wrist_yaw': 0.0,
-    'l_hip_pitch': 1.4, 'l_hip_roll': 0.15, 'l_hip_yaw': 0.0, 'l_knee': -2.15,
+    'l_hip_pitch': 1.4, 'l_hip_roll': 0.3, 'l_hip_yaw': 0.0, 'l_knee': -2.15,
     'l_ankle_pitch': 0.3, 'l_ankle_roll': 0.0,
-    'r_hip_pitch': 1.4, 'r_hip_roll': 0.15, 'r_hip_yaw': 0.0, 'r_knee': -2.15,
+    'r_hip_pitch': 1.4, 'r_hip_roll': 0.3, 'r_hip_yaw': 0.0, 'r_knee': -2.15,
     'r_ankle_pitch': 0.3, 'r_ankle_roll': 0.0,
 }
 

@@ -13,6 +13,10 @@ from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
 from aco_crawl.ros_common import STREAM_QOS, ConfigError, declare, run_node
 
+#: The thesis's 0.025 turns this model only 3-5 deg/s on the spot; 0.05 turns it 21-26 deg/s
+#: without falling, 0.1 rolls it over (bench/bench_crawl.py and a sweep, see the README).
+TUNED_FACTOR_STEP = 0.05
+
 #: Fields of /cpg_state, per cell (LA, RA, LL, RL): a Float64MultiArray [cell][field].
 STATE_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
 
@@ -74,8 +78,8 @@ class CpgGait(Node):
                        lo=0.0, hi=0.5),
             roll_step=d('turn_roll_step', t.roll_step, 'torso roll added per crawl step (rad; thesis 0.012)',
                         lo=0.0, hi=0.5),
-            factor_step=d('turn_factor_step', t.factor_step, 'outer/inner amplitude factor change per '
-                          'crawl step (thesis 0.025)', lo=-0.5, hi=0.5),
+            factor_step=d('turn_factor_step', TUNED_FACTOR_STEP, 'outer/inner amplitude factor change '
+                          'per crawl step (thesis 0.025)', lo=-0.5, hi=0.5),
             max_yaw=d('turn_max_yaw', t.max_yaw, 'largest torso yaw of a turn (rad; thesis 0.43)',
                       lo=0.0, hi=0.87))
         self.gait = CrawlGait(params, feedback, turning)
