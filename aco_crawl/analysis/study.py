@@ -928,7 +928,8 @@ def revision() -> str:
     try:
         head = subprocess.run(['git', '-C', str(repo), 'rev-parse', '--short', 'HEAD'], capture_output=True,
                               text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(['git', '-C', str(repo), 'status', '--porcelain', '--', 'aco_crawl/planning'],
+        dirty = subprocess.run(['git', '-C', str(repo), 'status', '--porcelain', '--untracked-files=no', '--',
+                                'aco_crawl/planning'],
                                capture_output=True, text=True, timeout=10, check=True).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return 'unknown (not a git checkout)'
