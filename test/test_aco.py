@@ -213,6 +213,15 @@ def test_stagnation_restart_resets_the_pheromone():
     assert plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=0)).restarts == 0
 
 
+def test_walk_limit_makes_wandering_ants_give_up():
+    grid = Grid(np.zeros((8, 8), bool))
+    result = plan(grid, (0, 0), (7, 7), AcoParams(ants=10, generations=4, walk_limit=0.5))
+    # generation 0 has no best yet; afterwards no ant may walk the 4 moves half of 8 cells allow
+    assert result.history_best[0] == 7 and all(math.isnan(b) for b in result.history_best[1:])
+    unlimited = plan(grid, (0, 0), (7, 7), AcoParams(ants=10, generations=4, walk_limit=0.0))
+    assert all(b == 7 for b in unlimited.history_best)
+
+
 # -- results -----------------------------------------------------------------------
 @pytest.mark.parametrize('rules', [MoveRules('strict'), MoveRules('seed'), MoveRules('strict', 45.0),
                                    MoveRules('seed', 180.0)])

@@ -38,6 +38,10 @@ switches every one of them off (and the output optimisations of §4.1):
 * ``ant_shortcut``: every arriving ant's path is shortened (a later path cell
   adjacent to an earlier one is jumped to, where the move rules allow) before
   it is scored and deposits — a cheap local search.
+* ``walk_limit``: an ant that has made more than ``walk_limit`` times as many
+  moves (and back-outs) as the best path so far has cells gives up: it could
+  not deposit anyway, and such wanderers are most of the cost of the first,
+  exploring generations.
 * ``restart_after``: pheromone reset to τ0 after that many generations without
   improvement (stagnation restart; the best path is kept), provided at least as
   many generations remain for the colony to converge again.
@@ -129,6 +133,9 @@ class AcoParams:
         'τ_min as a fraction of τ_max when max_min is on', 0.0, 1.0))
     ant_shortcut: bool = field(default=True, metadata=_meta(
         'improvement: shorten every arriving ant path (jump to later adjacent path cells) before scoring'))
+    walk_limit: float = field(default=2.0, metadata=_meta(
+        "improvement: an ant gives up after this many times the best path's cell count of moves and "
+        'back-outs (0 = never)', 0.0, None))
     restart_after: int = field(default=50, metadata=_meta(
         'improvement: reset the pheromone after this many generations without improvement, if as many '
         'remain (0 = never)', 0, None))
@@ -197,6 +204,7 @@ THESIS_OVERRIDES = {
     'max_min': False,
     'ant_shortcut': False,
     'restart_after': 0,
+    'walk_limit': 0.0,
     'optimise_path': False,
 }
 
@@ -342,8 +350,8 @@ def offsets(width: int) -> np.ndarray:
 
 
 @_inlined
-def _walk(moves, steps, turns, offset, weights, eta, start, goal, q0, backtrack, rng,
-          visited, stamp, path, heading, cand, cand_w):
+def _walk(moves, steps, turns, offset, weights, start, goal, q0, backtrack, rng,
+          visited, stamp, path, heading, cand, cand_w, budget):
     """One ant from start (eq. 2.1 at each step).
 
     Returns (cells, loops): the path's cell count (0 if the ant failed), and whether
@@ -358,6 +366,9 @@ def _walk(moves, steps, turns, offset, weights, eta, start, goal, q0, backtrack,
     size = 1
     loops = False
     while True:
+        budget -= 1
+        if budget < 0:
+            return 0, False
         c = path[size - 1]
         previous = path[size - 2] if size > 1 else -1
         if c == goal:
@@ -387,7 +398,7 @@ def _walk(moves, steps, turns, offset, weights, eta, start, goal, q0, backtrack,
             if m == goal:                      # η = 1/0: the goal wins every draw
                 chosen = k
                 continue
-            w = weights[m] * eta[c, k]
+            w = weights[c, k]
             cand[count] = k
             cand_w[count] = w
             total += w
@@ -480,7 +491,7 @@ def _score(heading, size, steps_objective):
 @_compiled
 def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_beta, start, goal,
             ants, alpha, q0, rho, tau0, backtrack, shortcut, max_min, tau_min_ratio,
-            normalised, restart_after, steps_objective,
+            normalised, restart_after, walk_limit, steps_objective,
             tau, rng, visited, where, mark, ints, floats,
             path, heading, gen_path, best_path, rb_path, hist_best, hist_mean):
     """Run generations first_gen .. last_gen - 1 of one colony, resuming from its state.
@@ -490,29 +501,38 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
     floats: [best_obj, best_tie, restart_best_obj, restart_best_tie]
     """
     n = tau.shape[0]
-    weights = np.empty(n, dtype=np.float64)
+    tau_alpha = np.empty(n, dtype=np.float64)
+    weights = np.empty((n, 8), dtype=np.float64)
     cand = np.empty(8, dtype=np.int64)
     cand_w = np.empty(8, dtype=np.float64)
     for g in range(first_gen, last_gen):
-        # τ^α η^β once per generation
+        # τ^α η^β of every move, once per generation
         for c in range(n):
             if alpha == 1.0:
-                t = tau[c]
+                tau_alpha[c] = tau[c]
             elif alpha == 2.0:
-                t = tau[c] * tau[c]
+                tau_alpha[c] = tau[c] * tau[c]
             else:
-                t = tau[c] ** alpha
-            weights[c] = t
+                tau_alpha[c] = tau[c] ** alpha
+        for c in range(n):
+            for k in range(8):
+                if eta_beta[c, k] > 0.0:
+                    weights[c, k] = tau_alpha[c + offset[k]] * eta_beta[c, k]
+                else:
+                    weights[c, k] = 0.0
         gen_size = 0
         gen_obj = np.inf
         gen_tie = np.inf
         total = 0.0
         arrived = 0
+        # walk limit: moves and back-outs allowed per ant, from the best path so far
+        budget = int(walk_limit * ints[1]) if walk_limit > 0.0 and ints[1] > 0 else 1 << 40
         for _ in range(ants):
             ints[0] += 1
             stamp = ints[0]
-            size, loops = _walk(moves, steps, turns, offset, weights, eta_beta, start, goal, q0, backtrack, rng,
-                                visited, stamp, path, heading, cand, cand_w)
+            size, loops = _walk(moves, steps, turns, offset, weights, start, goal, q0, backtrack, rng,
+                                visited, stamp, path, heading, cand, cand_w,
+                                budget)
             if size == 0:
                 continue
             if shortcut and loops:
@@ -696,7 +716,7 @@ class _Execution:
         _colony(self.done, last, p.generations, t['moves'], t['steps'], t['turns'], t['offset'], t['eta_beta'],
                 t['start'], t['goal'], p.ants, float(p.alpha), float(p.q0), float(p.rho),
                 float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
-                p.normalised_deposit, p.restart_after, p.objective == 'steps',
+                p.normalised_deposit, p.restart_after, float(p.walk_limit), p.objective == 'steps',
                 self.tau, self.rng, self.visited, self.where, self.mark, self.ints, self.floats,
                 self.path, self.heading, self.gen_path, self.best_path, self.rb_path,
                 self.hist_best, self.hist_mean)
