@@ -97,7 +97,10 @@ def test_report_counts_the_runs_without_a_path(quick):
 
 
 def switches_on(row):
-    return {name for name in AcoParams.improvement_fields() if row[name] not in ('False', '0')}
+    """The improvements a row has on (a boolean true, or a non-zero number such as restart_after)."""
+    def on(text):
+        return text == 'True' or (text not in ('True', 'False') and float(text) != 0.0)
+    return {name for name in AcoParams.improvement_fields() if on(row[name])}
 
 
 def test_thesis_preset_rows_carry_the_thesis_switches(quick):
