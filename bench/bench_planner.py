@@ -10,6 +10,7 @@ The thesis preset is run beside the defaults for comparison.
     .venv/bin/python bench/bench_planner.py --quick    # fewer maps, seeds and repeats
 """
 import argparse
+import math
 import statistics
 import sys
 import time
@@ -70,14 +71,20 @@ def quality_128(grids, seeds, params, rules):
     for m, grid in enumerate(grids):
         optimum = exact.optimum_steps(grid, grid.start, grid.goal, rules)
         results = [aco.plan(grid, grid.start, grid.goal, params, rules, seed=s) for s in seeds]
-        steps = [r.steps for r in results]
-        over = [100.0 * (s - optimum) / optimum for s in steps]
-        overs += over
         times += [r.elapsed_s for r in results]
-        print(f'  {m:<6} {optimum:>7} {str(steps):<24} {min(over):5.1f} / {statistics.mean(over):4.1f} / '
-              f'{max(over):4.1f} %     {statistics.median(r.elapsed_s for r in results):7.3f}')
-    print(f'  all: mean {statistics.mean(overs):.2f} %, worst {max(overs):.2f} % over the optimum; '
-          f'median time {statistics.median(times):.3f} s')
+        steps = [r.steps if r.found else None for r in results]
+        over = [100.0 * (s - optimum) / optimum for s in steps if s is not None]
+        overs += over if len(over) == len(steps) else [math.inf]
+        summary = (f'{min(over):5.1f} / {statistics.mean(over):4.1f} / {max(over):4.1f} %' if over else 'no path')
+        if over and len(over) < len(steps):
+            summary += f' ({len(steps) - len(over)} without a path)'
+        print(f'  {m:<6} {optimum:>7} {str(steps):<24} {summary:<24} {statistics.median(r.elapsed_s for r in results):7.3f}')
+    finite = [o for o in overs if math.isfinite(o)]
+    if finite:
+        print(f'  all: mean {statistics.mean(finite):.2f} %, worst {max(overs):.2f} % over the optimum; '
+              f'median time {statistics.median(times):.3f} s')
+    else:
+        print(f'  no run found a path; median time {statistics.median(times):.3f} s')
     return max(overs), statistics.median(times)
 
 
@@ -117,7 +124,8 @@ def main(argv=None) -> int:
     print('\nspeed: median planning time, 100 ants x 100 generations, after warm-up')
     times_18 = {name: median_time(grid, default, rules, repeats) for name, grid in maps[:3]}
     for name, value in times_18.items():
-        print(f'  {name:<8} 18x18    {1000 * value:7.1f} ms   (thesis preset {1000 * median_time(dict(maps)[name], thesis, rules, repeats):.1f} ms)')
+        print(f'  {name:<8} 18x18    {1000 * value:7.1f} ms   '
+              f'(thesis preset {1000 * median_time(dict(maps)[name], thesis, rules, repeats):.1f} ms)')
     print(f'  random   128x128  {time_128:7.3f} s')
 
     print('\ntargets')
