@@ -12,9 +12,9 @@ Method (thesis §2.1–2.5; the symbols are the thesis's):
   Euclidean distance from cell i to the goal, eq. (2.2); a neighbour that is the
   goal (h = 0, η = ∞) is always taken.
 * After the generation every cell evaporates, τ ← τ(1 − ρ) (§2.3), then the
-  generation-best and the best-so-far ant deposit Δτ = Q/J on their cells
-  (Dorigo's elitist update); J is the number of squares of the path (thesis) or
-  its Euclidean length (objective ``length``).
+  generation-best and the best-so-far ant (best since the last restart) deposit
+  Δτ = Q/J on their cells (Dorigo's elitist update), Q = 1; J is the number of
+  squares of the path (thesis) or its Euclidean length (objective ``length``).
 * Termination after ``generations`` generations or ``time_limit_s`` (§2.5);
   restart on stagnation and best-of-several executions (§2.5, §4.3).
 
@@ -24,15 +24,16 @@ switches every one of them off (and the output optimisations of §4.1):
 * ``progress_heuristic``: η_i = 1/(1.5 + h_i − h_c) with h_c the distance of the
   ant's own cell: the same Euclidean distance, taken relative to the ant, so it
   guides as firmly 100 cells from the goal as next to it (1/h_i differs by under
-  1 % between neighbours there). Halves the gap to the optimum on 128x128 maps.
+  1 % between neighbours there). On 128x128 maps it cut the mean excess over
+  the optimum from about 4 % to about 1 % and the planning time by half.
 * ``dead_ends``: no ant makes a move after which the goal cannot be reached
   (an exact reverse search over (cell, heading) states, so with a heading limit a
   corridor the robot could not turn round in is never entered), and an ant that
   traps itself in its own trail backs out (the cell stays taboo for that ant)
   instead of dying.
 * ``normalised_deposit``: Q = ρ·τ0·J_best, so the best ant's deposit balances the
-  evaporation at τ0 (with the thesis's Q = 1 a deposit of ~1/30 beside τ0 = 10
-  teaches the colony nothing for dozens of generations).
+  evaporation at τ0 (with Q = 1 a deposit of about 1/30 beside τ0 = 10 tells the
+  ants little until evaporation has brought τ down, some 20 generations).
 * ``max_min``: MAX-MIN bounds τ_min ≤ τ ≤ τ_max (Stützle & Hoos), τ_max = Q/(ρ·J_best),
   τ_min = ``tau_min_ratio``·τ_max: the colony keeps exploring.
 * ``ant_shortcut``: every arriving ant's path is shortened (a later path cell
@@ -58,12 +59,12 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 
-from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps, turn_deg
+from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps
 
 OBJECTIVES = ('steps', 'length')
 PRESETS = ('default', 'thesis')
@@ -767,8 +768,8 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                         t0, params, seed)
     steps = plain_moves(nbr)
     tables = {'moves': live if params.dead_ends else steps, 'steps': steps, 'turns': turns,
-              'offset': offsets(width), 'eta_beta': heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
-              'start': s, 'goal': g}
+              'offset': offsets(width), 'start': s, 'goal': g,
+              'eta_beta': heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic)}
 
     deadline = t0 + params.time_limit_s if params.time_limit_s > 0 else math.inf
     chunk = 1 if (progress is not None or math.isfinite(deadline)) else params.generations
@@ -789,7 +790,9 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                 break
             run.run(chunk)
             if progress is not None:
-                progress(run.done + index * params.generations, min(e.best_key[0] for e in executions))
+                best_so_far = min(e.best_key[0] for e in executions)
+                progress(run.done + index * params.generations,
+                         best_so_far if math.isfinite(best_so_far) else math.nan)
 
     if not executions:
         return _failure('timeout', f'the time limit of {params.time_limit_s:g} s ended before planning',
