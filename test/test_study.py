@@ -111,16 +111,18 @@ def test_thesis_preset_rows_carry_the_thesis_switches(quick):
         assert switches_on(row) == expected, row['sweep']
 
 
-def test_ablation_runs_switch_exactly_one_improvement_on_over_the_thesis_rules(quick):
+def test_ablation_runs_switch_exactly_one_improvement_on_or_off(quick):
     rows = [r for r in csv_rows(quick['out'] / 'results.csv') if '+' in r['sweep']]
-    variants = study.ablation_variants()
+    every = set(AcoParams.improvement_fields())
     early = f'@{study.EARLY_GENERATIONS}'
     assert {r['sweep'] for r in rows} == {f'{c.figure}{cut}+{v}' for c in study.THESIS_CLAIMS
-                                          for cut in ('', early) for v in variants}
+                                          for cut in ('', early) for v in study.ablation_variants()}
     for row in rows:
         figure, variant = row['sweep'].split('+')
         if variant == 'all':
-            assert row['preset'] == 'default' and switches_on(row) == set(AcoParams.improvement_fields())
+            assert row['preset'] == 'default' and switches_on(row) == every
+        elif variant.startswith('-'):
+            assert row['preset'] == 'default' and switches_on(row) == every - {variant[1:]}
         else:
             assert row['preset'] == 'thesis'
             assert switches_on(row) == (set() if variant == 'none' else {variant})
@@ -131,15 +133,18 @@ def test_ablation_runs_switch_exactly_one_improvement_on_over_the_thesis_rules(q
 def test_report_ablation_tables_are_computed_from_the_csv(quick):
     rows = csv_rows(quick['out'] / 'results.csv')
     report = (quick['out'] / 'report.md').read_text()
-    for heading, cut in (('### At the reported settings', ''),
-                         (f'### Cut to {study.EARLY_GENERATIONS} generations', f'@{study.EARLY_GENERATIONS}')):
-        table = markdown_table(report, heading)
-        assert [row[0].split()[0] for row in table] == [c.figure for c in study.THESIS_CLAIMS]
-        for row in table:
-            figure = row[0].split()[0]
-            for variant, cell in zip(study.ablation_variants(), row[1:]):
-                at = [r['best_steps'] for r in rows if r['sweep'] == f'{figure}{cut}+{variant}']
-                assert cell == summary(at), (figure, variant)
+    for title, variants in (('One on over the thesis rules', study.one_on_variants()),
+                            ('One off from the defaults', study.one_off_variants())):
+        for budget, cut in (('at the reported settings', ''),
+                            (f'cut to {study.EARLY_GENERATIONS} generations', f'@{study.EARLY_GENERATIONS}')):
+            table = markdown_table(report, f'### {title}, {budget}')
+            assert [row[0].split()[0] for row in table] == [c.figure for c in study.THESIS_CLAIMS]
+            for row in table:
+                figure = row[0].split()[0]
+                assert len(row) == 1 + len(variants)
+                for variant, cell in zip(variants, row[1:]):
+                    at = [r['best_steps'] for r in rows if r['sweep'] == f'{figure}{cut}+{variant}']
+                    assert cell == summary(at), (title, budget, figure, variant)
 
 
 def test_thesis_only_study_runs_no_default_preset(tmp_path):

@@ -206,9 +206,11 @@ class Task:
         return AcoParams.from_preset(self.preset, **dict(self.point))
 
 
-# Ablation: the thesis rules with one improvement switched back on, at each reported setting
-# and at the same setting cut to EARLY_GENERATIONS generations (how fast, not only how far).
+# Ablation at each reported setting and at the same setting cut to EARLY_GENERATIONS
+# generations (how fast, not only how far): the thesis rules with one improvement switched
+# on, and the defaults with one switched off.
 NONE, ALL = 'none', 'all'           # variants: the thesis rules as they are / every improvement (defaults)
+OFF = '-'                           # '-<improvement>': the defaults with that improvement off
 EARLY_GENERATIONS = 20
 
 
@@ -217,8 +219,33 @@ def improvements() -> Tuple[str, ...]:
     return AcoParams.improvement_fields()
 
 
-def ablation_variants() -> Tuple[str, ...]:
+def one_on_variants() -> Tuple[str, ...]:
     return (NONE,) + improvements() + (ALL,)
+
+
+def one_off_variants() -> Tuple[str, ...]:
+    return (ALL,) + tuple(OFF + name for name in improvements())
+
+
+def ablation_variants(presets: Sequence[str] = PRESET_CHOICES) -> Tuple[str, ...]:
+    """The variants the presets allow: the thesis rules and each improvement on over them
+    (preset thesis), the defaults and each improvement off (preset default)."""
+    out: Tuple[str, ...] = ()
+    if 'thesis' in presets:
+        out += (NONE,) + improvements()
+    if 'default' in presets:
+        out += one_off_variants()
+    return out
+
+
+def variant_params(variant: str) -> Tuple[str, dict]:
+    """(preset, overrides) of an ablation variant."""
+    if variant in (NONE, ALL):
+        return ('thesis' if variant == NONE else 'default'), {}
+    if variant.startswith(OFF):
+        name = variant[len(OFF):]
+        return 'default', {name: getattr(AcoParams.from_preset('thesis'), name)}
+    return 'thesis', {variant: getattr(AcoParams(), variant)}
 
 
 def ablation_label(figure: str, variant: str, early: bool = False) -> str:
@@ -234,9 +261,9 @@ def ablation_budgets(point: dict) -> Tuple[bool, ...]:
 def tasks(selected: Sequence[Sweep], presets: Sequence[str], runs: int) -> List[Task]:
     """Every run of the study, in report order.
 
-    With preset thesis, the setting of each thesis claim in ``selected`` is also run
-    under every ablation variant (the thesis rules, each improvement alone, all of
-    them), at the reported generations and cut to EARLY_GENERATIONS.
+    The setting of each thesis claim in ``selected`` is also run under every
+    ablation variant the presets allow (``ablation_variants``), at the reported
+    generations and cut to EARLY_GENERATIONS.
     """
     out: List[Task] = []
 
@@ -248,21 +275,16 @@ def tasks(selected: Sequence[Sweep], presets: Sequence[str], runs: int) -> List[
         for preset in presets:
             for point in sweep.points():
                 add(sweep.figure, sweep.env, preset, point)
-    if 'thesis' in presets:
-        named = {s.figure: s for s in selected}
-        defaults = AcoParams()
-        for claim in THESIS_CLAIMS:
-            if claim.figure not in named:
-                continue
-            last = named[claim.figure].points()[-1]
-            for early in ablation_budgets(last):
-                point = dict(last, generations=EARLY_GENERATIONS) if early else last
-                for variant in ablation_variants():
-                    if variant == ALL and 'default' not in presets:
-                        continue
-                    switch = {variant: getattr(defaults, variant)} if variant not in (NONE, ALL) else {}
-                    add(ablation_label(claim.figure, variant, early), claim.env,
-                        'default' if variant == ALL else 'thesis', dict(point, **switch))
+    named = {s.figure: s for s in selected}
+    for claim in THESIS_CLAIMS:
+        if claim.figure not in named:
+            continue
+        last = named[claim.figure].points()[-1]
+        for early in ablation_budgets(last):
+            point = dict(last, generations=EARLY_GENERATIONS) if early else last
+            for variant in ablation_variants(presets):
+                preset, switch = variant_params(variant)
+                add(ablation_label(claim.figure, variant, early), claim.env, preset, dict(point, **switch))
     return out
 
 
@@ -635,7 +657,7 @@ def write_report(rows: Sequence[dict], out: Path, selected: Sequence[Sweep], inf
     lines += ['', 'Thesis wording: ' + '; '.join(f'Fig. {c.figure}: {c.quote}' for c in claims) + '.', '']
     lines += ['## Where and why the results differ', '']
     lines += [f'- {text}' for text in explain(rows, selected, presets)]
-    if 'thesis' in presets and claims:
+    if claims:
         lines += [''] + _ablation_tables(rows, claims)[:-1]
     lines += ['', '## Figures', '']
     for figure in FIGURES:
@@ -789,11 +811,15 @@ def _failure_note(rows, named, presets) -> List[str]:
 def _ablation_cells(rows, claim: Claim, early: bool) -> Dict[str, Stats]:
     """variant -> Stats of the claim's setting (or its early cut) under that ablation variant."""
     out = {}
-    for variant in ablation_variants():
+    for variant in one_on_variants() + one_off_variants()[1:]:
         mine = select(rows, sweep=ablation_label(claim.figure, variant, early))
         if mine:
             out[variant] = stats(mine)
     return out
+
+
+def _budget(early: bool) -> str:
+    return f'cut to {EARLY_GENERATIONS} generations' if early else 'at the reported settings'
 
 
 def _ablation_note(rows, claims) -> List[str]:
@@ -802,7 +828,7 @@ def _ablation_note(rows, claims) -> List[str]:
         parts = []
         for c in claims:
             cells = _ablation_cells(rows, c, early)
-            if not cells:
+            if NONE not in cells:
                 continue
             none = cells[NONE]
             every = f'; all: {cells[ALL].mean:.1f}' if ALL in cells else ''
@@ -813,32 +839,51 @@ def _ablation_note(rows, claims) -> List[str]:
             else:
                 parts.append(f'Fig. {c.figure}: none helps alone ({none.mean:.1f}{every})')
         if parts:
-            budget = f'cut to {EARLY_GENERATIONS} generations' if early else 'at the reported settings'
-            notes.append(f'One improvement at a time over the thesis rules, {budget} (tables below), the one '
-                         'that shortens the path most: ' + '; '.join(parts) + '.')
+            notes.append(f'One improvement at a time over the thesis rules, {_budget(early)} (tables below), the '
+                         'one that shortens the path most: ' + '; '.join(parts) + '.')
+    for early in (False, True):
+        parts = []
+        for c in claims:
+            cells = _ablation_cells(rows, c, early)
+            if ALL not in cells or not any(v.startswith(OFF) for v in cells):
+                continue
+            every = cells[ALL]
+            offs = [(v[len(OFF):], cells[v]) for v in one_off_variants()[1:] if v in cells]
+            name, worst = max(offs, key=lambda ns: (ns[1].failures, ns[1].mean, ns[0]))
+            better = [f'{n} ({st.mean:.1f})' for n, st in offs if st.failures == 0 and st.mean < every.mean]
+            text = (f'Fig. {c.figure}: without {name} {worst.mean:.1f} against {every.mean:.1f}'
+                    if worst.mean > every.mean else f'Fig. {c.figure}: no single one ({every.mean:.1f})')
+            if better:
+                text += ', and better without ' + ', '.join(better)
+            parts.append(text)
+        if parts:
+            notes.append(f'The defaults with one improvement off, {_budget(early)}: the one whose loss costs most — '
+                         + '; '.join(parts) + '.')
     return notes
 
 
 def _ablation_tables(rows, claims) -> List[str]:
-    names = ablation_variants()
     heads = {NONE: 'thesis rules', ALL: 'all (defaults)'}
-    lines = ['## One improvement at a time', '',
-             'The thesis rules with a single improvement switched back on (mean ± std (best) of the runs\' '
-             'steps), at the settings of the first table and with the same settings cut to '
-             f'{EARLY_GENERATIONS} generations. The switches (aco.AcoParams):', '']
     help_of = {f.name: f.metadata.get('help', '') for f in fields(AcoParams)}
+    lines = ['## One improvement at a time', '',
+             'The thesis rules with a single improvement switched on, and the defaults with a single one '
+             'switched off (mean ± std (best) of the runs\' steps), at the settings of the first table and with '
+             f'the same settings cut to {EARLY_GENERATIONS} generations. The switches (aco.AcoParams):', '']
     lines += [f'- `{name}`: {help_of[name].removeprefix("improvement: ")}' for name in improvements()] + ['']
-    for early in (False, True):
-        body = []
-        for c in claims:
-            cells = _ablation_cells(rows, c, early)
-            if cells:
-                body.append(f'| {c.figure} ({c.env}) | '
-                            + ' | '.join(cells[n].text() if n in cells else 'not run' for n in names) + ' |')
-        if body:
-            lines += [f'### {f"Cut to {EARLY_GENERATIONS} generations" if early else "At the reported settings"}',
-                      '', '| Figure | ' + ' | '.join(heads.get(n, f'+ {n}') for n in names) + ' |',
-                      '| --- | ' + ' | '.join('---' for _ in names) + ' |'] + body + ['']
+    for title, variants in (('One on over the thesis rules', one_on_variants()),
+                            ('One off from the defaults', one_off_variants())):
+        for early in (False, True):
+            body = []
+            for c in claims:
+                cells = _ablation_cells(rows, c, early)
+                if any(v in cells for v in variants if v not in (NONE, ALL)):
+                    body.append(f'| {c.figure} ({c.env}) | '
+                                + ' | '.join(cells[v].text() if v in cells else 'not run' for v in variants) + ' |')
+            if body:
+                lines += [f'### {title}, {_budget(early)}', '',
+                          '| Figure | ' + ' | '.join(heads.get(v, ('− ' + v[1:]) if v.startswith(OFF) else f'+ {v}')
+                                                  for v in variants) + ' |',
+                          '| --- | ' + ' | '.join('---' for _ in variants) + ' |'] + body + ['']
     return lines
 
 
