@@ -330,6 +330,12 @@ def test_time_limit_ends_the_search():
     assert not none.found and none.reason == 'timeout'
 
 
+def test_time_limit_is_shared_by_the_executions():
+    grid = random_grid(40, 0.2, seed=3)
+    result = plan(grid, (0, 39), (39, 0), AcoParams(generations=100000, executions=3, time_limit_s=0.3))
+    assert result.found and result.executions == 3 and result.elapsed_s < 1.0
+
+
 def test_to_json_is_plain_json():
     grid = random_grid(10, 0.2, seed=1)
     data = json.loads(json.dumps(plan(grid, (0, 9), (9, 0), SMALL).to_json(), allow_nan=False))
