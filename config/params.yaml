@@ -26,13 +26,15 @@ aco_planner:
     executions: 1          # independent executions, best kept (thesis §2.5)
     objective: steps       # 'steps' (thesis) or 'length' (diagonal counts √2)
     time_limit_s: 5.0      # a service must answer: planning time bound
-    # improvements over the thesis (see README, "ACO planner")
+    # improvements over the thesis (see README, "The ACO planner")
+    progress_heuristic: true
     dead_ends: true
     normalised_deposit: true
     max_min: true
     tau_min_ratio: 0.05
     ant_shortcut: true
-    restart_after: 25
+    walk_limit: 2.0
+    restart_after: 50
     optimise_path: true    # thesis Fig. 4.4 optimisations of the output path
     # move rules
     corner_rule: strict    # strict | seed (thesis Fig. 4.3)
