@@ -39,7 +39,7 @@ def core_run(seconds: float, feedback: bool, frames=None, fps: float = 8.0) -> d
         world.settle(0.5)
         gait.set_command(0.5, 0.0)
         start = world.trunk()
-        per_tick = 4                                   # 240 Hz physics, 60 Hz control
+        per_tick = 6                                   # 240 Hz physics, 40 Hz control (the nodes' rates)
         dt = world.time_step * per_tick
         fell, next_frame = False, 0.0
         for tick in range(int(seconds / dt)):

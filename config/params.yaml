@@ -48,7 +48,8 @@ aco_planner:
 simulator:
   ros__parameters:
     time_step: 0.0041666666666667   # 1/240 s: about 6x real time alone on this 2-core machine (DESIGN.md, measured)
-    state_rate: 60.0                # Hz of simulated time: /joint_states, /odom, /load/*, /clock; the gait answers each
+    state_rate: 40.0                # Hz (simulated): /joint_states, /odom, /load/*, /clock; the gait answers each.
+                                    # 40 Hz: RTF 4.3 over DDS vs 3.7 at 60 Hz, same gait figures (measured)
     real_time_factor: 1.0           # 0 = as fast as possible
     lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
     lockstep_timeout: 2.0           # wall s; 0 = wait for ever

@@ -32,7 +32,7 @@ class Simulator(Node):
         super().__init__('simulator')
         d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         self.time_step = d('time_step', 1.0 / 240.0, 'physics step (s)', lo=1e-4, hi=0.02, read_only=True)
-        self.state_rate = d('state_rate', 60.0, 'rate of /joint_states, /odom, loads and /clock (Hz of '
+        self.state_rate = d('state_rate', 40.0, 'rate of /joint_states, /odom, loads and /clock (Hz of '
                             'simulated time); the gait answers each /joint_states', lo=1.0, hi=1000.0,
                             read_only=True)
         self.rtf = d('real_time_factor', 1.0, 'simulated s per wall s; 0 = as fast as possible', lo=0.0, hi=100.0)
