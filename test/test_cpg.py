@@ -119,13 +119,15 @@ def test_fast_transition_cuts_stance_short_when_the_limb_unloads():
 def test_fast_transition_rule_is_minus_sign_z_times_F():
     net = RhythmicNetwork('trot', feedback=LoadFeedback(enabled=True, F=3.0, unload_n=10.0, contact_n=20.0))
     net.m[:] = 0.09
-    net.x[:] = 0.0
+    net.x[:] = [-0.1, -0.1, 0.1, 0.1]        # second halves of stance (x falling) and swing (x rising)
     net.z[:] = [0.3, 0.3, -0.3, -0.3]
     net._lifted[:] = True
     net._loaded[:] = True
     u = net.load_feedback(np.zeros(4), loads=[0.0, 50.0, 50.0, 0.0], dt=DT)
     # stance & unloaded -> −F; stance & loaded -> 0; swing & touching down -> +F; swing in the air -> 0
     assert u == pytest.approx([-3.0, 0.0, 3.0, 0.0])
+    net.x[:] = -net.x                        # first halves: no fast transition back across the edge
+    assert net.load_feedback(np.zeros(4), loads=[0.0, 50.0, 50.0, 0.0], dt=DT) == pytest.approx([0.0] * 4)
 
 
 def test_stop_transition_holds_the_end_of_stance_while_the_limb_carries_weight():

@@ -177,12 +177,15 @@ class RhythmicNetwork:
             else:
                 self._loaded[i] = False
                 self._lifted[i] |= loads[i] < fb.contact_n
-            # Fast transitions only on a change within the phase: the weight under a
-            # stance limb reduces, or a swinging limb that was in the air touches down.
-            if self.z[i] > 0 and not at_edge and self._loaded[i] and loads[i] < fb.unload_n:
+            # Fast transitions only on a change within the second half of a phase: the
+            # weight under a stance limb reduces, or a limb that was in the air touches
+            # down (earlier, x − y would be pushed back across the phase it just left).
+            if (self.z[i] > 0 and xt[i] < 0 and not at_edge and self._loaded[i]
+                    and loads[i] < fb.unload_n):
                 u[i] = -fb.F                                     # fast: stance → swing
                 mode[i] = 1
-            elif self.z[i] < 0 and not at_edge and self._lifted[i] and loads[i] > fb.contact_n:
+            elif (self.z[i] < 0 and xt[i] > 0 and not at_edge and self._lifted[i]
+                    and loads[i] > fb.contact_n):
                 u[i] = fb.F                                      # fast: swing → stance (touch-down)
                 mode[i] = 1
         self.u, self.mode = u, mode
