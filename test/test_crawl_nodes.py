@@ -19,16 +19,18 @@ def test_two_nodes_crawl_forward_over_dds():
     assert result['distance_m'] > 1.0, result
 
 
-def test_simulator_stops_cleanly_on_sigterm():
-    node = NodeProcess('simulator', {'real_time_factor': 0.0, 'default_board': 'none'},
-                       env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
+@pytest.mark.parametrize('name, params, sig', [
+    ('simulator', {'real_time_factor': 0.0, 'default_board': 'none'}, signal.SIGTERM),
+    ('cpg_gait', {}, signal.SIGINT)])
+def test_node_stops_cleanly_on_a_signal(name, params, sig):
+    node = NodeProcess(name, params, env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
     try:
         node.proc.wait(4.0)                  # it must still be running after 4 s
-        pytest.fail(f'the simulator exited early: {node.stderr_text()}')
+        pytest.fail(f'{name} exited early: {node.stderr_text()}')
     except Exception as error:
         if 'TimeoutExpired' not in type(error).__name__:
             raise
-    os.killpg(node.proc.pid, signal.SIGTERM)
+    os.killpg(node.proc.pid, sig)
     assert node.proc.wait(10.0) == 0
     assert 'Traceback' not in node.stderr_text()
 

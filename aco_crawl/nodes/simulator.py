@@ -1,5 +1,6 @@
 """The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
 import math
+import sys
 import time
 from typing import Optional
 
@@ -239,7 +240,11 @@ class Simulator(Node):
         if self.gif_path and self.frames:
             from aco_crawl.sim.world import save_gif
             save_gif(self.frames, self.gif_path, fps=self.gif_fps)
-            self.get_logger().info(f'wrote {len(self.frames)} frames to {self.gif_path}')
+            message = f'wrote {len(self.frames)} frames to {self.gif_path}'
+            if self.context.ok():
+                self.get_logger().info(message)
+            else:                           # stopping on a signal: /rosout is gone
+                print(f'[simulator] {message}', file=sys.stderr)
             self.frames = []
         if getattr(self, 'world', None) is not None:
             self.world.close()
