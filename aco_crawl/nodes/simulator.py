@@ -1,5 +1,6 @@
 """The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
 import math
+import os
 import sys
 import time
 from typing import Optional
@@ -68,6 +69,8 @@ class Simulator(Node):
                             lo=0.01, hi=1.0, read_only=True))
         self.steps_per_state = max(1, int(round(1.0 / (self.state_rate * self.time_step))))
         from aco_crawl.sim.world import World
+        if gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+            raise ConfigError('gui needs a display (DISPLAY is not set); run headless with gui:=false')
         try:
             self.world = World(time_step=self.time_step, gui=gui, **world_args)
         except Exception as error:   # pybullet.error or a missing model: one line, exit 2
