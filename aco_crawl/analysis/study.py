@@ -379,7 +379,7 @@ def execute(todo: Sequence[Task], csv_path: Path, jobs: int,
     """
     from aco_crawl.planning.aco import warm_up
     import multiprocessing
-    warm_up()                          # compile once; forked workers inherit the kernels
+    warm_up()                          # compile once; the workers load the kernels from numba's cache
     for env in {t.env for t in todo}:
         optimum(env)
     done: Dict[int, dict] = {}
@@ -398,8 +398,9 @@ def execute(todo: Sequence[Task], csv_path: Path, jobs: int,
             for task in todo:
                 keep(task.order, run_task(task))
         else:
-            methods = multiprocessing.get_all_start_methods()
-            context = multiprocessing.get_context('fork' if 'fork' in methods else None)
+            context = multiprocessing.get_context(_start_method())
+            if context.get_start_method() == 'forkserver':
+                context.set_forkserver_preload([__name__])
             pool = context.Pool(jobs, initializer=_ignore_sigint)
             try:
                 # longest runs first, so no process is left with a long one at the end
@@ -416,6 +417,21 @@ def execute(todo: Sequence[Task], csv_path: Path, jobs: int,
     rows = [done[t.order] for t in todo]
     _write_rows(csv_path, rows)
     return rows
+
+
+def _start_method() -> str:
+    """'fork' (fast: the workers inherit the compiled kernels), unless rclpy is loaded.
+
+    A process that has run rclpy, such as a test session, has DDS threads whose locks
+    a forked child can inherit held, and deadlock on; a fork server is a fresh process
+    that forks the workers instead.
+    """
+    import multiprocessing
+    import sys
+    methods = multiprocessing.get_all_start_methods()
+    if 'rclpy' not in sys.modules and 'fork' in methods:
+        return 'fork'
+    return 'forkserver' if 'forkserver' in methods else 'spawn'
 
 
 def _run_indexed(task: Task) -> Tuple[int, dict]:
