@@ -51,7 +51,8 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None)
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
     A ConfigError or a rejected parameter ends the process with one line on
-    stderr and exit status 2, never a traceback.
+    stderr and exit status 2, never a traceback. A signal that arrives while the
+    node is still starting up also ends it cleanly.
     """
     rclpy.init(args=args)
     node = None
@@ -65,6 +66,11 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None)
         name = node.get_name() if node is not None else (name or getattr(factory, '__name__', 'node'))
         print(f'{name}: error: {error}', file=sys.stderr)
         status = 2
+    except Exception:
+        # SIGINT/SIGTERM shut the context down while the node was being built or was
+        # using an interface: that is a requested stop, not an error.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
