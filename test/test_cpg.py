@@ -206,3 +206,11 @@ def test_gait_turn_command_applies_torso_yaw_and_outer_amplitude():
     assert gait.targets[k] == pytest.approx(gait.params.torso_yaw_sign * gait.turning.yaw, abs=0.05)
     amp = gait.network.amplitude
     assert amp[1] > amp[0] and amp[3] > amp[2]        # right limbs are the outer ones
+
+
+def test_cpg_plot_writes_a_png_of_every_gait(tmp_path):
+    from aco_crawl.analysis.cpg_plot import main
+    out = tmp_path / 'cpg.png'
+    assert main(['--out', str(out)]) == 0
+    assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert main(['--out', str(tmp_path / 'missing' / 'cpg.png')]) == 2
