@@ -132,14 +132,10 @@ class Simulator(Node):
 
     # ----------------------------------------------------------- callbacks
     def on_map(self, msg: OccupancyGrid) -> None:
-        from aco_crawl.planning.grid import MapError, from_occupancy_values
-        from aco_crawl.sim.world import yaw_of
-        o = msg.info.origin
-        origin = (o.position.x, o.position.y, yaw_of((o.orientation.x, o.orientation.y, o.orientation.z,
-                                                      o.orientation.w)))
+        from aco_crawl.nodes.conversions import msg_to_grid
+        from aco_crawl.planning.grid import MapError
         try:
-            grid = from_occupancy_values(msg.data, msg.info.width, msg.info.height, msg.info.resolution,
-                                         origin, lethal_threshold=self.lethal)
+            grid = msg_to_grid(msg, lethal_threshold=self.lethal)
         except MapError as error:
             self.get_logger().error(f'ignoring /map: {error}')
             return
