@@ -53,6 +53,7 @@ simulator:
     real_time_factor: 1.0           # 0 = as fast as possible
     lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
     lockstep_timeout: 2.0           # wall s; 0 = wait for ever
+    wait_for_subscribers: 0         # hold the first step until /odom has this many subscribers
     gui: false
     start_x: 0.0
     start_y: 0.0
@@ -72,6 +73,7 @@ simulator:
 # --- cpg_gait -------------------------------------------------------------
 cpg_gait:
   ros__parameters:
+    sync_inputs: true               # exact-time sync of /joint_states with /odom and /load/* (DDS orders no topics)
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
     arm_amplitude: 0.25             # rad, sqrt(m) of shoulder pitch (random search of 40 gaits, 30 s each)
     leg_amplitude: 0.35             # rad, sqrt(m) of hip pitch (same search)

@@ -19,6 +19,17 @@ def test_two_nodes_crawl_forward_over_dds():
     assert result['distance_m'] > 1.0, result
 
 
+def test_lockstep_runs_repeat_exactly():
+    from aco_crawl.commands.crawl import CrawlRun
+    runs = []
+    for _ in range(2):
+        with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
+            result = crawl.run(2.0, 0.5, 0.2, timeout=60.0)
+        runs.append({k: v for k, v in result.items() if k not in ('wall_s', 'real_time_factor')})
+    assert runs[0] == runs[1]
+    assert runs[0]['distance_m'] > 0.2
+
+
 @pytest.mark.parametrize('name, params, sig', [
     ('simulator', {'real_time_factor': 0.0, 'default_board': 'none'}, signal.SIGTERM),
     ('cpg_gait', {}, signal.SIGINT)])

@@ -33,8 +33,9 @@ class CrawlRun:
         params_file = str(params_file) if params_file.is_file() else None
         rtf = real_time_factor if real_time_factor is not None else (1.0 if gui else 0.0)
         # An empty floor: the quick check measures the gait, not the board's walls.
+        # The gait and this driver both see the first state: runs are repeatable.
         sim = {'gui': gui, 'lockstep': lockstep, 'real_time_factor': float(rtf), 'lockstep_timeout': 0.0,
-               'default_board': 'none'}
+               'default_board': 'none', 'wait_for_subscribers': 2}
         sim.update(sim_params or {})
         self.gait = NodeProcess('cpg_gait', gait_params or {}, params_file=params_file, env=self.env)
         self.sim = NodeProcess('simulator', sim, params_file=params_file, env=self.env)
@@ -75,7 +76,11 @@ class CrawlRun:
         node = self.node
         samples = []
         collisions = [0]
-        node.create_subscription(Odometry, '/odom', lambda m: samples.append(_sample(m)), STREAM_QOS)
+        def on_odom(msg):
+            sample = _sample(msg)
+            if not samples or sample['t'] > samples[-1]['t']:     # the first state may come twice
+                samples.append(sample)
+        node.create_subscription(Odometry, '/odom', on_odom, STREAM_QOS)
         node.create_subscription(UInt32, '/collision_count', lambda m: collisions.__setitem__(0, m.data),
                                  LATCHED_QOS)
         pub = node.create_publisher(Twist, '/cmd_vel', STREAM_QOS)

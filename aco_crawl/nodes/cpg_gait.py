@@ -82,8 +82,14 @@ class CpgGait(Node):
                           'per crawl step (thesis 0.025)', lo=-0.5, hi=0.5),
             max_yaw=d('turn_max_yaw', t.max_yaw, 'largest torso yaw of a turn (rad; thesis 0.43)',
                       lo=0.0, hi=0.87))
+        self.sync_inputs = d('sync_inputs', True, 'step on a /joint_states only together with the /odom and '
+                             '/load/* of the same stamp (exact-time sync: deterministic lockstep runs)')
         self.gait = CrawlGait(params, feedback, turning)
         self.loads = {name: 0.0 for name in icub.LIMB_LOAD}
+        self.heading = None
+        # stamp (sec, nanosec) of the newest message of each input; a state waits for all of them
+        self.stamps = {name: None for name in ('odom', *icub.LIMB_LOAD)}
+        self.pending = None               # a /joint_states waiting for its /odom and /load/*
         self.last_time = None
         self.pub_cmd = self.create_publisher(JointState, '/joint_commands', STREAM_QOS)
         self.pub_state = self.create_publisher(Float64MultiArray, '/cpg_state', STREAM_QOS)
@@ -103,13 +109,33 @@ class CpgGait(Node):
 
     def on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
-        self.gait.set_heading(math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z)))
+        self.heading = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self.stamps['odom'] = _key(msg.header.stamp)
+        self.try_step()
 
     def on_load(self, name: str, msg: WrenchStamped) -> None:
         self.loads[name] = msg.wrench.force.z
+        self.stamps[name] = _key(msg.header.stamp)
+        self.try_step()
 
     def on_joint_states(self, msg: JointState) -> None:
+        self.pending = msg
+        self.try_step()
+
+    def try_step(self) -> None:
+        """Step once the pending state's inputs are all in (DDS orders no messages across topics)."""
+        msg = self.pending
+        if msg is None:
+            return
+        if self.sync_inputs and any(stamp != _key(msg.header.stamp) for stamp in self.stamps.values()):
+            return
+        self.pending = None
+        self.step(msg)
+
+    def step(self, msg: JointState) -> None:
         """One control step per simulator state: advance the CPG by the simulated time since the last."""
+        if self.heading is not None:
+            self.gait.set_heading(self.heading)
         now = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         dt = 0.0 if self.last_time is None else now - self.last_time
         if dt < 0.0 or dt > 1.0:       # the simulation restarted or paused: do not integrate a jump
@@ -139,8 +165,12 @@ class CpgGait(Node):
         self.pub_state.publish(out)
 
 
+def _key(stamp):
+    return stamp.sec, stamp.nanosec
+
+
 def main(args=None) -> None:
-    run_node(CpgGait, args)
+    run_node(CpgGait, args, 'cpg_gait')
 
 
 if __name__ == '__main__':

@@ -42,6 +42,9 @@ class Simulator(Node):
                           'stepping on (deterministic runs)', read_only=True)
         self.lockstep_timeout = d('lockstep_timeout', 2.0, 'in lockstep, step on anyway after this many '
                                   'wall seconds without a command (0 = wait for ever)', lo=0.0, hi=3600.0)
+        self.wait_for_subscribers = d('wait_for_subscribers', 0, 'hold the first step until /odom has this '
+                                      'many subscribers (the gait, a recorder, a monitor: nobody misses '
+                                      'the start)', lo=0, hi=100)
         gui = d('gui', False, "open PyBullet's viewer", read_only=True)
         self.start = (d('start_x', 0.0, 'start position x (m, map frame)', lo=-1000.0, hi=1000.0),
                       d('start_y', 0.0, 'start position y (m, map frame)', lo=-1000.0, hi=1000.0),
@@ -93,7 +96,10 @@ class Simulator(Node):
         self.create_subscription(OccupancyGrid, '/map', self.on_map, LATCHED_QOS)
         self._collisions_seen = 0
         self._waiting_since: Optional[float] = None
-        self._answered = True
+        # In lockstep even the first step waits for the gait's answer to the initial state,
+        # so every run starts from the same exchange (and the same CPG time).
+        self._answered = not self.lockstep
+        self._started = self.wait_for_subscribers == 0
         self._wall0 = time.monotonic()
         self._sim0 = 0.0
         self.publish_state()
@@ -154,10 +160,22 @@ class Simulator(Node):
             return
         if stamp_seconds(msg.header.stamp) >= self.sim_time - 1e-6 and not self._answered:
             self._answered = True
-            if self.lockstep:
+            if self.lockstep and self._started:
                 self.tick()
 
     def tick(self) -> None:
+        if not self._started:
+            if self.pub_odom.get_subscription_count() < self.wait_for_subscribers:
+                if time.monotonic() - self._last_publish > 0.25:
+                    self.publish_state()
+                return
+            # Everyone is listening now: send the initial state again, so the new subscribers
+            # see it too, and (in lockstep) wait for the gait's answer to this copy.
+            self._started = True
+            self._answered = not self.lockstep
+            self._wall0, self._sim0 = time.monotonic(), self.sim_time
+            self.publish_state()
+            return
         if self.lockstep and not self._answered:
             now = time.monotonic()
             if self._waiting_since is None:
