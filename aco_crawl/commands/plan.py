@@ -66,6 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--preset', choices=('default', 'thesis'), default='default',
                         help="'thesis' switches every improvement over the thesis off")
     parser.add_argument('--json', action='store_true', help='print one JSON object instead of the map')
+    parser.add_argument('--plot', metavar='PNG', help='also draw the map with the path and the convergence '
+                                                      'history into this PNG file')
 
 
 OVERRIDES = {'ants': 'ants', 'generations': 'generations', 'alpha': 'alpha', 'beta': 'beta', 'q0': 'q0',
@@ -103,6 +105,8 @@ def run(args) -> int:
     result = aco.plan(grid, start, goal, params, rules, args.start_heading, args.seed)
     if result.reason in ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied'):
         raise InputError(result.message)
+    if args.plot:
+        _plot(grid, result, args)
     if args.json:
         print(json.dumps(result.to_json(), allow_nan=False))
     else:
@@ -112,3 +116,21 @@ def run(args) -> int:
         else:
             print(f'no path ({result.reason}): {result.message}')
     return 0 if result.found else NO_PATH
+
+
+def _plot(grid, result, args) -> None:
+    from aco_crawl.analysis.plan_plot import plot_plan
+    from aco_crawl.cli import InputError
+    from aco_crawl.planning.exact import optimum_steps
+    from aco_crawl.planning.grid import MoveRules
+    from pathlib import Path
+    optimum = None
+    if result.found and args.objective == 'steps':
+        optimum = optimum_steps(grid, result.path[0], result.path[-1], MoveRules(args.corner_rule, args.max_turn),
+                                args.start_heading)
+    title = (f'{Path(args.map).name}: {result.message}' if result.found
+             else f'{Path(args.map).name}: no path ({result.reason})')
+    try:
+        plot_plan(grid, result.path, result.history_best, result.history_mean, args.plot, title, optimum)
+    except OSError as error:
+        raise InputError(f'cannot write --plot {args.plot}: {error.strerror or error}') from None
