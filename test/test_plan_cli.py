@@ -144,8 +144,8 @@ def test_help_lists_every_option():
 
 def test_plot_writes_the_map_and_convergence_png(map_file, tmp_path):
     out = tmp_path / 'plan.png'
-    result = aco_crawl(map_file, '--plot', out)
+    result = aco_crawl(map_file(MAP), '--plot', out)
     assert result.returncode == 0, result.stderr
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    bad = aco_crawl(map_file, '--plot', tmp_path / 'missing' / 'plan.png')
+    bad = aco_crawl(map_file(MAP), '--plot', tmp_path / 'missing' / 'plan.png')
     assert bad.returncode == 2 and bad.stderr.count('\n') == 1 and 'cannot write --plot' in bad.stderr
