@@ -1,4 +1,4 @@
-"""Conversions between ROS messages and the cores' types (grids, cells, paths, headings)."""
+"""Conversions between ROS messages and the cores' types (grids, cells, paths, headings, times)."""
 import math
 from typing import Optional, Sequence
 
@@ -7,6 +7,19 @@ from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import OccupancyGrid, Path
 
 from aco_crawl.planning.grid import Cell, Grid, direction_of, from_occupancy_values, to_occupancy_values
+
+
+#: Topic of each limb's load sensor (geometry_msgs/WrenchStamped): /load/l_hand, /load/r_hand, ...
+LOAD_TOPIC = '/load/{}'
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1000000000)
+
+
+def stamp_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:

@@ -11,6 +11,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
+from aco_crawl.nodes.conversions import LOAD_TOPIC, quaternion_to_yaw, stamp_seconds
 from aco_crawl.ros_common import STREAM_QOS, ConfigError, declare, run_node
 
 #: The thesis's 0.025 turns this model only 3-5 deg/s on the spot; 0.05 turns it 21-26 deg/s
@@ -97,7 +98,7 @@ class CpgGait(Node):
         self.create_subscription(Odometry, '/odom', self.on_odom, STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self.on_joint_states, STREAM_QOS)
         for name in icub.LIMB_LOAD:
-            self.create_subscription(WrenchStamped, f'/load/{name}',
+            self.create_subscription(WrenchStamped, LOAD_TOPIC.format(name),
                                      lambda msg, name=name: self.on_load(name, msg), STREAM_QOS)
         self.get_logger().info(f'{gait} gait, load feedback {"on" if feedback.enabled else "off"}')
 
@@ -108,8 +109,7 @@ class CpgGait(Node):
         self.gait.set_command(msg.linear.x, msg.angular.z)
 
     def on_odom(self, msg: Odometry) -> None:
-        q = msg.pose.pose.orientation
-        self.heading = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self.heading = quaternion_to_yaw(msg.pose.pose.orientation)
         self.stamps['odom'] = _key(msg.header.stamp)
         self.try_step()
 
@@ -136,7 +136,7 @@ class CpgGait(Node):
         """One control step per simulator state: advance the CPG by the simulated time since the last."""
         if self.heading is not None:
             self.gait.set_heading(self.heading)
-        now = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        now = stamp_seconds(msg.header.stamp)
         dt = 0.0 if self.last_time is None else now - self.last_time
         if dt < 0.0 or dt > 1.0:       # the simulation restarted or paused: do not integrate a jump
             dt = 0.0

@@ -1,11 +1,9 @@
 """The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
-import math
 import os
 import sys
 import time
 from typing import Optional
 
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy._rclpy_pybind11 import RCLError
@@ -15,18 +13,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
+from aco_crawl.nodes.conversions import LOAD_TOPIC, msg_to_grid, seconds_to_stamp, stamp_seconds
 from aco_crawl.ros_common import LATCHED_QOS, STREAM_QOS, ConfigError, declare, run_node
-
-LOAD_TOPIC = '/load/{}'          # /load/l_hand, /load/r_hand, /load/l_knee, /load/r_knee
-
-
-def _stamp(seconds: float) -> Time:
-    sec = int(math.floor(seconds))
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1000000000)
-
-
-def stamp_seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 class Simulator(Node):
@@ -138,7 +126,6 @@ class Simulator(Node):
 
     # ----------------------------------------------------------- callbacks
     def on_map(self, msg: OccupancyGrid) -> None:
-        from aco_crawl.nodes.conversions import msg_to_grid
         from aco_crawl.planning.grid import MapError
         try:
             grid = msg_to_grid(msg, lethal_threshold=self.lethal)
@@ -206,7 +193,7 @@ class Simulator(Node):
     # ------------------------------------------------------------- outputs
     def publish_state(self) -> None:
         self._last_publish = time.monotonic()
-        stamp = _stamp(self.sim_time)
+        stamp = seconds_to_stamp(self.sim_time)
         self.pub_clock.publish(Clock(clock=stamp))
         for name, force in self.world.loads.items():
             msg = WrenchStamped()
