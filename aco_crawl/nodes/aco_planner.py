@@ -29,14 +29,12 @@ RULE_PARAMS = ('corner_rule', 'max_turn_deg')
 
 def goal_within_tolerance(grid: Grid, x: float, y: float, tolerance: float) -> Optional[Cell]:
     """The free cell nearest to (x, y) whose centre lies within ``tolerance`` metres (Nav2 semantics)."""
-    cell = grid.world_to_cell(x, y)
-    if cell is not None and grid.is_free(cell):
-        return cell
+    cx, cy = grid.cell_at(x, y)
+    if grid.is_free((cx, cy)):
+        return cx, cy
     if tolerance <= 0.0:
         return None
     reach = int(math.ceil(tolerance / grid.resolution)) + 1
-    cx, cy = cell if cell is not None else (int((x - grid.origin[0]) / grid.resolution),
-                                           int((y - grid.origin[1]) / grid.resolution))
     best, best_d = None, math.inf
     for gx in range(cx - reach, cx + reach + 1):
         for gy in range(cy - reach, cy + reach + 1):
@@ -121,6 +119,10 @@ class AcoPlanner(Node):
                     self.seed = p.value
                 elif p.name == 'use_start_heading':
                     self.use_start_heading = p.value
+                elif p.name == 'lethal_threshold':      # from the next /map on
+                    self.lethal = p.value
+                elif p.name == 'unknown_is_obstacle':
+                    self.unknown_is_obstacle = p.value
         return SetParametersResult(successful=True)
 
     # -- map and planning -----------------------------------------------------

@@ -13,7 +13,7 @@ from nav_msgs.msg import OccupancyGrid
 from aco_crawl.nodes.conversions import grid_to_msg
 from aco_crawl.paths import board_path
 from aco_crawl.planning.grid import MapError, load_map
-from aco_crawl.planning.scenario import load_scenario
+from aco_crawl.planning.scenario import Scenario, load_scenario
 from aco_crawl.ros_common import LATCHED_QOS, ConfigError, declare, run_node
 from rclpy.node import Node
 
@@ -33,17 +33,14 @@ class GridPublisher(Node):
             raise ConfigError(f'map {map_name!r} not found (neither a file nor a board in config/boards)')
         try:
             grid = load_map(path)
-            self.events = list(load_scenario(scenario).events) if scenario else []
+            events = load_scenario(scenario) if scenario else Scenario(())
+            events.check(grid, scenario)
         except MapError as error:
             raise ConfigError(str(error)) from None
+        self.events = list(events.events)
         if path.suffix.lower() not in ('.yaml', '.yml'):
             grid = replace(grid, resolution=resolution)
         self.grid = replace(grid, frame_id=frame_id)
-        for event in self.events:
-            try:
-                event.apply(self.grid)
-            except MapError as error:
-                raise ConfigError(f'{scenario}: {error}') from None
 
         self.publisher = self.create_publisher(OccupancyGrid, '/map', LATCHED_QOS)
         self.create_subscription(PointStamped, '/clicked_point', self.on_clicked_point, 10)

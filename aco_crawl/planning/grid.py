@@ -105,13 +105,17 @@ class Grid:
         c, s = math.cos(yaw), math.sin(yaw)
         return ox + c * lx - s * ly, oy + s * lx + c * ly
 
-    def world_to_cell(self, x: float, y: float) -> Optional[Cell]:
-        """The cell under a map-frame point, or None outside the map."""
+    def cell_at(self, x: float, y: float) -> Cell:
+        """The cell index under a map-frame point, also for points outside the map."""
         ox, oy, yaw = self.origin
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = x - ox, y - oy
         lx, ly = c * dx + s * dy, -s * dx + c * dy
-        cell = (math.floor(lx / self.resolution), math.floor(ly / self.resolution))
+        return math.floor(lx / self.resolution), math.floor(ly / self.resolution)
+
+    def world_to_cell(self, x: float, y: float) -> Optional[Cell]:
+        """The cell under a map-frame point, or None outside the map."""
+        cell = self.cell_at(x, y)
         return cell if self.in_bounds(cell) else None
 
     # -- text ----------------------------------------------------------------
