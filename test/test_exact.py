@@ -99,14 +99,3 @@ def test_bad_objective_is_refused():
 def test_environment_optima_are_the_thesis_figures(name, optimum):
     grid = load_map(BOARDS / f'{name}.txt')
     assert exact.optimum_steps(grid, grid.start, grid.goal) == optimum
-
-
-def test_steps_to_goal_is_the_distance_of_every_cell():
-    rng = np.random.default_rng(2)
-    grid = Grid(rng.random((8, 8)) < 0.3).with_occupied([(7, 7)], False)
-    rules = MoveRules(max_turn_deg=180.0)
-    dist = exact.steps_to_goal(grid, (7, 7), rules)
-    for y in range(8):
-        for x in range(8):
-            assert dist.get((x, y)) == exact.optimum_steps(grid, (x, y), (7, 7), rules)
-    assert exact.steps_to_goal(grid.with_occupied([(7, 7)]), (7, 7)) == {}

@@ -770,7 +770,7 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
             total += s.n
             hits += s.at_optimum
             parts.append(f'Fig. {c.figure} {s.mean:.1f} ({_gap(s.mean, optimum(c.env))})')
-        text = (f'With the improved defaults the same settings end at ' + '; '.join(parts)
+        text = ('With the improved defaults the same settings end at ' + '; '.join(parts)
                 + f' over the optimum; {hits} of {total} of these runs return an optimal path.')
         if 'thesis' in presets:
             t_hits = sum(_last_point(rows, named[c.figure], 'thesis')[1].at_optimum for c in claims)

@@ -59,7 +59,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
@@ -192,9 +192,6 @@ class AcoParams:
             raise ValueError(f'objective must be one of {", ".join(OBJECTIVES)}, not {self.objective!r}')
         if self.preset not in PRESETS:
             raise ValueError(f'preset must be one of {", ".join(PRESETS)}, not {self.preset!r}')
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 # Preset 'thesis': the colony of thesis chapter 2 exactly as §2.1-2.5 describe it.

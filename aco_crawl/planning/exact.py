@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections import deque
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from .grid import DIRECTIONS, Cell, Grid, MoveRules
@@ -89,27 +88,6 @@ def optimum_steps(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRu
     """The fewest moves from start to goal, or None when the goal is unreachable."""
     path = shortest_path(grid, start, goal, rules, start_heading_deg)
     return None if path is None else len(path) - 1
-
-
-def steps_to_goal(grid: Grid, goal: Cell, rules: MoveRules = MoveRules()) -> Dict[Cell, int]:
-    """Moves from every cell that can reach ``goal`` (heading ignored): a dead-end map.
-
-    Moves are reversible under both corner rules, so a BFS from the goal gives
-    the distance of every cell to it.
-    """
-    dist = {goal: 0}
-    if not grid.is_free(goal):
-        return {}
-    queue = deque([goal])
-    while queue:
-        cell = queue.popleft()
-        for k in rules.moves(grid, cell):
-            dx, dy = DIRECTIONS[k]
-            nxt = (cell[0] + dx, cell[1] + dy)
-            if nxt not in dist:
-                dist[nxt] = dist[cell] + 1
-                queue.append(nxt)
-    return dist
 
 
 def is_simple(path: Sequence[Cell]) -> bool:
