@@ -1,7 +1,8 @@
 """Exact reference planner: Dijkstra over (cell, heading) states.
 
-Used for the no-path proof before a colony is run, and by tests and benchmarks as
-the optimum to compare the ACO planner against. With a heading limit the state is
+Used by the tests, the benchmarks, the study and ``aco-crawl plan --plot`` as the
+optimum to compare the ACO planner against (the planner proves a goal unreachable
+with its own compiled check over the same states). With a heading limit the state is
 the cell and the direction of the last move, so the search is exact for the move
 rules of grid.MoveRules. It may in principle revisit a cell with another heading,
 which an ant never does; its answer is then a lower bound (on the shipped boards
