@@ -127,7 +127,7 @@ def _sample(msg) -> dict:
 
 def summarise(samples, wall_s: float, collisions: int = 0) -> dict:
     """The crawl's figures from odometry samples (dicts t, x, y, z, roll, pitch, yaw)."""
-    from aco_crawl.sim.world import FALL_HEIGHT, FALL_PITCH_DOWN, FALL_ROLL
+    from aco_crawl.locomotion.fall import has_fallen
     first, last = samples[0], samples[-1]
     sim_s = last['t'] - first['t']
     yaw, prev, unwrapped = first['yaw'], first['yaw'], []
@@ -145,8 +145,7 @@ def summarise(samples, wall_s: float, collisions: int = 0) -> dict:
         progress += (b['x'] - a['x']) * math.cos(a['yaw']) + (b['y'] - a['y']) * math.sin(a['yaw'])
     h0 = first['yaw']
     dx, dy = last['x'] - first['x'], last['y'] - first['y']
-    fell = any(abs(s['roll']) > FALL_ROLL or s['z'] < FALL_HEIGHT or s['pitch'] > FALL_PITCH_DOWN
-               for s in samples)
+    fell = any(has_fallen(s['roll'], s['pitch'], s['z']) for s in samples)
     return {
         'distance_m': round(math.hypot(dx, dy), 3),
         'speed_mps': round(progress / span, 3),

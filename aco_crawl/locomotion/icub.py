@@ -14,8 +14,6 @@ from typing import Dict, List, Tuple
 # Limb order of the CPG network (thesis Fig. 3.1; Righetti & Ijspeert):
 # left arm, right arm, left leg, right leg.
 LIMBS: Tuple[str, ...] = ('LA', 'RA', 'LL', 'RL')
-LEFT_LIMBS = (0, 2)
-RIGHT_LIMBS = (1, 3)
 
 TORSO = ('torso_yaw', 'torso_roll', 'torso_pitch')
 NECK = ('neck_pitch', 'neck_roll', 'neck_yaw')

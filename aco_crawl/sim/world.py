@@ -22,6 +22,7 @@ import numpy as np
 import pybullet as p
 
 from aco_crawl.locomotion import icub
+from aco_crawl.locomotion.fall import has_fallen
 
 # base_link axes in the model's root frame (columns: forward, left, up).
 _ROOT_TO_BASE = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
@@ -70,12 +71,6 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
     return out
 
 
-def yaw_of(quaternion: Sequence[float]) -> float:
-    """Yaw (rad) of a quaternion (x, y, z, w)."""
-    x, y, z, w = quaternion
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 @dataclass
 class TrunkState:
     """The trunk (base_link) in the map frame."""
@@ -93,11 +88,6 @@ class TrunkState:
     def rotation(self) -> np.ndarray:
         """base_link axes in the map frame (3x3, columns forward, left, up)."""
         return np.array(p.getMatrixFromQuaternion(self.orientation.tolist())).reshape(3, 3)
-
-    @property
-    def forward_speed(self) -> float:
-        """Velocity along the heading, in the ground plane (m/s)."""
-        return float(self.linear[0] * math.cos(self.heading) + self.linear[1] * math.sin(self.heading))
 
 
 @dataclass
@@ -121,12 +111,6 @@ class Board:
         ox, oy, yaw = self.origin
         c, s = math.cos(yaw), math.sin(yaw)
         return ox + c * lx - s * ly, oy + s * lx + c * ly
-
-
-#: Fall thresholds: a roll beyond this (rad), a trunk lower than this (m), or a head-down pitch.
-FALL_ROLL = 1.0
-FALL_HEIGHT = 0.16
-FALL_PITCH_DOWN = 0.6
 
 
 class World:
@@ -290,8 +274,7 @@ class World:
     def fallen(self) -> bool:
         """True when the robot is no longer on hands and knees (rolled over, collapsed or nose-down)."""
         trunk = self.trunk()
-        return bool(abs(trunk.rpy[0]) > FALL_ROLL or trunk.position[2] < FALL_HEIGHT
-                    or trunk.rpy[1] > FALL_PITCH_DOWN)
+        return has_fallen(trunk.rpy[0], trunk.rpy[1], trunk.position[2])
 
     def link_position(self, link: str) -> np.ndarray:
         state = p.getLinkState(self.robot, self._link_index[link], **self._p)
