@@ -1,6 +1,7 @@
 """Shared rclpy plumbing for the nodes: QoS profiles, declared parameters, a clean main()."""
 import sys
-from typing import Any, Callable, Optional
+from dataclasses import fields
+from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -45,6 +46,39 @@ def declare(node: Node, name: str, default: Any, description: str, *,
                 from_value=float(lo if lo is not None else -1e300),
                 to_value=float(hi if hi is not None else 1e300), step=0.0)]
     return node.declare_parameter(name, default, descriptor).value
+
+
+def parameter_fields(cls) -> Iterator[Tuple[str, Any]]:
+    """(parameter name, field) of every dataclass field that is a node parameter: one with a 'help'.
+
+    A field's metadata says how it is declared: 'help' (the description), 'min' and 'max'
+    (the range), 'param' (the parameter name when it is not the field's), 'read_only',
+    'choices' (the values allowed).
+    """
+    for f in fields(cls):
+        if 'help' in f.metadata:
+            yield f.metadata.get('param', f.name), f
+
+
+def declare_fields(node: Node, cls, base: Any = None, skip: Tuple[str, ...] = ()) -> Dict[str, Any]:
+    """Declare a parameter for every parameter field of the dataclass ``cls``; return {field: value}.
+
+    Defaults come from ``base`` (an instance; ``cls()`` if None). A value outside
+    the field's 'choices' is a ConfigError.
+    """
+    base = cls() if base is None else base
+    values = {}
+    for name, f in parameter_fields(cls):
+        if f.name in skip:
+            continue
+        meta = f.metadata
+        value = declare(node, name, getattr(base, f.name), meta['help'], lo=meta.get('min'),
+                        hi=meta.get('max'), read_only=meta.get('read_only', False))
+        choices = meta.get('choices')
+        if choices is not None and value not in choices:
+            raise ConfigError(f'{name} must be one of {", ".join(map(str, choices))}, not {value!r}')
+        values[f.name] = value
+    return values
 
 
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None) -> None:

@@ -157,7 +157,7 @@ def test_stop_transition_holds_the_end_of_swing_until_contact():
 
 
 def test_turning_schema_ramps_per_step_up_to_the_yaw_limit():
-    schema = TurningSchema()
+    schema = TurningSchema(factor_step=0.025)        # the thesis's factor step (the default is tuned)
     for _ in range(30):
         schema.crawl_step(-1.0)                      # right turn
     assert schema.yaw == pytest.approx(-0.45)        # 9 steps of 0.05: the first at or over 0.43

@@ -106,13 +106,22 @@ class LoadFeedback:
     lifting, so the knee loads never drop in swing, and the feedback (as
     measured by bench/bench_crawl.py) slows the trot and destabilises it.
     """
-    enabled: bool = False
-    F: float = 4.0                 # speed of a fast transition (rad/s²)
-    contact_n: float = 20.0        # a limb above this load is in contact with the ground
-    unload_n: float = 10.0         # in stance, a load below this triggers the fast swing onset
-    support_n: float = 150.0       # at the end of stance, a load above this holds the stance
-    edge: float = 0.15             # |z| below edge·√m counts as the end of a phase
-    max_hold_s: float = 0.15       # a stop transition holds at most this long
+    # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
+    enabled: bool = field(default=False, metadata={
+        'param': 'load_feedback', 'help': 'load feedback u_i of §3.1 on (fast and stop transitions)'})
+    F: float = field(default=4.0, metadata={           # speed of a fast transition (rad/s²)
+        'param': 'feedback_F', 'help': 'F: speed of a fast transition', 'min': 0.0, 'max': 1000.0})
+    contact_n: float = field(default=20.0, metadata={  # a limb above this load is in contact with the ground
+        'help': 'load (N) above which a limb is in contact', 'min': 0.0, 'max': 1000.0})
+    unload_n: float = field(default=10.0, metadata={   # in stance, a load below this triggers the fast swing onset
+        'help': 'stance load (N) below which swing starts at once', 'min': 0.0, 'max': 1000.0})
+    support_n: float = field(default=150.0, metadata={  # at the end of stance, a load above this holds the stance
+        'help': 'load (N) above which the end of stance is held', 'min': 0.0, 'max': 1000.0})
+    edge: float = field(default=0.15, metadata={       # |z| below edge·√m counts as the end of a phase
+        'param': 'phase_edge', 'help': '|z| under this fraction of √m is the end of a phase',
+        'min': 0.0, 'max': 1.0})
+    max_hold_s: float = field(default=0.15, metadata={  # a stop transition holds at most this long
+        'help': 'longest a stop transition holds (s)', 'min': 0.0, 'max': 10.0})
 
 
 class RhythmicNetwork:
@@ -244,28 +253,52 @@ class PhaseTimer:
 @dataclass
 class GaitParams:
     """Everything that shapes the crawl; defaults are the tuned values (config/params.yaml has sources)."""
-    gait: str = 'trot'
-    arm_amplitude: float = 0.25        # √m of the arms' rhythmic units (rad)
-    leg_amplitude: float = 0.35        # √m of the legs' rhythmic units (rad)
-    omega_stance: float = 7.0          # rad/s (eq. 3.6)
-    omega_swing: float = 9.0           # rad/s (eq. 3.6)
-    alpha: float = 50.0                # convergence to the limit cycle (eq. 3.4–3.5)
-    f: float = 100.0                   # stance/swing switching steepness (eq. 3.6)
-    coupling: float = 1.0              # scale of the network's k_ij
-    b: float = 5.0                     # discrete convergence (eq. 3.3; RobotCub demo b = 5)
-    d: float = 10.0                    # h ramp rate (eq. 3.1)
-    speed_full: float = 0.5            # /cmd_vel linear.x (m/s) that gives the full amplitude
-    turn_full: float = 0.35            # /cmd_vel angular.z (rad/s) that gives the full turn
-    turn_drive: float = 1.0            # amplitude scale when turning without forward command
-    min_drive: float = 0.05            # below this the rhythmic units stop (m < 0)
-    torso_yaw_sign: float = 1.0        # torso_yaw joint sign for a left turn
-    torso_roll_sign: float = 1.0       # torso_roll joint sign for a left turn
-    elbow_lift: float = 0.4            # extra elbow flexion at the middle of a swing (rad)
-    knee_lift: float = 0.0             # extra knee flexion at the middle of a swing (rad)
-    hip_roll_lift: float = 0.0         # extra hip abduction at the middle of a swing (rad)
-    heading_gain: float = 1.0          # torso yaw (rad) per rad of heading error when going straight
-    heading_max: float = 0.15          # at most this much torso yaw for holding the heading (rad)
-    max_substep: float = 0.004         # integration step (s)
+    # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
+    gait: str = field(default='trot', metadata={
+        'help': f'coupling of the 4-cell network: {", ".join(GAITS)}', 'choices': tuple(GAITS),
+        'read_only': True})
+    arm_amplitude: float = field(default=0.25, metadata={   # √m of the arms' rhythmic units (rad)
+        'help': 'full amplitude √m of the shoulder-pitch units (rad)', 'min': 0.0, 'max': 0.8})
+    leg_amplitude: float = field(default=0.35, metadata={   # √m of the legs' rhythmic units (rad)
+        'help': 'full amplitude √m of the hip-pitch units (rad)', 'min': 0.0, 'max': 0.8})
+    omega_stance: float = field(default=7.0, metadata={     # rad/s (eq. 3.6)
+        'help': 'ω_stance of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
+    omega_swing: float = field(default=9.0, metadata={      # rad/s (eq. 3.6)
+        'help': 'ω_swing of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
+    alpha: float = field(default=50.0, metadata={           # convergence to the limit cycle (eq. 3.4–3.5)
+        'help': 'α of eq. 3.4-3.5: convergence to the limit cycle', 'min': 0.1, 'max': 1000.0})
+    f: float = field(default=100.0, metadata={              # stance/swing switching steepness (eq. 3.6)
+        'help': 'f of eq. 3.6: steepness of the stance/swing switch', 'min': 0.1, 'max': 1000.0})
+    coupling: float = field(default=1.0, metadata={         # scale of the network's k_ij
+        'help': 'scale of the gait couplings k_ij', 'min': 0.0, 'max': 10.0})
+    b: float = field(default=5.0, metadata={                # discrete convergence (eq. 3.3; RobotCub demo b = 5)
+        'help': 'b of eq. 3.3: discrete convergence speed', 'min': 0.1, 'max': 100.0})
+    d: float = field(default=10.0, metadata={               # h ramp rate (eq. 3.1)
+        'help': 'd of eq. 3.1: ramp rate of h', 'min': 0.1, 'max': 100.0})
+    speed_full: float = field(default=0.5, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
+        'help': '/cmd_vel linear.x (m/s) for the full amplitude', 'min': 0.01, 'max': 5.0})
+    turn_full: float = field(default=0.35, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
+        'help': '/cmd_vel angular.z (rad/s) for the full turn schema', 'min': 0.01, 'max': 10.0})
+    turn_drive: float = field(default=1.0, metadata={       # amplitude scale when turning without forward command
+        'help': 'amplitude scale when turning with no forward command', 'min': 0.0, 'max': 1.0})
+    min_drive: float = field(default=0.05, metadata={       # below this the rhythmic units stop (m < 0)
+        'help': 'amplitude scale under which the crawl stops (m < 0)', 'min': 0.0, 'max': 1.0})
+    torso_yaw_sign: float = field(default=1.0, metadata={   # torso_yaw joint sign for a left turn
+        'help': 'sign of torso_yaw for a left turn', 'min': -1.0, 'max': 1.0})
+    torso_roll_sign: float = field(default=1.0, metadata={  # torso_roll joint sign for a left turn
+        'help': 'sign of torso_roll for a left turn', 'min': -1.0, 'max': 1.0})
+    elbow_lift: float = field(default=0.4, metadata={       # extra elbow flexion at the middle of a swing (rad)
+        'help': 'extra elbow flexion at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
+    knee_lift: float = field(default=0.0, metadata={        # extra knee flexion at the middle of a swing (rad)
+        'help': 'extra knee angle at mid-swing (rad, < 0 flexes)', 'min': -1.0, 'max': 1.0})
+    hip_roll_lift: float = field(default=0.0, metadata={    # extra hip abduction at the middle of a swing (rad)
+        'help': 'extra hip abduction at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
+    heading_gain: float = field(default=1.0, metadata={     # torso yaw (rad) per rad of heading error, going straight
+        'help': 'torso yaw per rad of heading error while going straight (0 = no heading hold)',
+        'min': 0.0, 'max': 10.0})
+    heading_max: float = field(default=0.15, metadata={     # at most this much torso yaw for holding the heading (rad)
+        'help': 'most torso yaw used to hold the heading (rad)', 'min': 0.0, 'max': 0.8})
+    max_substep: float = 0.004         # integration step (s); not a node parameter (no metadata)
 
 
 class CrawlGait:

@@ -16,15 +16,27 @@ and both factors to 1. Here ``direction`` is signed like a ROS yaw rate
 limit, and the angles are signed the same way; which joint sign that is on
 the robot is the gait's business (``CrawlGait``). No ROS here.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass
 class TurningSchema:
-    yaw_step: float = 0.05        # rad per crawl step (thesis §3.2)
-    roll_step: float = 0.012      # rad per crawl step (thesis §3.2)
-    factor_step: float = 0.025    # amplitude factor per crawl step (thesis §3.2)
-    max_yaw: float = 0.43         # rad (thesis §3.2: steering more makes the robot fall)
+    # metadata: the ROS parameter of each setting (cpg_gait declares them all from it); the state has none
+    yaw_step: float = field(default=0.05, metadata={      # rad per crawl step (thesis §3.2)
+        'param': 'turn_yaw_step', 'help': 'torso yaw added per crawl step (rad; thesis 0.05)',
+        'min': 0.0, 'max': 0.5})
+    roll_step: float = field(default=0.012, metadata={    # rad per crawl step (thesis §3.2)
+        'param': 'turn_roll_step', 'help': 'torso roll added per crawl step (rad; thesis 0.012)',
+        'min': 0.0, 'max': 0.5})
+    # Amplitude factor per crawl step. The thesis (§3.2) says 0.025, which turns this model only
+    # 3-5 deg/s on the spot; 0.05 turns it 21-26 deg/s without falling, 0.1 rolls it over
+    # (bench/bench_crawl.py and a sweep, see the README).
+    factor_step: float = field(default=0.05, metadata={
+        'param': 'turn_factor_step', 'help': 'outer/inner amplitude factor change per crawl step '
+        '(thesis 0.025)', 'min': -0.5, 'max': 0.5})
+    max_yaw: float = field(default=0.43, metadata={       # rad (thesis §3.2: steering more makes the robot fall)
+        'param': 'turn_max_yaw', 'help': 'largest torso yaw of a turn (rad; thesis 0.43)',
+        'min': 0.0, 'max': 0.87})
     yaw: float = 0.0
     roll: float = 0.0
     left_factor: float = 1.0

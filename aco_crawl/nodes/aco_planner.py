@@ -20,7 +20,7 @@ from rclpy.node import Node
 from aco_crawl.nodes.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
 from aco_crawl.planning.aco import AcoParams, plan, warm_up
 from aco_crawl.planning.grid import CORNER_RULES, Cell, Grid, MapError, MoveRules
-from aco_crawl.ros_common import LATCHED_QOS, ConfigError, declare, run_node
+from aco_crawl.ros_common import LATCHED_QOS, ConfigError, declare, declare_fields, run_node
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
@@ -85,13 +85,7 @@ class AcoPlanner(Node):
             base = AcoParams.from_preset(preset, **NODE_DEFAULTS)
         except ValueError as error:
             raise ConfigError(str(error)) from None
-        values = {}
-        for f in fields(AcoParams):
-            if f.name == 'preset':
-                continue
-            default = getattr(base, f.name)
-            values[f.name] = declare(self, f.name, default, f.metadata['help'],
-                                     lo=f.metadata['min'], hi=f.metadata['max'])
+        values = declare_fields(self, AcoParams, base, skip=('preset',))
         try:
             params = replace(base, **values)
             params.validate()
