@@ -1,8 +1,9 @@
 """The ``aco-crawl`` command line: one subcommand per module in aco_crawl.commands."""
 import argparse
 import importlib
-import importlib.util
 import sys
+
+from aco_crawl.commands import BAD_INPUT, InputError
 
 # name -> module; each module has add_arguments(parser) and run(args) -> exit status.
 # Modules import their heavy dependencies inside run(), so `--help` stays fast.
@@ -11,12 +12,6 @@ COMMANDS = {
     'crawl': 'aco_crawl.commands.crawl',
     'study': 'aco_crawl.commands.study',
 }
-
-BAD_INPUT = 2
-
-
-class InputError(Exception):
-    """Bad input from the user: reported as one line on stderr, exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,8 +25,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog='aco-crawl', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, parser_class=_Parser)
     for name, module_name in COMMANDS.items():
-        if importlib.util.find_spec(module_name) is None:   # a command not built yet
-            continue
         module = importlib.import_module(module_name)
         cmd = sub.add_parser(name, help=module.__doc__.splitlines()[0],
                              description=module.__doc__)

@@ -174,7 +174,7 @@ def add_arguments(parser) -> None:
 
 
 def _check(args) -> None:
-    from aco_crawl.cli import InputError
+    from aco_crawl.commands import InputError
     for name in ('seconds', 'forward', 'turn'):
         if not math.isfinite(getattr(args, name)):
             raise InputError(f'--{name} must be a finite number')

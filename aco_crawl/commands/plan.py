@@ -78,7 +78,7 @@ def run(args) -> int:
     import json
     from dataclasses import replace
 
-    from aco_crawl.cli import InputError
+    from aco_crawl.commands import InputError
     from aco_crawl.planning import aco
     from aco_crawl.planning.grid import MapError, MoveRules, load_map
 
@@ -120,7 +120,7 @@ def run(args) -> int:
 
 def _plot(grid, result, args) -> None:
     from aco_crawl.analysis.plan_plot import plot_plan
-    from aco_crawl.cli import InputError
+    from aco_crawl.commands import InputError
     from aco_crawl.planning.exact import optimum_steps
     from aco_crawl.planning.grid import MoveRules
     from pathlib import Path

@@ -73,7 +73,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from aco_crawl.analysis import study
-    from aco_crawl.cli import InputError
+    from aco_crawl.commands import InputError
 
     for name in ('runs', 'jobs'):
         value = getattr(args, name)
