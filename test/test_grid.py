@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from aco_crawl.planning.grid import (DIRECTIONS, Grid, MapError, MoveRules, from_occupancy_values, load_map,
-                                     parse_text_map, path_length, path_steps, to_occupancy_values, turn_deg)
+from aco_crawl.planning.grid import (DIRECTIONS, LETHAL_THRESHOLD, Grid, MapError, MoveRules,
+                                     from_occupancy_values, load_map, parse_text_map, path_length, path_steps, to_occupancy_values, turn_deg)
 
 BOARDS = Path(__file__).resolve().parents[1] / 'config' / 'boards'
 
@@ -145,8 +145,11 @@ def test_occupancy_values_round_trip_row_major_from_the_origin():
 
 
 def test_occupancy_threshold_and_unknown():
-    grid = from_occupancy_values([0, 64, 65, -1], 4, 1, lethal_threshold=65)
+    assert LETHAL_THRESHOLD == 65                                # the nav2/map_server convention
+    grid = from_occupancy_values([0, 64, 65, -1], 4, 1)          # the default threshold is LETHAL_THRESHOLD
     assert grid.obstacles() == [(2, 0), (3, 0)]
+    assert from_occupancy_values([0, 64, 65, -1], 4, 1, lethal_threshold=50).obstacles() == [(1, 0), (2, 0),
+                                                                                               (3, 0)]
     assert from_occupancy_values([0, 64, 65, -1], 4, 1, unknown_is_obstacle=False).obstacles() == [(2, 0)]
     with pytest.raises(MapError):
         from_occupancy_values([0, 0, 0], 2, 2)

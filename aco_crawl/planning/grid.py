@@ -32,7 +32,10 @@ DIRECTIONS: Tuple[Cell, ...] = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -
 DIRECTION_INDEX = {d: k for k, d in enumerate(DIRECTIONS)}
 CORNER_RULES = ('strict', 'seed')
 DEFAULT_MAX_TURN_DEG = 90.0   # thesis Fig. 4.2: all but the 3 squares behind
-OCCUPIED, FREE, UNKNOWN = 100, 0, -1
+OCCUPIED, FREE = 100, 0      # OccupancyGrid values this package writes
+# OccupancyGrid value from which a cell is an obstacle (0..100; -1 is unknown): the
+# nav2/map_server convention, map_server's default occupied_thresh 0.65 times 100.
+LETHAL_THRESHOLD = 65
 TEXT_FREE, TEXT_OBSTACLE, TEXT_START, TEXT_GOAL = '.', '#', 'S', 'G'
 
 
@@ -248,11 +251,11 @@ def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
         grid = Grid(occ[::-1], resolution=resolution, origin=tuple(origin))
     except MapError as error:
         raise MapError(f'{path}: {error}') from None
-    start, goal = (_cell_entry(meta.get(key), grid, path, key) for key in ('start', 'goal'))
+    start, goal = (_cell_entry(meta.get(key), path, key) for key in ('start', 'goal'))
     return replace(grid, start=start, goal=goal)
 
 
-def _cell_entry(value, grid: Grid, path: Path, key: str) -> Optional[Cell]:
+def _cell_entry(value, path: Path, key: str) -> Optional[Cell]:
     if value is None:
         return None
     try:
@@ -278,7 +281,7 @@ def load_map(path, unknown_is_obstacle: bool = True) -> Grid:
 
 def from_occupancy_values(values: Sequence[int], width: int, height: int, resolution: float = 1.0,
                           origin: Tuple[float, float, float] = (0.0, 0.0, 0.0),
-                          lethal_threshold: int = 65, unknown_is_obstacle: bool = True,
+                          lethal_threshold: int = LETHAL_THRESHOLD, unknown_is_obstacle: bool = True,
                           frame_id: str = 'map') -> Grid:
     """A Grid from OccupancyGrid data (row-major from the origin; 0..100, -1 unknown)."""
     data = np.asarray(values, dtype=np.int16)
