@@ -6,7 +6,8 @@ import sys
 from aco_crawl.commands import BAD_INPUT, InputError
 
 # name -> module; each module has add_arguments(parser) and run(args) -> exit status.
-# Modules import their heavy dependencies inside run(), so `--help` stays fast.
+# Modules import their heavy dependencies inside run(); add_arguments imports only the
+# cores' vocabularies (presets, objectives, corner rules) for the choices.
 COMMANDS = {
     'plan': 'aco_crawl.commands.plan',
     'crawl': 'aco_crawl.commands.crawl',

@@ -148,8 +148,8 @@ def test_occupancy_threshold_and_unknown():
     assert LETHAL_THRESHOLD == 65                                # the nav2/map_server convention
     grid = from_occupancy_values([0, 64, 65, -1], 4, 1)          # the default threshold is LETHAL_THRESHOLD
     assert grid.obstacles() == [(2, 0), (3, 0)]
-    assert from_occupancy_values([0, 64, 65, -1], 4, 1, lethal_threshold=50).obstacles() == [(1, 0), (2, 0),
-                                                                                               (3, 0)]
+    lower = from_occupancy_values([0, 64, 65, -1], 4, 1, lethal_threshold=50)
+    assert lower.obstacles() == [(1, 0), (2, 0), (3, 0)]
     assert from_occupancy_values([0, 64, 65, -1], 4, 1, unknown_is_obstacle=False).obstacles() == [(2, 0)]
     with pytest.raises(MapError):
         from_occupancy_values([0, 0, 0], 2, 2)

@@ -1,6 +1,7 @@
 """The parameter study (thesis §2.6): `aco-crawl study` writes one CSV row per run, the figures and a report
 whose numbers are those of the CSV; bad input exits 2; Ctrl-C keeps the finished runs."""
 import csv
+import io
 import os
 import signal
 import statistics
@@ -14,6 +15,7 @@ import pytest
 
 from aco_crawl.analysis import study
 from aco_crawl.cli import main
+from aco_crawl.commands.study import ProgressBar
 from aco_crawl.planning.aco import AcoParams
 
 REPO = Path(__file__).resolve().parent.parent
@@ -320,3 +322,33 @@ def test_first_best_generation_never_follows_the_planner_best_generation(quick):
     for row in csv_rows(quick['out'] / 'results.csv'):
         if row['found'] == 'True':
             assert 0 <= int(row['first_best_generation']) <= int(row['best_generation'])
+
+
+class _Terminal:
+    """A stream that says it is a terminal."""
+
+    def __init__(self):
+        self.text = ''
+
+    def isatty(self):
+        return True
+
+    def write(self, text):
+        self.text += text
+
+    def flush(self):
+        pass
+
+
+def test_progress_bar_redraws_in_place_on_a_terminal_and_prints_lines_otherwise(monkeypatch):
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, 'stderr', terminal)
+    bar = ProgressBar()                 # stderr, the stream the study command draws on
+    bar(0, 10)
+    bar(10, 10)
+    assert bar.tty and terminal.text.startswith('\r') and terminal.text.count('\n') == 1
+    log = io.StringIO()
+    plain = ProgressBar(log)
+    for done in range(11):
+        plain(done, 10)
+    assert not plain.tty and '\r' not in log.getvalue() and len(log.getvalue().splitlines()) == 11

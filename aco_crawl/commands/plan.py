@@ -42,6 +42,9 @@ def _count(text: str) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from aco_crawl.planning.aco import OBJECTIVES, PRESETS
+    from aco_crawl.planning.grid import CORNER_RULES, DEFAULT_MAX_TURN_DEG
+
     parser.add_argument('map', metavar='MAP', help='text map or map_server YAML')
     parser.add_argument('--start', type=_cell, metavar='X,Y', help='start cell (default: the S marker)')
     parser.add_argument('--goal', type=_cell, metavar='X,Y', help='goal cell (default: the G marker)')
@@ -53,17 +56,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--q0', type=_number, metavar='Q', help='greedy-choice probability q0 (default 0.5)')
     parser.add_argument('--rho', type=_number, metavar='R', help='evaporation factor ρ (default 0.1)')
     parser.add_argument('--tau0', type=_number, metavar='T', help='initial pheromone τ0 (default 10)')
-    parser.add_argument('--corner-rule', choices=('strict', 'seed'), default='strict',
+    parser.add_argument('--corner-rule', choices=CORNER_RULES, default=CORNER_RULES[0],
                         help='diagonal past an obstacle: strict refuses if either side is one, '
                              'seed only if both are (default strict)')
-    parser.add_argument('--max-turn', type=_number, default=90.0, metavar='DEG',
-                        help='largest turn per step in degrees (default 90: not the 3 squares behind)')
+    parser.add_argument('--max-turn', type=_number, default=DEFAULT_MAX_TURN_DEG, metavar='DEG',
+                        help=f'largest turn per step in degrees (default {DEFAULT_MAX_TURN_DEG:g}: '
+                             'not the 3 squares behind)')
     parser.add_argument('--start-heading', type=_number, metavar='DEG',
                         help='heading at the start, degrees counter-clockwise from +x (default: any)')
-    parser.add_argument('--objective', choices=('steps', 'length'), default='steps',
+    parser.add_argument('--objective', choices=OBJECTIVES, default=OBJECTIVES[0],
                         help='minimise the number of moves (thesis) or the Euclidean length')
     parser.add_argument('--time-limit', type=_number, metavar='S', help='planning time limit in seconds')
-    parser.add_argument('--preset', choices=('default', 'thesis'), default='default',
+    parser.add_argument('--preset', choices=PRESETS, default=PRESETS[0],
                         help="'thesis' switches every improvement over the thesis off")
     parser.add_argument('--json', action='store_true', help='print one JSON object instead of the map')
     parser.add_argument('--plot', metavar='PNG', help='also draw the map with the path and the convergence '

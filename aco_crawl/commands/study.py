@@ -14,6 +14,7 @@ import sys
 import time
 
 INTERRUPTED = 130
+BOTH = 'both'           # --preset both: every preset of the planner
 
 
 def _cores() -> int:
@@ -25,6 +26,8 @@ def _cores() -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from aco_crawl.planning.aco import PRESETS
+
     parser.add_argument('--out', required=True, metavar='DIR', help='output folder (created if missing)')
     parser.add_argument('--quick', action='store_true',
                         help='a small slice: 3 values per sweep, 3 runs, for tests (well under 2 minutes)')
@@ -32,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='runs per setting (default 10 as in the thesis, 3 with --quick)')
     parser.add_argument('--jobs', type=int, default=_cores(), metavar='N',
                         help='worker processes (default: the number of cores)')
-    parser.add_argument('--preset', choices=('thesis', 'default', 'both'), default='both',
+    parser.add_argument('--preset', choices=PRESETS + (BOTH,), default=BOTH,
                         help="planner preset: 'thesis' (the thesis's rules), 'default' (improvements on) "
                              "or 'both' (default)")
     parser.add_argument('--only', metavar='FIG[,FIG...]',
@@ -46,7 +49,7 @@ class ProgressBar:
 
     def __init__(self, stream=None):
         self.stream = stream if stream is not None else sys.stderr
-        self.tty = hasattr(stream, 'isatty') and stream.isatty()
+        self.tty = hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.t0 = time.perf_counter()
         self.last_draw = 0.0
         self.last_decile = -1
@@ -92,10 +95,10 @@ def run(args) -> int:
         raise InputError(str(error)) from None
     except OSError as error:
         raise InputError(f'cannot create --out {args.out}: {error.strerror}') from None
-    presets = study.PRESET_CHOICES if args.preset == 'both' else (args.preset,)
+    presets = study.PRESET_CHOICES if args.preset == BOTH else (args.preset,)
     command = ' '.join(['aco-crawl study'] + (['--quick'] if args.quick else [])
                        + ([f'--runs {args.runs}'] if args.runs else []) + [f'--jobs {args.jobs}']
-                       + ([f'--preset {args.preset}'] if args.preset != 'both' else [])
+                       + ([f'--preset {args.preset}'] if args.preset != BOTH else [])
                        + ([f'--only {",".join(only)}'] if only else []) + [f'--out {args.out}'])
     try:
         summary = study.run_study(out, quick=args.quick, runs=args.runs, jobs=args.jobs, presets=presets,
