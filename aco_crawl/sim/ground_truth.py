@@ -40,6 +40,7 @@ SLIP_LIMIT_MPS = 0.02              # "slipping" above 2 cm/s
 TORQUE_CAP_RATIO = 0.99
 CLIP_TOLERANCE_RAD = 1e-9
 DIAGONALS = (('LA', 'RL'), ('RA', 'LL'))
+JOINT_BATCH_STEPS = 240           # joint samples buffered before they are counted in bulk
 
 
 class GroundTruth:
@@ -112,6 +113,10 @@ class GroundTruth:
         self._clip_steps = np.zeros(n_joints, int)
         self._excess_max_rad = np.zeros(n_joints)
         self._energy_j = 0.0
+        self._buf_tau: List[List[float]] = []
+        self._buf_qdot: List[List[float]] = []
+        self._buf_commanded: List[np.ndarray] = []
+        self._buf_applied: List[np.ndarray] = []
         self._start_xy: Optional[Tuple[float, float]] = None
         self._last_xy: Optional[Tuple[float, float]] = None
         # Debounced phases, per limb: state, step it began, steps the raw state has disagreed.
@@ -211,17 +216,28 @@ class GroundTruth:
         return s[0], s[6], s[7]
 
     def _record_joints(self, commanded, applied) -> None:
+        """Buffer this step's joint torques, speeds and targets; :meth:`_flush_joints` counts them in bulk."""
         if not self.joint_ids:
             return
         states = p.getJointStates(self.robot, self.joint_ids, **self._p)
-        q_dot = np.fromiter((s[1] for s in states), float, len(states))
-        tau = np.fromiter((s[3] for s in states), float, len(states))
-        self._cap_steps += np.abs(tau) >= self._cap_threshold
+        self._buf_tau.append([s[3] for s in states])
+        self._buf_qdot.append([s[1] for s in states])
+        applied = np.array(applied, float)
+        self._buf_applied.append(applied)
+        self._buf_commanded.append(applied if commanded is None else np.array(commanded, float))
+        if len(self._buf_tau) >= JOINT_BATCH_STEPS:
+            self._flush_joints()
+
+    def _flush_joints(self) -> None:
+        if not self._buf_tau:
+            return
+        tau, q_dot = np.array(self._buf_tau), np.array(self._buf_qdot)
+        commanded, applied = np.array(self._buf_commanded), np.array(self._buf_applied)
+        self._buf_tau, self._buf_qdot, self._buf_commanded, self._buf_applied = [], [], [], []
+        self._cap_steps += (np.abs(tau) >= self._cap_threshold).sum(axis=0)
         self._energy_j += float(np.abs(tau * q_dot).sum()) * self.time_step
-        applied = np.asarray(applied, float)
-        commanded = applied if commanded is None else np.asarray(commanded, float)
-        self._clip_steps += np.abs(commanded - applied) > CLIP_TOLERANCE_RAD
-        excess = np.maximum(self.lower - commanded, commanded - self.upper)
+        self._clip_steps += (np.abs(commanded - applied) > CLIP_TOLERANCE_RAD).sum(axis=0)
+        excess = np.maximum(self.lower - commanded, commanded - self.upper).max(axis=0)
         np.maximum(self._excess_max_rad, excess, out=self._excess_max_rad)
 
     def _update_phases(self, down: List[bool]) -> None:
@@ -264,6 +280,7 @@ class GroundTruth:
 
     def summary(self, distance_m: Optional[float] = None) -> Dict:
         """What was recorded, as plain floats (lists and dicts of them); see the module docstring."""
+        self._flush_joints()
         n = max(self.steps, 1)
         seconds = self.steps * self.time_step
         limbs = self.limbs
