@@ -163,13 +163,19 @@ def test_thesis_ants_die_in_a_dead_end_and_ours_back_out():
     assert ours.found and MoveRules().path_problem(POCKET, ours.path) is None
 
 
-def _one_generation(params, grid, start, goal, seed=0):
+def _colony(params, grid, start, goal, seed=0):
+    """One execution of the colony on an open problem, not run yet (no dead-end check)."""
     steps = aco.plain_moves(aco.neighbour_table(grid, MoveRules()))
-    tables = {'moves': steps, 'steps': steps,
-              'turns': aco.turn_masks(aco.turn_table(MoveRules(), None)), 'offset': aco.offsets(grid.width),
-              'eta_beta': aco.heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
-              'start': start[1] * grid.width + start[0], 'goal': goal[1] * grid.width + goal[0]}
-    run = aco._Execution(tables, params, seed, 0)
+    tables = aco.KernelTables(
+        moves=steps, steps=steps, turns=aco.turn_masks(aco.turn_table(MoveRules(), None)),
+        offset=aco.offsets(grid.width),
+        eta_beta=aco.heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
+        start=start[1] * grid.width + start[0], goal=goal[1] * grid.width + goal[0])
+    return aco._Execution(tables, params, seed, 0)
+
+
+def _one_generation(params, grid, start, goal, seed=0):
+    run = _colony(params, grid, start, goal, seed)
     run.run(1)
     return run
 
@@ -178,8 +184,8 @@ def test_evaporation_on_every_cell_and_elitist_deposit_of_one_over_squares():
     grid = Grid(np.zeros((5, 5), bool))
     p = AcoParams.from_preset('thesis', ants=10, generations=1)
     run = _one_generation(p, grid, (0, 0), (4, 4))
-    best = set(run.best_path[:run.ints[1]].tolist())
-    squares = run.ints[1]
+    best = set(run.best_path[:run.ints[aco.BEST_SIZE]].tolist())
+    squares = run.ints[aco.BEST_SIZE]
     for c in range(25):
         # generation-best and best-so-far are the same ant here: it deposits twice
         expected = p.tau0 * (1 - p.rho) + (2.0 / squares if c in best else 0.0)
@@ -190,7 +196,7 @@ def test_max_min_keeps_pheromone_within_bounds():
     grid = Grid(np.zeros((6, 6), bool))
     p = AcoParams(ants=10, generations=5, normalised_deposit=False, tau_min_ratio=0.1)
     run = _one_generation(p, grid, (0, 0), (5, 5))
-    tau_max = 1.0 / (p.rho * run.ints[2])
+    tau_max = 1.0 / (p.rho * run.ints[aco.RESTART_BEST_SIZE])
     assert run.tau.max() <= tau_max + 1e-12 and run.tau.min() >= 0.1 * tau_max - 1e-12
     assert run.tau.max() == pytest.approx(tau_max)
 
@@ -199,14 +205,29 @@ def test_normalised_deposit_keeps_the_best_path_at_tau0():
     grid = Grid(np.zeros((6, 6), bool))
     p = AcoParams(ants=10, generations=1, max_min=False)
     run = _one_generation(p, grid, (0, 0), (5, 5))
-    on_best = run.best_path[:run.ints[1]]
+    on_best = run.best_path[:run.ints[aco.BEST_SIZE]]
     # ρ·τ0·J/J from the generation-best plus the same from the best-so-far
     assert run.tau[on_best] == pytest.approx(p.tau0 * (1 - p.rho) + 2 * p.rho * p.tau0)
 
 
 def test_stagnation_restart_resets_the_pheromone():
     grid = Grid(np.zeros((4, 4), bool))
-    result = plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=3))
+    p = AcoParams(ants=5, generations=30, restart_after=3)
+    run = _colony(p, grid, (0, 0), (3, 3))
+    resets = 0
+    while not run.finished:
+        before = run.ints[aco.RESTARTS]
+        run.run(1)
+        if run.ints[aco.RESTARTS] > before:
+            resets += 1
+            # τ = τ0 on every cell and the restart-best forgotten; the best path is kept
+            assert np.all(run.tau == p.tau0)
+            assert run.ints[aco.RESTART_BEST_SIZE] == 0 and run.ints[aco.STAGNATION] == 0
+            assert run.ints[aco.BEST_SIZE] == 4
+        else:
+            assert not np.all(run.tau == p.tau0)      # deposits and evaporation move τ off τ0
+    assert resets >= 5
+    result = plan(grid, (0, 0), (3, 3), p)
     assert result.found and result.restarts >= 5
     # no restart when fewer than restart_after generations would remain after it
     assert plan(grid, (0, 0), (3, 3), AcoParams(ants=5, generations=30, restart_after=16)).restarts == 0

@@ -60,7 +60,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field, fields
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -293,6 +293,19 @@ def _rng_state(seed: int, execution: int) -> np.ndarray:
 # h (h = 8: the start, whose heading comes from the request).
 # ---------------------------------------------------------------------------
 START_HEADING = 8
+
+# A colony's state between kernel calls, packed into two arrays (numba passes arrays
+# by reference, so the kernel updates them in place): the slots of ``ints`` ...
+STAMP = 0                   # the last ant's stamp (visited[c] == stamp: the ant has been on c)
+BEST_SIZE = 1               # cell count of the best path so far (0: none yet)
+RESTART_BEST_SIZE = 2       # cell count of the best path since the last restart (0: none)
+STAGNATION = 3              # generations without improvement of the restart-best
+BEST_GENERATION = 4         # generation that found the best path (-1: none)
+RESTARTS = 5                # stagnation restarts so far
+N_INTS = 6
+# ... and of ``floats``: (objective, tie-break) of the best and of the restart-best path
+BEST_OBJ, BEST_TIE, RESTART_BEST_OBJ, RESTART_BEST_TIE = 0, 1, 2, 3
+N_FLOATS = 4
 # Offset of the progress heuristic: above sqrt 2 (the largest step towards the goal)
 # so η stays positive; 1.5 was best of 1.45/1.5/1.75/2 on 128x128 maps, 25 % obstacles
 # (bench/bench_planner.py), with no loss on the 18x18 maps.
@@ -494,9 +507,8 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
             path, heading, gen_path, best_path, rb_path, hist_best, hist_mean):
     """Run generations first_gen .. last_gen - 1 of one colony, resuming from its state.
 
-    ints:   [stamp, best_size, restart_best_size, generations_since_improvement,
-             best_generation, restarts]
-    floats: [best_obj, best_tie, restart_best_obj, restart_best_tie]
+    ``ints`` and ``floats`` hold the colony's state, slots named STAMP .. RESTARTS and
+    BEST_OBJ .. RESTART_BEST_TIE above.
     """
     n = tau.shape[0]
     tau_alpha = np.empty(n, dtype=np.float64)
@@ -524,10 +536,10 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
         total = 0.0
         arrived = 0
         # walk limit: moves and back-outs allowed per ant, from the best path so far
-        budget = int(walk_limit * ints[1]) if walk_limit > 0.0 and ints[1] > 0 else 1 << 40
+        budget = int(walk_limit * ints[BEST_SIZE]) if walk_limit > 0.0 and ints[BEST_SIZE] > 0 else 1 << 40
         for _ in range(ants):
-            ints[0] += 1
-            stamp = ints[0]
+            ints[STAMP] += 1
+            stamp = ints[STAMP]
             size, loops = _walk(moves, steps, turns, offset, weights, start, goal, q0, backtrack, rng,
                                 visited, stamp, path, heading, cand, cand_w,
                                 budget)
@@ -549,28 +561,29 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
         else:
             hist_best[g] = gen_obj
             hist_mean[g] = total / arrived
-            if gen_obj < floats[0] or (gen_obj == floats[0] and gen_tie < floats[1]):
-                floats[0] = gen_obj
-                floats[1] = gen_tie
-                ints[1] = gen_size
+            if gen_obj < floats[BEST_OBJ] or (gen_obj == floats[BEST_OBJ] and gen_tie < floats[BEST_TIE]):
+                floats[BEST_OBJ] = gen_obj
+                floats[BEST_TIE] = gen_tie
+                ints[BEST_SIZE] = gen_size
                 best_path[:gen_size] = gen_path[:gen_size]
-                ints[4] = g
-            if gen_obj < floats[2] or (gen_obj == floats[2] and gen_tie < floats[3]):
-                floats[2] = gen_obj
-                floats[3] = gen_tie
-                ints[2] = gen_size
+                ints[BEST_GENERATION] = g
+            if gen_obj < floats[RESTART_BEST_OBJ] or (gen_obj == floats[RESTART_BEST_OBJ]
+                                                      and gen_tie < floats[RESTART_BEST_TIE]):
+                floats[RESTART_BEST_OBJ] = gen_obj
+                floats[RESTART_BEST_TIE] = gen_tie
+                ints[RESTART_BEST_SIZE] = gen_size
                 rb_path[:gen_size] = gen_path[:gen_size]
-                ints[3] = 0
+                ints[STAGNATION] = 0
             else:
-                ints[3] += 1
-        if arrived == 0 and ints[2] > 0:
-            ints[3] += 1
+                ints[STAGNATION] += 1
+        if arrived == 0 and ints[RESTART_BEST_SIZE] > 0:
+            ints[STAGNATION] += 1
         # evaporation on every cell (§2.3)
         for c in range(n):
             tau[c] *= 1.0 - rho
         # elitist deposit Δτ = Q/J by the generation-best and the (restart-)best ant
-        if ints[2] > 0:
-            j_best = floats[2] if not steps_objective else float(ints[2])
+        if ints[RESTART_BEST_SIZE] > 0:
+            j_best = floats[RESTART_BEST_OBJ] if not steps_objective else float(ints[RESTART_BEST_SIZE])
             q = rho * tau0 * j_best if normalised else 1.0
             if arrived > 0:
                 j_gen = gen_obj if not steps_objective else float(gen_size)
@@ -578,7 +591,7 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
                 for i in range(gen_size):
                     tau[gen_path[i]] += d
             d = q / j_best
-            for i in range(ints[2]):
+            for i in range(ints[RESTART_BEST_SIZE]):
                 tau[rb_path[i]] += d
             if max_min:
                 tau_max = q / (rho * j_best)
@@ -589,14 +602,14 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
                     elif tau[c] < tau_min:
                         tau[c] = tau_min
         # stagnation restart (§2.5), when enough generations remain to converge again
-        if restart_after > 0 and ints[3] >= restart_after and generations - 1 - g >= restart_after:
+        if restart_after > 0 and ints[STAGNATION] >= restart_after and generations - 1 - g >= restart_after:
             for c in range(n):
                 tau[c] = tau0
-            ints[2] = 0
-            ints[3] = 0
-            floats[2] = np.inf
-            floats[3] = np.inf
-            ints[5] += 1
+            ints[RESTART_BEST_SIZE] = 0
+            ints[STAGNATION] = 0
+            floats[RESTART_BEST_OBJ] = np.inf
+            floats[RESTART_BEST_TIE] = np.inf
+            ints[RESTARTS] += 1
     return 0
 
 
@@ -685,20 +698,33 @@ def _as_cell(value, name: str) -> Cell:
     return cell
 
 
+class KernelTables(NamedTuple):
+    """The problem as the kernels see it: flat cell indices, move bit masks (module comment above)."""
+
+    moves: np.ndarray         # int64[n]: bit k, the ant may move in direction k (dead ends removed or not)
+    steps: np.ndarray         # int64[n]: bit k, the move rules allow direction k (plain_moves)
+    turns: np.ndarray         # int64[9]: bit k of turns[h], direction k may follow heading h (turn_masks)
+    offset: np.ndarray        # int64[8]: flat index step of each direction (offsets)
+    eta_beta: np.ndarray      # float64[n, 8]: η^β of each move (heuristic_table)
+    start: int                # flat index of the start cell
+    goal: int                 # flat index of the goal cell
+
+
 class _Execution:
     """The state of one colony (one execution), advanced generation by generation."""
 
-    def __init__(self, tables, params: AcoParams, seed: int, index: int):
+    def __init__(self, tables: KernelTables, params: AcoParams, seed: int, index: int):
         self.tables = tables
         self.params = params
-        n = tables['moves'].shape[0]
+        n = tables.moves.shape[0]
         self.tau = np.full(n, params.tau0, dtype=np.float64)
         self.rng = _rng_state(seed, index)
         self.visited = np.zeros(n, dtype=np.int64)
         self.where = np.zeros(n, dtype=np.int64)
         self.mark = np.zeros(n, dtype=np.int64)
-        self.ints = np.array([0, 0, 0, 0, -1, 0], dtype=np.int64)
-        self.floats = np.full(4, np.inf, dtype=np.float64)
+        self.ints = np.zeros(N_INTS, dtype=np.int64)
+        self.ints[BEST_GENERATION] = -1
+        self.floats = np.full(N_FLOATS, np.inf, dtype=np.float64)
         self.path = np.zeros(n, dtype=np.int64)
         self.heading = np.zeros(n, dtype=np.int64)
         self.gen_path = np.zeros(n, dtype=np.int64)
@@ -711,8 +737,8 @@ class _Execution:
     def run(self, generations: int) -> None:
         p, t = self.params, self.tables
         last = min(self.done + generations, p.generations)
-        _colony(self.done, last, p.generations, t['moves'], t['steps'], t['turns'], t['offset'], t['eta_beta'],
-                t['start'], t['goal'], p.ants, float(p.alpha), float(p.q0), float(p.rho),
+        _colony(self.done, last, p.generations, t.moves, t.steps, t.turns, t.offset, t.eta_beta,
+                t.start, t.goal, p.ants, float(p.alpha), float(p.q0), float(p.rho),
                 float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
                 p.normalised_deposit, p.restart_after, float(p.walk_limit), p.objective == 'steps',
                 self.tau, self.rng, self.visited, self.where, self.mark, self.ints, self.floats,
@@ -726,10 +752,10 @@ class _Execution:
 
     @property
     def best_key(self) -> Tuple[float, float]:
-        return float(self.floats[0]), float(self.floats[1])
+        return float(self.floats[BEST_OBJ]), float(self.floats[BEST_TIE])
 
     def best_cells(self, width: int) -> List[Cell]:
-        return [(int(c % width), int(c // width)) for c in self.best_path[:self.ints[1]]]
+        return [(int(c % width), int(c // width)) for c in self.best_path[:self.ints[BEST_SIZE]]]
 
 
 def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
@@ -764,9 +790,10 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                         f'(corner rule {rules.corner_rule}, max turn {rules.max_turn_deg:g} deg)',
                         t0, params, seed)
     steps = plain_moves(nbr)
-    tables = {'moves': live if params.dead_ends else steps, 'steps': steps, 'turns': turns,
-              'offset': offsets(width), 'start': s, 'goal': g,
-              'eta_beta': heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic)}
+    tables = KernelTables(moves=live if params.dead_ends else steps, steps=steps, turns=turns,
+                          offset=offsets(width),
+                          eta_beta=heuristic_table(grid, goal, params.beta, steps, params.progress_heuristic),
+                          start=s, goal=g)
 
     deadline = t0 + params.time_limit_s if params.time_limit_s > 0 else math.inf
     chunk = 1 if (progress is not None or math.isfinite(deadline)) else params.generations
@@ -795,9 +822,9 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
         return _failure('timeout', f'the time limit of {params.time_limit_s:g} s ended before planning',
                         t0, params, seed)
     best = min(executions, key=lambda e: e.best_key)
-    restarts = int(sum(e.ints[5] for e in executions))
+    restarts = int(sum(e.ints[RESTARTS] for e in executions))
     history = (best.hist_best[:best.done].tolist(), best.hist_mean[:best.done].tolist())
-    if best.ints[1] == 0:
+    if best.ints[BEST_SIZE] == 0:
         if timed_out:
             return _failure('timeout', f'no path found within the time limit of {params.time_limit_s:g} s',
                             t0, params, seed, best.done, history)
@@ -810,10 +837,10 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
         path = optimise(grid, path, rules, start_heading_deg)
     steps = path_steps(path)
     note = ' (time limit reached)' if timed_out else ''
-    return PlanResult(True, path, steps, path_length(path), best.done, int(best.ints[4]),
+    return PlanResult(True, path, steps, path_length(path), best.done, int(best.ints[BEST_GENERATION]),
                       time.perf_counter() - t0, history[0], history[1], '',
                       f'path of {steps} steps, length {path_length(path):.2f}, found in generation '
-                      f'{int(best.ints[4])} of {best.done}{note}',
+                      f'{int(best.ints[BEST_GENERATION])} of {best.done}{note}',
                       params.objective, colony_steps, len(executions), restarts, seed)
 
 
