@@ -89,6 +89,13 @@ def test_no_run_beats_the_optimum_and_every_default_run_finds_a_path(quick):
             assert row['preset'] == 'thesis' and row['best_steps'] == ''
 
 
+def test_the_boards_optima_are_the_thesis_optima_and_the_report_says_so(quick):
+    for env in study.ENVIRONMENTS:
+        assert study.optimum(env) == study.THESIS_OPTIMA[env], env
+    report = (quick['out'] / 'report.md').read_text()
+    assert "their optima are the thesis's 21/32/34" in report
+
+
 def test_report_counts_the_runs_without_a_path(quick):
     rows = csv_rows(quick['out'] / 'results.csv')
     sweeps = [r for r in rows if r['preset'] == 'thesis' and '+' not in r['sweep']]
