@@ -256,9 +256,9 @@ def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
                             start_new_session=True)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            if (out / 'results.csv').exists() and len(csv_rows(out / 'results.csv')) >= 20:
-                break
+        while not ((out / 'results.csv').exists() and len(csv_rows(out / 'results.csv')) >= 20):
+            if time.monotonic() > deadline or proc.poll() is not None:
+                pytest.fail(f'the study wrote no 20 rows in 60 s (status {proc.poll()})')
             time.sleep(0.2)
         os.killpg(proc.pid, signal.SIGINT)     # what a terminal's Ctrl-C does: the whole group
         _, stderr = proc.communicate(timeout=20)
@@ -275,38 +275,42 @@ def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
     assert not (out / 'report.md').exists()
 
 
-def exit_status(argv):
-    """main()'s status, whether it returns it or argparse exits with it."""
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 @pytest.mark.parametrize('argv, message', [
     (['--runs', '0'], 'must be a positive integer'),
-    (['--jobs', 'two'], 'invalid int value'),
     (['--jobs', '-1'], 'must be a positive integer'),
-    (['--preset', 'fast'], 'invalid choice'),
     (['--only', '2.7'], "no thesis figure '2.7'"),
     (['--only', ','], 'at least one figure'),
 ])
 def test_bad_input_is_one_line_on_stderr_and_exit_2(tmp_path, capsys, argv, message):
-    assert exit_status(['study', '--quick', '--out', str(tmp_path / 'out')] + argv) == 2
+    assert main(['study', '--quick', '--out', str(tmp_path / 'out')] + argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / 'out' / 'results.csv').exists()
 
 
-def test_missing_out_is_bad_input(capsys):
-    assert exit_status(['study', '--quick']) == 2
-    assert '--out' in capsys.readouterr().err
+@pytest.mark.parametrize('argv, message', [
+    (['--jobs', 'two'], 'invalid int value'),
+    (['--preset', 'fast'], 'invalid choice'),
+])
+def test_bad_options_are_a_one_line_usage_error_and_exit_2(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as stop:
+        main(['study', '--quick', '--out', str(tmp_path / 'out')] + argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / 'out').exists()
+
+
+def test_missing_out_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(['study', '--quick'])
+    assert stop.value.code == 2 and '--out' in capsys.readouterr().err
 
 
 def test_out_that_is_a_file_is_bad_input(tmp_path, capsys):
     target = tmp_path / 'file.txt'
     target.write_text('x')
-    assert exit_status(['study', '--quick', '--out', str(target)]) == 2
+    assert main(['study', '--quick', '--out', str(target)]) == 2
     err = capsys.readouterr().err
     assert 'not a folder' in err and len(err.strip().splitlines()) == 1
 
