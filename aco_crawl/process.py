@@ -1,12 +1,26 @@
-"""Start aco_crawl nodes as separate processes and stop them cleanly (CLI, orchestration, tests)."""
+"""Start aco_crawl nodes as separate processes, each with a log file, and stop them cleanly.
+
+Every node writes stdout and stderr to ``<run_dir>/<name>.log`` (a fresh
+temporary folder by default): a pipe nobody reads would fill up on a long run
+and freeze the node. The error of a node that died is the last line of its log.
+"""
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
-from typing import Dict, IO, List, Mapping, Optional
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Union
 
 LOCALHOST_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+#: Bytes read from the end of a log for the error line of a dead node.
+LOG_TAIL = 4096
+
+
+def default_domain_id(pid: Optional[int] = None) -> int:
+    """The ROS domain of a run started without one: 30..89 from the process id (parallel runs differ)."""
+    return 30 + (os.getpid() if pid is None else pid) % 60
 
 
 def ros_env(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
@@ -15,9 +29,14 @@ def ros_env(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] =
     env.update(LOCALHOST_ENV)
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
-    env.setdefault('ROS_DOMAIN_ID', str(30 + os.getpid() % 60))
+    env.setdefault('ROS_DOMAIN_ID', str(default_domain_id()))
     env.setdefault('PYTHONUNBUFFERED', '1')
     return env
+
+
+def new_run_dir(prefix: str = 'aco_crawl_run_') -> Path:
+    """A fresh temporary folder for one run's logs."""
+    return Path(tempfile.mkdtemp(prefix=prefix))
 
 
 def _ros_args(params: Mapping[str, object], params_file: Optional[str],
@@ -39,28 +58,42 @@ def _ros_args(params: Mapping[str, object], params_file: Optional[str],
 
 
 class NodeProcess:
-    """One node (``aco_crawl.nodes.<name>``) in its own process group."""
+    """One node (``aco_crawl.nodes.<name>``) in its own process group, logging to ``<run_dir>/<name>.log``."""
 
     def __init__(self, name: str, params: Optional[Mapping[str, object]] = None, *,
                  params_file: Optional[str] = None, remap: Optional[Mapping[str, str]] = None,
-                 env: Optional[Mapping[str, str]] = None, log: Optional[IO] = None):
+                 env: Optional[Mapping[str, str]] = None, run_dir: Union[str, Path, None] = None):
         self.name = name
         self.cmd = [sys.executable, '-m', f'aco_crawl.nodes.{name}',
                     *_ros_args(params or {}, params_file, remap or {})]
         self.env = dict(env) if env is not None else ros_env()
-        self.log = log
+        self.run_dir = Path(run_dir) if run_dir is not None else new_run_dir()
+        self.log_path = self.run_dir / f'{name}.log'
         self.proc: Optional[subprocess.Popen] = None
 
     def start(self) -> 'NodeProcess':
-        out = self.log if self.log is not None else subprocess.DEVNULL
-        self.proc = subprocess.Popen(self.cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT
-                                     if self.log is not None else subprocess.PIPE,
-                                     start_new_session=True)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        with open(self.log_path, 'ab') as log:          # the child keeps its own copy of the descriptor
+            self.proc = subprocess.Popen(self.cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=log,
+                                         stderr=subprocess.STDOUT, start_new_session=True)
         return self
 
     @property
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
+
+    @property
+    def returncode(self) -> Optional[int]:
+        return None if self.proc is None else self.proc.poll()
+
+    def wait(self, timeout: float) -> Optional[int]:
+        """Wait up to ``timeout`` s for the process to end; its exit code, or None if it still runs."""
+        if self.proc is None:
+            return None
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
 
     def stop(self, timeout: float = 10.0) -> Optional[int]:
         """SIGINT the process group, wait up to ``timeout`` s, then SIGKILL; return the exit code."""
@@ -78,35 +111,72 @@ class NodeProcess:
                 self.proc.wait(5.0)
         return self.proc.returncode
 
-    def stderr_text(self) -> str:
-        """What the process wrote on stderr (when it was not sent to a log); call after stop()."""
-        if self.proc is None or self.proc.stderr is None:
-            return ''
+    def log_text(self) -> str:
+        """Everything the node wrote so far (stdout and stderr)."""
         try:
-            return self.proc.stderr.read().decode(errors='replace')
-        except ValueError:
+            return self.log_path.read_text(errors='replace')
+        except FileNotFoundError:
             return ''
+
+    def error_line(self) -> str:
+        """The last non-empty line of the log (read from its tail): a dead node's reason."""
+        try:
+            with open(self.log_path, 'rb') as log:
+                log.seek(max(0, log.seek(0, os.SEEK_END) - LOG_TAIL))
+                tail = log.read().decode(errors='replace')
+        except FileNotFoundError:
+            return ''
+        lines = [line for line in tail.splitlines() if line.strip()]
+        return lines[-1].strip() if lines else ''
 
 
 class NodeGroup:
-    """Several node processes started together and stopped in reverse order (a context manager)."""
+    """The node processes of one run, sharing an environment and a run folder.
 
-    def __init__(self, nodes: List[NodeProcess]):
-        self.nodes = nodes
+    Nodes are added first and started when wanted (the order can matter), and
+    stopped in reverse order of starting; as a context manager it stops them all.
+    """
+
+    def __init__(self, env: Optional[Mapping[str, str]] = None, run_dir: Union[str, Path, None] = None,
+                 params_file: Optional[str] = None):
+        self.env = dict(env) if env is not None else ros_env()
+        self.run_dir = Path(run_dir) if run_dir is not None else new_run_dir()
+        self.params_file = params_file
+        self.nodes: Dict[str, NodeProcess] = {}
+        self._started: List[NodeProcess] = []
+
+    def add(self, name: str, params: Optional[Mapping[str, object]] = None,
+            remap: Optional[Mapping[str, str]] = None) -> NodeProcess:
+        node = NodeProcess(name, params, params_file=self.params_file, remap=remap, env=self.env,
+                           run_dir=self.run_dir)
+        self.nodes[name] = node
+        return node
+
+    def start(self, *names: str) -> None:
+        """Start the named nodes (all not yet started when none is named)."""
+        for name in names or [n for n, node in self.nodes.items() if node.proc is None]:
+            self.nodes[name].start()
+            self._started.append(self.nodes[name])
 
     def __enter__(self) -> 'NodeGroup':
-        for node in self.nodes:
-            node.start()
         return self
 
     def __exit__(self, *exc) -> None:
         self.stop()
 
     def stop(self, timeout: float = 10.0) -> Dict[str, Optional[int]]:
-        return {node.name: node.stop(timeout) for node in reversed(self.nodes)}
+        return {node.name: node.stop(timeout) for node in reversed(self._started)}
 
     def dead(self) -> List[NodeProcess]:
-        return [node for node in self.nodes if not node.alive]
+        """Started nodes that are no longer running."""
+        return [node for node in self._started if not node.alive]
+
+    def failure(self) -> Optional[str]:
+        """One line on the first node that died (its exit code and last log line), or None."""
+        for node in self.dead():
+            line = node.error_line()
+            return f'{node.name} exited ({node.returncode})' + (f': {line}' if line else '')
+        return None
 
 
 def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:

@@ -1,28 +1,21 @@
-"""Shared rclpy plumbing for the nodes: QoS profiles, declared parameters, a clean main()."""
+"""Shared rclpy plumbing for the nodes: declared parameters, a clean main(), a clean stop mid-callback.
+
+Topic names and QoS profiles live in aco_crawl.topics.
+"""
 import sys
+from contextlib import contextmanager
 from dataclasses import fields
 from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# A latched topic (/map, /planned_path): late subscribers get the last message.
-LATCHED_QOS = QoSProfile(
-    depth=1,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-# High-rate state and command streams: keep only the newest few samples.
-STREAM_QOS = QoSProfile(
-    depth=5,
-    history=HistoryPolicy.KEEP_LAST,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+#: What rcl raises when an interface is used after the context shut down (rclpy's own modules
+#: reach it the same way; rclpy.exceptions does not re-export it).
+RCLError = _rclpy.RCLError
 
 
 class ConfigError(Exception):
@@ -79,6 +72,17 @@ def declare_fields(node: Node, cls, base: Any = None, skip: Tuple[str, ...] = ()
             raise ConfigError(f'{name} must be one of {", ".join(map(str, choices))}, not {value!r}')
         values[f.name] = value
     return values
+
+
+@contextmanager
+def publishing_guard(node: Node):
+    """Publish inside this from a callback: a SIGINT/SIGTERM that shut the context down meanwhile
+    ends the block quietly (a requested stop); any other RCLError is raised."""
+    try:
+        yield
+    except RCLError:
+        if node.context.ok():
+            raise
 
 
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None) -> None:

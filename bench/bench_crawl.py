@@ -3,7 +3,7 @@
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=41 .venv/bin/python bench/bench_crawl.py [--gif docs/crawl.gif]
 
 Straight and turning runs use the two real node processes over DDS
-(aco_crawl.commands.crawl.CrawlRun: lockstep, as fast as possible); the
+(aco_crawl.orchestrate.CrawlRun: lockstep, as fast as possible); the
 load-feedback comparison runs the same cores in one process (sim.world and
 locomotion.cpg), deterministic, with the feedback off and on.
 """
@@ -20,7 +20,7 @@ TARGETS = {'speed_mps': 0.25, 'drift': 0.05, 'yaw_rate_dps': 15.0, 'real_time_fa
 
 
 def dds_runs(straight_s: float, turn_s: float) -> dict:
-    from aco_crawl.commands.crawl import CrawlRun
+    from aco_crawl.orchestrate import CrawlRun
     with CrawlRun() as crawl:
         straight = crawl.run(straight_s, 0.5, 0.0)
     with CrawlRun() as crawl:

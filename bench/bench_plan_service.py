@@ -16,16 +16,15 @@ from pathlib import Path
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', '87')
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
 
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from nav_msgs.srv import GetPlan  # noqa: E402
 
 from aco_crawl.paths import board_path  # noqa: E402
 from aco_crawl.planning.grid import load_map  # noqa: E402
+from aco_crawl.orchestrate import RosClient  # noqa: E402
 from aco_crawl.process import NodeProcess, ros_env  # noqa: E402
-from aco_crawl.ros_common import LATCHED_QOS  # noqa: E402
-from ros_helpers import Client  # noqa: E402
+from aco_crawl.topics import MAP, PLAN  # noqa: E402
 
 
 def request(grid):
@@ -40,26 +39,26 @@ def request(grid):
 def bench_board(board: str, calls: int, logdir: Path):
     grid = load_map(board_path(board))
     env = ros_env()
-    log_path = logdir / f'{board}-planner.log'
-    with open(logdir / f'{board}-grid.log', 'w') as glog, open(log_path, 'w') as plog:
-        nodes = [NodeProcess('grid_publisher', {'map': board}, env=env, log=glog).start(),
-                 NodeProcess('aco_planner', env=env, log=plog).start()]
-        client = Client('bench_client')
-        maps = client.subscribe(OccupancyGrid, '/map', LATCHED_QOS)
-        try:
-            if not client.spin_until(lambda: maps, 30):
-                raise SystemExit('bench: no /map within 30 s')
-            client.call(GetPlan, '/plan', request(grid))          # warm-up (discovery, first call)
-            times, steps = [], []
-            for _ in range(calls):
-                t0 = time.perf_counter()
-                response = client.call(GetPlan, '/plan', request(grid))
-                times.append(time.perf_counter() - t0)
-                steps.append(len(response.plan.poses) - 1)
-        finally:
-            client.close()
-            for node in reversed(nodes):
-                node.stop()
+    run_dir = logdir / board
+    nodes = [NodeProcess('grid_publisher', {'map': board}, env=env, run_dir=run_dir).start(),
+             NodeProcess('aco_planner', env=env, run_dir=run_dir).start()]
+    log_path = nodes[1].log_path
+    client = RosClient('bench_client')
+    maps = client.subscribe(OccupancyGrid, MAP)
+    try:
+        if not client.spin_until(lambda: maps, 30):
+            raise SystemExit('bench: no /map within 30 s')
+        client.call(GetPlan, PLAN, request(grid))          # warm-up (discovery, first call)
+        times, steps = [], []
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            response = client.call(GetPlan, PLAN, request(grid))
+            times.append(time.perf_counter() - t0)
+            steps.append(len(response.plan.poses) - 1)
+    finally:
+        client.close()
+        for node in reversed(nodes):
+            node.stop()
     planner_ms = [float(line.rsplit(', ', 1)[1].split(' ms')[0])
                   for line in log_path.read_text().splitlines() if line.endswith(' ms') and '->' in line]
     return times, steps, planner_ms[1:]

@@ -10,7 +10,7 @@ pytestmark = pytest.mark.timeout(120)
 
 
 def test_two_nodes_crawl_forward_over_dds():
-    from aco_crawl.commands.crawl import CrawlRun
+    from aco_crawl.orchestrate import CrawlRun
     with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
         result = crawl.run(6.0, 0.5, 0.0, timeout=60.0)
     # The gait's stability is bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
@@ -20,7 +20,7 @@ def test_two_nodes_crawl_forward_over_dds():
 
 
 def test_lockstep_runs_repeat_exactly():
-    from aco_crawl.commands.crawl import CrawlRun
+    from aco_crawl.orchestrate import CrawlRun
     runs = []
     for _ in range(2):
         with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
@@ -33,25 +33,21 @@ def test_lockstep_runs_repeat_exactly():
 @pytest.mark.parametrize('name, params, sig', [
     ('simulator', {'real_time_factor': 0.0, 'default_board': 'none'}, signal.SIGTERM),
     ('cpg_gait', {}, signal.SIGINT)])
-def test_node_stops_cleanly_on_a_signal(name, params, sig):
-    node = NodeProcess(name, params, env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
-    try:
-        node.proc.wait(4.0)                  # it must still be running after 4 s
-        pytest.fail(f'{name} exited early: {node.stderr_text()}')
-    except Exception as error:
-        if 'TimeoutExpired' not in type(error).__name__:
-            raise
+def test_node_stops_cleanly_on_a_signal(name, params, sig, tmp_path):
+    node = NodeProcess(name, params, env=ros_env(int(os.environ['ROS_DOMAIN_ID'])), run_dir=tmp_path).start()
+    assert node.wait(4.0) is None, f'{name} exited early: {node.log_text()}'   # still running after 4 s
     os.killpg(node.proc.pid, sig)
-    assert node.proc.wait(10.0) == 0
-    assert 'Traceback' not in node.stderr_text()
+    assert node.wait(10.0) == 0
+    assert 'Traceback' not in node.log_text()
 
 
 @pytest.mark.parametrize('name, param', [('cpg_gait', {'gait': 'gallop'}),
                                          ('cpg_gait', {'omega_stance': -1.0}),
                                          ('simulator', {'time_step': 0.5})])
-def test_bad_parameter_is_one_line_and_exit_2(name, param):
-    node = NodeProcess(name, param, env=ros_env(int(os.environ['ROS_DOMAIN_ID']))).start()
-    code = node.proc.wait(30.0)
-    lines = [ln for ln in node.stderr_text().splitlines() if ln.strip() and 'pybullet build time' not in ln]
+def test_bad_parameter_is_one_line_and_exit_2(name, param, tmp_path):
+    node = NodeProcess(name, param, env=ros_env(int(os.environ['ROS_DOMAIN_ID'])), run_dir=tmp_path).start()
+    code = node.wait(30.0)
+    lines = [ln for ln in node.log_text().splitlines() if ln.strip() and 'pybullet build time' not in ln]
     assert code == 2
     assert len(lines) == 1 and 'error' in lines[0], lines
+    assert node.error_line() == lines[0]

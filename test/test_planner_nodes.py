@@ -10,9 +10,9 @@ from aco_crawl.nodes.conversions import msg_to_grid
 from aco_crawl.paths import board_path, config_dir
 from aco_crawl.planning import exact
 from aco_crawl.planning.grid import MoveRules, load_map
-from aco_crawl.process import NodeProcess, ros_env
-from aco_crawl.ros_common import LATCHED_QOS
-from ros_helpers import Client
+from aco_crawl.orchestrate import RosClient
+from aco_crawl.process import NodeProcess, ros_env, wait_until
+from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, PLANNED_PATH
 
 pytestmark = pytest.mark.timeout(120)
 PARAMS = str(config_dir() / 'params.yaml')
@@ -40,24 +40,26 @@ def cells_of(path: Path):
 def stack(tmp_path_factory):
     logs = tmp_path_factory.mktemp('logs')
     env = ros_env()
-    with open(logs / 'grid.log', 'w') as grid_log, open(logs / 'planner.log', 'w') as planner_log:
-        nodes = [NodeProcess('grid_publisher', params_file=PARAMS, env=env, log=grid_log).start(),
-                 NodeProcess('aco_planner', {'seed': 3}, params_file=PARAMS, env=env, log=planner_log).start()]
-        client = Client()
-        maps = client.subscribe(OccupancyGrid, '/map', LATCHED_QOS)
-        paths = client.subscribe(Path, '/planned_path', LATCHED_QOS)
-        try:
-            assert client.spin_until(lambda: maps, 30), 'no /map from grid_publisher'
-            yield client, maps, paths, logs
-        finally:
-            client.close()
-            codes = [node.stop() for node in nodes]
+    nodes = [NodeProcess('grid_publisher', params_file=PARAMS, env=env, run_dir=logs).start(),
+             NodeProcess('aco_planner', {'seed': 3}, params_file=PARAMS, env=env, run_dir=logs).start()]
+    client = RosClient('test_client')
+    maps = client.subscribe(OccupancyGrid, MAP)
+    paths = client.subscribe(Path, PLANNED_PATH)
+    try:
+        assert client.spin_until(lambda: maps, 30), 'no /map from grid_publisher'
+        # The service can be up before the planner's /map subscription has matched the publisher.
+        assert wait_until(lambda: client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5))).plan.poses, 30), \
+            'the planner got no /map'
+        yield client, maps, paths, logs
+    finally:
+        client.close()
+        codes = [node.stop() for node in nodes]
     assert codes == [0, 0], f'nodes did not exit cleanly on SIGINT: {codes}'
 
 
 def test_plan_service_returns_an_optimal_legal_path(stack):
     client, _, paths, _ = stack
-    response = client.call(GetPlan, '/plan', request((0.5, 0.5), (7.5, 7.5)))
+    response = client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5)))
     cells = cells_of(response.plan)
     assert response.plan.header.frame_id == 'map'
     assert cells[0] == BOARD.start and cells[-1] == BOARD.goal
@@ -69,7 +71,7 @@ def test_plan_service_returns_an_optimal_legal_path(stack):
 def test_start_heading_limits_the_first_move(stack):
     client, _, _, _ = stack
     # Facing -y (south) at (0, 7): the first move must stay within 90 degrees of south.
-    response = client.call(GetPlan, '/plan', request((0.5, 7.5), (7.5, 0.5), start_yaw=-math.pi / 2))
+    response = client.call(GetPlan, PLAN, request((0.5, 7.5), (7.5, 0.5), start_yaw=-math.pi / 2))
     cells = cells_of(response.plan)
     assert MoveRules().path_problem(BOARD, cells, start_heading_deg=-90.0) is None
     assert cells[1][1] <= cells[0][1]
@@ -79,8 +81,8 @@ def test_goal_tolerance_moves_an_occupied_goal_to_a_free_cell(stack):
     client, _, _, _ = stack
     obstacle = BOARD.obstacles()[0]
     centre = (obstacle[0] + 0.5, obstacle[1] + 0.5)
-    assert not client.call(GetPlan, '/plan', request((0.5, 0.5), centre)).plan.poses
-    cells = cells_of(client.call(GetPlan, '/plan', request((0.5, 0.5), centre, tolerance=1.0)).plan)
+    assert not client.call(GetPlan, PLAN, request((0.5, 0.5), centre)).plan.poses
+    cells = cells_of(client.call(GetPlan, PLAN, request((0.5, 0.5), centre, tolerance=1.0)).plan)
     assert cells and BOARD.is_free(cells[-1])
     assert math.dist(cells[-1], obstacle) == 1.0
 
@@ -88,30 +90,30 @@ def test_goal_tolerance_moves_an_occupied_goal_to_a_free_cell(stack):
 def test_bad_requests_get_an_empty_path_a_nav2_reason_and_the_node_stays_up(stack):
     client, _, _, logs = stack
     obstacle = BOARD.obstacles()[0]
-    assert not client.call(GetPlan, '/plan', request((0.5, 0.5), (30.0, 2.0))).plan.poses
-    assert not client.call(GetPlan, '/plan', request((-1.0, 0.5), (7.5, 7.5))).plan.poses
-    assert not client.call(GetPlan, '/plan', request((obstacle[0] + 0.5, obstacle[1] + 0.5), (7.5, 7.5))).plan.poses
-    assert client.call(GetPlan, '/plan', request((0.5, 0.5), (7.5, 7.5))).plan.poses
-    log = (logs / 'planner.log').read_text()
+    assert not client.call(GetPlan, PLAN, request((0.5, 0.5), (30.0, 2.0))).plan.poses
+    assert not client.call(GetPlan, PLAN, request((-1.0, 0.5), (7.5, 7.5))).plan.poses
+    assert not client.call(GetPlan, PLAN, request((obstacle[0] + 0.5, obstacle[1] + 0.5), (7.5, 7.5))).plan.poses
+    assert client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5))).plan.poses
+    log = (logs / 'aco_planner.log').read_text()
     for code in ('GOAL_OUTSIDE_MAP', 'START_OUTSIDE_MAP', 'START_OCCUPIED'):
         assert f'planning failed: {code}' in log
 
 
 def test_toggling_an_obstacle_on_the_path_republishes_the_map_and_the_plan_avoids_it(stack):
     client, maps, _, _ = stack
-    before = cells_of(client.call(GetPlan, '/plan', request((0.5, 0.5), (7.5, 7.5))).plan)
+    before = cells_of(client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5))).plan)
     blocked = before[len(before) // 2]
     point = PointStamped()
     point.header.frame_id = 'map'
     point.point.x, point.point.y = blocked[0] + 0.5, blocked[1] + 0.5
-    publisher = client.node.create_publisher(PointStamped, '/clicked_point', 10)
+    publisher = client.publisher(PointStamped, CLICKED_POINT)
     seen = len(maps)
-    assert client.spin_until(lambda: publisher.get_subscription_count() > 0, 10)
+    assert client.wait_for_subscribers(publisher, 10)
     publisher.publish(point)
     assert client.spin_until(lambda: len(maps) > seen, 10), 'no new /map after /clicked_point'
     grid = msg_to_grid(maps[-1])
     assert not grid.is_free(blocked)
-    after = cells_of(client.call(GetPlan, '/plan', request((0.5, 0.5), (7.5, 7.5))).plan)
+    after = cells_of(client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5))).plan)
     assert after and blocked not in after
     assert MoveRules().path_problem(grid, after) is None
     publisher.publish(point)                        # toggle back: the board is as it was
@@ -121,9 +123,10 @@ def test_toggling_an_obstacle_on_the_path_republishes_the_map_and_the_plan_avoid
 def test_scenario_events_change_the_map_on_time(tmp_path):
     scenario = tmp_path / 'scenario.yaml'
     scenario.write_text('events:\n  - time: 0.5\n    add: [[2, 0]]\n')
-    node = NodeProcess('grid_publisher', {'map': str(board_path('board8')), 'scenario': str(scenario)}).start()
-    client = Client('scenario_client')
-    maps = client.subscribe(OccupancyGrid, '/map', LATCHED_QOS)
+    node = NodeProcess('grid_publisher', {'map': str(board_path('board8')), 'scenario': str(scenario)},
+                       run_dir=tmp_path).start()
+    client = RosClient('scenario_client')
+    maps = client.subscribe(OccupancyGrid, MAP)
     try:
         assert client.spin_until(lambda: maps and not msg_to_grid(maps[-1]).is_free((2, 0)), 30)
     finally:
@@ -136,13 +139,13 @@ def test_scenario_events_change_the_map_on_time(tmp_path):
     ('aco_planner', {'ants': 0}, 'ants'),
     ('aco_planner', {'corner_rule': 'sideways'}, 'corner rule'),
 ])
-def test_bad_parameters_end_the_node_with_one_line_and_status_2(name, params, message):
-    node = NodeProcess(name, params).start()
+def test_bad_parameters_end_the_node_with_one_line_and_status_2(name, params, message, tmp_path):
+    node = NodeProcess(name, params, run_dir=tmp_path).start()
     try:
-        node.proc.wait(30)
+        node.wait(30)
     finally:
         code = node.stop()
-    err = node.stderr_text().strip()
+    err = node.log_text().strip()
     assert code == 2
     assert message in err and len(err.splitlines()) == 1 and 'Traceback' not in err
 
@@ -154,3 +157,15 @@ def test_params_yaml_sets_exactly_the_parameters_the_planner_declares(stack):
     declared = set(client.call(ListParameters, '/aco_planner/list_parameters', ListParameters.Request()).result.names)
     in_file = set(yaml.safe_load(open(PARAMS))['aco_planner']['ros__parameters'])
     assert in_file == declared - {'use_sim_time', 'start_type_description_service'}
+
+
+def test_a_namespace_moves_every_topic(tmp_path):
+    node = NodeProcess('grid_publisher', {'map': 'board8'}, remap={'__ns': '/icub'}, run_dir=tmp_path).start()
+    client = RosClient('namespaced_client', namespace='/icub')
+    maps = client.subscribe(OccupancyGrid, MAP)
+    try:
+        assert client.spin_until(lambda: maps, 30), node.log_text()[-2000:]
+        assert '/icub/map' in dict(client.node.get_topic_names_and_types())
+    finally:
+        client.close()
+        assert node.stop() == 0

@@ -8,9 +8,8 @@ vocabulary: START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED, GOAL_OCCUPIED,
 NO_VALID_PATH, TIMEOUT (and NO_MAP before the first /map).
 """
 import math
-import threading
 from dataclasses import fields, replace
-from typing import Optional, Tuple
+from typing import Optional
 
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
@@ -19,31 +18,14 @@ from rclpy.node import Node
 
 from aco_crawl.nodes.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
 from aco_crawl.planning.aco import AcoParams, plan, warm_up
-from aco_crawl.planning.grid import CORNER_RULES, Cell, Grid, MapError, MoveRules
-from aco_crawl.ros_common import LATCHED_QOS, ConfigError, declare, declare_fields, run_node
+from aco_crawl.planning.endpoints import check_request
+from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
+from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
+from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, QOS
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
 RULE_PARAMS = ('corner_rule', 'max_turn_deg')
-
-
-def goal_within_tolerance(grid: Grid, x: float, y: float, tolerance: float) -> Optional[Cell]:
-    """The free cell nearest to (x, y) whose centre lies within ``tolerance`` metres (Nav2 semantics)."""
-    cx, cy = grid.cell_at(x, y)
-    if grid.is_free((cx, cy)):
-        return cx, cy
-    if tolerance <= 0.0:
-        return None
-    reach = int(math.ceil(tolerance / grid.resolution)) + 1
-    best, best_d = None, math.inf
-    for gx in range(cx - reach, cx + reach + 1):
-        for gy in range(cy - reach, cy + reach + 1):
-            if grid.is_free((gx, gy)):
-                px, py = grid.cell_center((gx, gy))
-                d = math.hypot(px - x, py - y)
-                if d <= tolerance and d < best_d:
-                    best, best_d = (gx, gy), d
-    return best
 
 
 class AcoPlanner(Node):
@@ -58,7 +40,7 @@ class AcoPlanner(Node):
         self.seed = declare(self, 'seed', 0, 'random seed of the colony (same seed, same path)', lo=0)
         self.use_start_heading = declare(self, 'use_start_heading', True,
                                          "limit the first move by the start pose's yaw")
-        self.lethal = declare(self, 'lethal_threshold', 65, 'OccupancyGrid value from which a cell is an obstacle',
+        self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD, 'OccupancyGrid value from which a cell is an obstacle',
                               lo=1, hi=100)
         self.unknown_is_obstacle = declare(self, 'unknown_is_obstacle', True, 'treat unknown cells (-1) as obstacles')
         try:
@@ -68,11 +50,10 @@ class AcoPlanner(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.grid: Optional[Grid] = None
-        self.lock = threading.Lock()
-        self.path_pub = self.create_publisher(Path, '/planned_path', LATCHED_QOS)
-        self.create_subscription(OccupancyGrid, '/map', self.on_map, LATCHED_QOS)
+        self.path_pub = self.create_publisher(Path, PLANNED_PATH, QOS[PLANNED_PATH])
+        self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
-        self.create_service(GetPlan, '/plan', self.on_plan)
+        self.create_service(GetPlan, PLAN, self.on_plan)
         self.get_logger().info(f'serving /plan (preset {self.params.preset}, {self.params.ants} ants x '
                                f'{self.params.generations} generations, corner rule {self.rules.corner_rule}, '
                                f'max turn {self.rules.max_turn_deg:g} deg)')
@@ -106,17 +87,16 @@ class AcoPlanner(Node):
                                   float(rules.get('max_turn_deg', self.rules.max_turn_deg)))
         except (TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        with self.lock:
-            self.params, self.rules = params, new_rules
-            for p in changes:
-                if p.name == 'seed':
-                    self.seed = p.value
-                elif p.name == 'use_start_heading':
-                    self.use_start_heading = p.value
-                elif p.name == 'lethal_threshold':      # from the next /map on
-                    self.lethal = p.value
-                elif p.name == 'unknown_is_obstacle':
-                    self.unknown_is_obstacle = p.value
+        self.params, self.rules = params, new_rules
+        for p in changes:
+            if p.name == 'seed':
+                self.seed = p.value
+            elif p.name == 'use_start_heading':
+                self.use_start_heading = p.value
+            elif p.name == 'lethal_threshold':      # from the next /map on
+                self.lethal = p.value
+            elif p.name == 'unknown_is_obstacle':
+                self.unknown_is_obstacle = p.value
         return SetParametersResult(successful=True)
 
     # -- map and planning -----------------------------------------------------
@@ -126,34 +106,11 @@ class AcoPlanner(Node):
         except MapError as error:
             self.get_logger().error(f'ignoring a malformed /map: {error}')
             return
-        with self.lock:
-            self.grid = grid
-
-    def _endpoints(self, grid: Grid, request) -> Tuple[Optional[str], str, Optional[Cell], Optional[Cell]]:
-        for pose, name in ((request.start, 'start'), (request.goal, 'goal')):
-            frame = pose.header.frame_id
-            if frame not in ('', grid.frame_id):
-                return (f'{name.upper()}_OUTSIDE_MAP', f'{name} is in frame {frame!r}, plans are in '
-                        f'{grid.frame_id!r} (no tf here)', None, None)
-        sx, sy = request.start.pose.position.x, request.start.pose.position.y
-        gx, gy = request.goal.pose.position.x, request.goal.pose.position.y
-        start, goal_cell = grid.world_to_cell(sx, sy), grid.world_to_cell(gx, gy)
-        goal = goal_within_tolerance(grid, gx, gy, max(float(request.tolerance), 0.0))
-        if start is None:
-            return 'START_OUTSIDE_MAP', f'start ({sx:.2f}, {sy:.2f}) is outside the map', None, None
-        if not grid.is_free(start):
-            return 'START_OCCUPIED', f'start cell {list(start)} is an obstacle', None, None
-        if goal is None:
-            if goal_cell is None:
-                return 'GOAL_OUTSIDE_MAP', f'goal ({gx:.2f}, {gy:.2f}) is outside the map', None, None
-            return ('GOAL_OCCUPIED', f'goal cell {list(goal_cell)} is an obstacle and no free cell lies '
-                    f'within the tolerance of {request.tolerance:g} m', None, None)
-        return None, '', start, goal
+        self.grid = grid
 
     def on_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
-        with self.lock:
-            grid, params, rules, seed = self.grid, self.params, self.rules, self.seed
-            use_heading = self.use_start_heading
+        # One single-threaded executor runs every callback: nothing changes under a request.
+        grid = self.grid
         stamp = self.get_clock().now().to_msg()
         response.plan.header.stamp = stamp
         if grid is None:
@@ -161,19 +118,22 @@ class AcoPlanner(Node):
             response.plan.header.frame_id = 'map'
             return response
         response.plan.header.frame_id = grid.frame_id
-        code, why, start, goal = self._endpoints(grid, request)
-        if code:
-            self.get_logger().error(f'planning failed: {code}: {why}')
+        start, goal = request.start, request.goal
+        ends = check_request(grid, (start.pose.position.x, start.pose.position.y),
+                             (goal.pose.position.x, goal.pose.position.y), request.tolerance,
+                             start.header.frame_id, goal.header.frame_id)
+        if ends.code:
+            self.get_logger().error(f'planning failed: {ends.code}: {ends.message}')
             return response
-        yaw = quaternion_to_yaw(request.start.pose.orientation) if use_heading else None
+        yaw = quaternion_to_yaw(start.pose.orientation) if self.use_start_heading else None
         heading = None if yaw is None else math.degrees(yaw - grid.origin[2])
-        result = plan(grid, start, goal, params, rules, heading, seed)
+        result = plan(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed)
         if not result.found:
             self.get_logger().error(f'planning failed: {result.reason.upper()}: {result.message}')
             return response
         response.plan = path_to_msg(grid, result.path, stamp)
         self.path_pub.publish(response.plan)
-        self.get_logger().info(f'{list(start)} -> {list(goal)}: {result.message}, '
+        self.get_logger().info(f'{list(ends.start)} -> {list(ends.goal)}: {result.message}, '
                                f'{result.elapsed_s * 1e3:.1f} ms')
         return response
 

@@ -1,16 +1,13 @@
 """Conversions between ROS messages and the cores' types (grids, cells, paths, headings, times)."""
 import math
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import OccupancyGrid, Path
 
-from aco_crawl.planning.grid import Cell, Grid, direction_of, from_occupancy_values, to_occupancy_values
-
-
-#: Topic of each limb's load sensor (geometry_msgs/WrenchStamped): /load/l_hand, /load/r_hand, ...
-LOAD_TOPIC = '/load/{}'
+from aco_crawl.planning.grid import (LETHAL_THRESHOLD, Cell, Grid, direction_of, from_occupancy_values,
+                                    to_occupancy_values)
 
 
 def seconds_to_stamp(seconds: float) -> Time:
@@ -31,7 +28,15 @@ def quaternion_to_yaw(q: Quaternion) -> Optional[float]:
     norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
     if norm < 1e-9:
         return None
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return quaternion_to_rpy(q)[2]
+
+
+def quaternion_to_rpy(q) -> Tuple[float, float, float]:
+    """Roll, pitch and yaw (rad, fixed axes x-y-z) of a unit quaternion (anything with x, y, z, w)."""
+    roll = math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (q.w * q.y - q.z * q.x))))
+    yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return roll, pitch, yaw
 
 
 def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
@@ -49,7 +54,8 @@ def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
     return msg
 
 
-def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = 65, unknown_is_obstacle: bool = True) -> Grid:
+def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = LETHAL_THRESHOLD,
+                unknown_is_obstacle: bool = True) -> Grid:
     """A Grid from an OccupancyGrid; raise MapError if the data does not match its size."""
     info = msg.info
     yaw = quaternion_to_yaw(info.origin.orientation) or 0.0

@@ -3,7 +3,6 @@ import math
 
 from geometry_msgs.msg import Twist, WrenchStamped
 from nav_msgs.msg import Odometry
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -11,8 +10,9 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.cpg import CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
-from aco_crawl.nodes.conversions import LOAD_TOPIC, quaternion_to_yaw, stamp_seconds
-from aco_crawl.ros_common import STREAM_QOS, declare, declare_fields, run_node
+from aco_crawl.nodes.conversions import quaternion_to_yaw, stamp_seconds
+from aco_crawl.ros_common import declare, declare_fields, publishing_guard, run_node
+from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, load_topic
 
 #: Fields of /cpg_state, per cell (LA, RA, LL, RL): a Float64MultiArray [cell][field].
 STATE_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
@@ -34,14 +34,14 @@ class CpgGait(Node):
         self.stamps = {name: None for name in ('odom', *icub.LIMB_LOAD)}
         self.pending = None               # a /joint_states waiting for its /odom and /load/*
         self.last_time = None
-        self.pub_cmd = self.create_publisher(JointState, '/joint_commands', STREAM_QOS)
-        self.pub_state = self.create_publisher(Float64MultiArray, '/cpg_state', STREAM_QOS)
-        self.create_subscription(Twist, '/cmd_vel', self.on_cmd_vel, STREAM_QOS)
-        self.create_subscription(Odometry, '/odom', self.on_odom, STREAM_QOS)
-        self.create_subscription(JointState, '/joint_states', self.on_joint_states, STREAM_QOS)
+        self.pub_cmd = self.create_publisher(JointState, JOINT_COMMANDS, QOS[JOINT_COMMANDS])
+        self.pub_state = self.create_publisher(Float64MultiArray, CPG_STATE, QOS[CPG_STATE])
+        self.create_subscription(Twist, CMD_VEL, self.on_cmd_vel, QOS[CMD_VEL])
+        self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
+        self.create_subscription(JointState, JOINT_STATES, self.on_joint_states, QOS[JOINT_STATES])
         for name in icub.LIMB_LOAD:
-            self.create_subscription(WrenchStamped, LOAD_TOPIC.format(name),
-                                     lambda msg, name=name: self.on_load(name, msg), STREAM_QOS)
+            self.create_subscription(WrenchStamped, load_topic(name),
+                                     lambda msg, name=name: self.on_load(name, msg), QOS[load_topic(name)])
         self.get_logger().info(f'{params.gait} gait, load feedback {"on" if feedback.enabled else "off"}')
 
     def on_cmd_vel(self, msg: Twist) -> None:
@@ -89,12 +89,9 @@ class CpgGait(Node):
         cmd.header.stamp = msg.header.stamp
         cmd.name = list(icub.JOINTS)
         cmd.position = [float(q) for q in targets]
-        try:
+        with publishing_guard(self):
             self.pub_cmd.publish(cmd)
             self.publish_state(loads)
-        except RCLError:
-            if self.context.ok():
-                raise                   # else SIGINT/SIGTERM shut the context down mid-callback
 
     def publish_state(self, loads) -> None:
         state = self.gait.state()

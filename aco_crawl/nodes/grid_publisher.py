@@ -9,13 +9,14 @@ from pathlib import Path
 
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import OccupancyGrid
+from rclpy.node import Node
 
 from aco_crawl.nodes.conversions import grid_to_msg
 from aco_crawl.paths import board_path
 from aco_crawl.planning.grid import MapError, load_map
 from aco_crawl.planning.scenario import Scenario, load_scenario
-from aco_crawl.ros_common import LATCHED_QOS, ConfigError, declare, run_node
-from rclpy.node import Node
+from aco_crawl.ros_common import ConfigError, declare, run_node
+from aco_crawl.topics import CLICKED_POINT, MAP, QOS
 
 
 class GridPublisher(Node):
@@ -42,8 +43,8 @@ class GridPublisher(Node):
             grid = replace(grid, resolution=resolution)
         self.grid = replace(grid, frame_id=frame_id)
 
-        self.publisher = self.create_publisher(OccupancyGrid, '/map', LATCHED_QOS)
-        self.create_subscription(PointStamped, '/clicked_point', self.on_clicked_point, 10)
+        self.publisher = self.create_publisher(OccupancyGrid, MAP, QOS[MAP])
+        self.create_subscription(PointStamped, CLICKED_POINT, self.on_clicked_point, QOS[CLICKED_POINT])
         self.started = self.get_clock().now()
         if self.events:
             self.create_timer(0.05, self.on_scenario_tick)

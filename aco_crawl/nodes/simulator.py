@@ -2,19 +2,21 @@
 import os
 import sys
 import time
-from typing import Optional
 
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
-from aco_crawl.nodes.conversions import LOAD_TOPIC, msg_to_grid, seconds_to_stamp, stamp_seconds
-from aco_crawl.ros_common import LATCHED_QOS, STREAM_QOS, ConfigError, declare, run_node
+from aco_crawl.nodes.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
+from aco_crawl.planning.grid import LETHAL_THRESHOLD
+from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node
+from aco_crawl.sim.pacer import Decision, Pacer
+from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, JOINT_COMMANDS, JOINT_STATES, MAP, ODOM, QOS,
+                              load_topic)
 
 
 class Simulator(Node):
@@ -41,7 +43,7 @@ class Simulator(Node):
                             "start there (overrides start_x/start_y)", read_only=True)
         self.board = d('default_board', 'board8', 'board of config/boards used until /map arrives '
                        "('none' = an empty floor)", read_only=True)
-        self.lethal = d('lethal_threshold', 65, 'OccupancyGrid value from which a cell holds a box',
+        self.lethal = d('lethal_threshold', LETHAL_THRESHOLD, 'OccupancyGrid value from which a cell holds a box',
                         lo=1, hi=100)
         self.gif_path = d('record_gif', '', 'write the run to this GIF when the node stops (\'\' = no)',
                           read_only=True)
@@ -73,24 +75,19 @@ class Simulator(Node):
         self.frames = []
         self._next_frame = 0.0
 
-        self.pub_odom = self.create_publisher(Odometry, '/odom', STREAM_QOS)
-        self.pub_joints = self.create_publisher(JointState, '/joint_states', STREAM_QOS)
-        self.pub_clock = self.create_publisher(Clock, '/clock', STREAM_QOS)
-        self.pub_loads = {name: self.create_publisher(WrenchStamped, LOAD_TOPIC.format(name), STREAM_QOS)
+        self.pub_odom = self.create_publisher(Odometry, ODOM, QOS[ODOM])
+        self.pub_joints = self.create_publisher(JointState, JOINT_STATES, QOS[JOINT_STATES])
+        self.pub_clock = self.create_publisher(Clock, CLOCK, QOS[CLOCK])
+        self.pub_loads = {name: self.create_publisher(WrenchStamped, load_topic(name), QOS[load_topic(name)])
                           for name in icub.LOAD_LINKS}
-        self.pub_collision = self.create_publisher(PointStamped, '/collisions', STREAM_QOS)
-        self.pub_collision_count = self.create_publisher(UInt32, '/collision_count', LATCHED_QOS)
-        self.create_subscription(JointState, '/joint_commands', self.on_command, STREAM_QOS)
-        self.create_subscription(OccupancyGrid, '/map', self.on_map, LATCHED_QOS)
+        self.pub_collision = self.create_publisher(PointStamped, COLLISIONS, QOS[COLLISIONS])
+        self.pub_collision_count = self.create_publisher(UInt32, COLLISION_COUNT, QOS[COLLISION_COUNT])
+        self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])
+        self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self._collisions_seen = 0
-        self._waiting_since: Optional[float] = None
-        # In lockstep even the first step waits for the gait's answer to the initial state,
-        # so every run starts from the same exchange (and the same CPG time).
-        self._answered = not self.lockstep
-        self._started = self.wait_for_subscribers == 0
-        self._wall0 = time.monotonic()
-        self._sim0 = 0.0
         self.publish_state()
+        self.pacer = Pacer(time.monotonic(), lockstep=self.lockstep, lockstep_timeout=self.lockstep_timeout,
+                           real_time_factor=self.rtf, wait_for_subscribers=self.wait_for_subscribers)
         self.pub_collision_count.publish(UInt32(data=0))
         # Lockstep at full speed steps from on_command (no polling); the timer only re-sends the
         # state nobody answered. Otherwise the timer paces the simulation.
@@ -145,54 +142,27 @@ class Simulator(Node):
         except ValueError as error:
             self.get_logger().warning(f'ignoring a joint command: {error}')
             return
-        if stamp_seconds(msg.header.stamp) >= self.sim_time - 1e-6 and not self._answered:
-            self._answered = True
-            if self.lockstep and self._started:
-                self.tick()
+        if self.pacer.answer(stamp_seconds(msg.header.stamp), self.sim_time):
+            self.tick()
 
     def tick(self) -> None:
-        if not self._started:
-            if self.pub_odom.get_subscription_count() < self.wait_for_subscribers:
-                if time.monotonic() - self._last_publish > 0.25:
-                    self.publish_state()
-                return
-            # Everyone is listening now: send the initial state again, so the new subscribers
-            # see it too, and (in lockstep) wait for the gait's answer to this copy.
-            self._started = True
-            self._answered = not self.lockstep
-            self._wall0, self._sim0 = time.monotonic(), self.sim_time
+        started = self.pacer.started
+        decision = self.pacer.decide(time.monotonic(), self.sim_time,
+                                     0 if started else self.pub_odom.get_subscription_count())
+        if decision in (Decision.RESEND, Decision.START):
             self.publish_state()
+        if decision not in (Decision.STEP, Decision.STEP_UNANSWERED):
             return
-        if self.lockstep and not self._answered:
-            now = time.monotonic()
-            if self._waiting_since is None:
-                self._waiting_since = now
-            if not self.lockstep_timeout or now - self._waiting_since < self.lockstep_timeout:
-                if now - self._last_publish > 0.25:     # the gait may not have been listening yet
-                    self.publish_state()
-                return
+        if decision is Decision.STEP_UNANSWERED:
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
-        self._waiting_since = None
-        if self.rtf > 0.0:
-            due = self._sim0 + (time.monotonic() - self._wall0) * self.rtf
-            if self.sim_time > due:
-                return
-            if due - self.sim_time > 0.5:       # fell far behind (a pause): do not try to catch up
-                self._wall0, self._sim0 = time.monotonic(), self.sim_time
         for _ in range(self.steps_per_state):
             self.world.step()
-        self._answered = False
-        try:
+        with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
             self.publish_state()
-        except RCLError:
-            if self.context.ok():
-                raise
-            return                      # SIGINT/SIGTERM shut the context down mid-tick
-        self.record_frame()
+            self.record_frame()
 
     # ------------------------------------------------------------- outputs
     def publish_state(self) -> None:
-        self._last_publish = time.monotonic()
         stamp = seconds_to_stamp(self.sim_time)
         self.pub_clock.publish(Clock(clock=stamp))
         for name, force in self.world.loads.items():

@@ -1,0 +1,91 @@
+"""When the simulator steps: real-time pacing, lockstep with the gait, and holding the start for listeners.
+
+A pure state machine (no ROS, no PyBullet): the simulator node asks it on
+every timer tick, and tells it when a joint command answers the current state.
+
+- Start: with ``wait_for_subscribers`` > 0 the first step waits until /odom
+  has that many subscribers; the initial state is re-sent every 0.25 s
+  meanwhile, and once more when everyone listens (START).
+- Lockstep: every step, the first included, waits for the gait's answer to
+  the current state (runs repeat exactly); the state is re-sent every 0.25 s
+  in case the gait was not listening yet; after ``lockstep_timeout`` wall
+  seconds without an answer the simulation steps on anyway (0 = never).
+- Real time: with ``real_time_factor`` > 0 a step waits until its simulated
+  time is due; after a pause of more than 0.5 simulated s it does not race
+  to catch up but restarts the clock.
+"""
+import enum
+
+
+class Decision(enum.Enum):
+    HOLD = 'hold'                  # do nothing this tick
+    RESEND = 'resend'              # publish the current state again (nobody has answered it)
+    START = 'start'                # everyone listens: publish the initial state again, the run begins
+    STEP = 'step'                  # step the physics and publish the new state
+    STEP_UNANSWERED = 'step_unanswered'   # lockstep timed out: step without the gait's answer
+
+
+class Pacer:
+    #: Wall seconds between re-sends of a state nobody has answered.
+    RESEND_PERIOD = 0.25
+    #: Simulated seconds behind schedule after which real-time pacing restarts its clock.
+    CATCH_UP_LIMIT = 0.5
+
+    def __init__(self, wall: float, *, lockstep: bool = False, lockstep_timeout: float = 2.0,
+                 real_time_factor: float = 1.0, wait_for_subscribers: int = 0):
+        """``wall`` is the (monotonic) time at which the initial state was published."""
+        self.lockstep = lockstep
+        self.lockstep_timeout = lockstep_timeout
+        self.rtf = real_time_factor
+        self.wait_for_subscribers = wait_for_subscribers
+        self.started = wait_for_subscribers == 0
+        # In lockstep even the first step waits for the gait's answer to the initial state,
+        # so every run starts from the same exchange (and the same CPG time).
+        self.answered = not lockstep
+        self._last_publish = wall
+        self._waiting_since = None
+        self._wall0, self._sim0 = wall, 0.0
+
+    def answer(self, stamp: float, sim_time: float) -> bool:
+        """A joint command stamped ``stamp`` (s) arrived; True when the node should step at once."""
+        if stamp >= sim_time - 1e-6 and not self.answered:
+            self.answered = True
+            return self.lockstep and self.started
+        return False
+
+    def decide(self, wall: float, sim_time: float, subscribers: int = 0) -> Decision:
+        """What to do now, at wall time ``wall`` and simulated time ``sim_time``, with ``subscribers``
+        on /odom (only read before the start)."""
+        if not self.started:
+            if subscribers < self.wait_for_subscribers:
+                return self._resend_if_due(wall)
+            # Everyone is listening now: the new subscribers get the initial state again and
+            # (in lockstep) the gait's answer to this copy is awaited.
+            self.started = True
+            self.answered = not self.lockstep
+            self._wall0, self._sim0 = wall, sim_time
+            self._last_publish = wall
+            return Decision.START
+        decision = Decision.STEP
+        if self.lockstep and not self.answered:
+            if self._waiting_since is None:
+                self._waiting_since = wall
+            if not self.lockstep_timeout or wall - self._waiting_since < self.lockstep_timeout:
+                return self._resend_if_due(wall)      # the gait may not have been listening yet
+            decision = Decision.STEP_UNANSWERED
+        self._waiting_since = None
+        if self.rtf > 0.0:
+            due = self._sim0 + (wall - self._wall0) * self.rtf
+            if sim_time > due:
+                return Decision.HOLD
+            if due - sim_time > self.CATCH_UP_LIMIT:    # fell far behind (a pause): do not catch up
+                self._wall0, self._sim0 = wall, sim_time
+        self.answered = False
+        self._last_publish = wall
+        return decision
+
+    def _resend_if_due(self, wall: float) -> Decision:
+        if wall - self._last_publish > self.RESEND_PERIOD:
+            self._last_publish = wall
+            return Decision.RESEND
+        return Decision.HOLD

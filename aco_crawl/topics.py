@@ -1,0 +1,52 @@
+"""Topic and service names of the aco_crawl nodes, and the QoS of every topic, in one place.
+
+Names are relative, so a namespace or a remap moves them all
+(``ros2 run aco_crawl simulator --ros-args -r __ns:=/icub`` gives /icub/odom, ...).
+/clock stays absolute: rclpy's use_sim_time listens on /clock. A recorder
+subscribes to each topic with ``QOS[topic]``, the profile its publisher uses.
+"""
+from typing import Dict
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from aco_crawl.locomotion.icub import LOAD_LINKS
+
+# --- QoS, named by purpose ----------------------------------------------------------
+#: A latched topic (/map, /planned_path, /collision_count): a late subscriber gets the last message.
+LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: High-rate state and command streams: keep only the newest few samples.
+STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: Sparse events (a clicked point, a collision): reliable, a burst of ten is kept (RViz's default depth).
+EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+
+# --- names --------------------------------------------------------------------------
+MAP = 'map'                              # nav_msgs/OccupancyGrid
+CLICKED_POINT = 'clicked_point'          # geometry_msgs/PointStamped (RViz "Publish Point")
+PLAN = 'plan'                            # service nav_msgs/srv/GetPlan
+PLANNED_PATH = 'planned_path'            # nav_msgs/Path
+CMD_VEL = 'cmd_vel'                      # geometry_msgs/Twist
+ODOM = 'odom'                            # nav_msgs/Odometry
+JOINT_STATES = 'joint_states'            # sensor_msgs/JointState
+JOINT_COMMANDS = 'joint_commands'        # sensor_msgs/JointState
+CPG_STATE = 'cpg_state'                  # std_msgs/Float64MultiArray
+COLLISIONS = 'collisions'                # geometry_msgs/PointStamped
+COLLISION_COUNT = 'collision_count'      # std_msgs/UInt32
+CLOCK = '/clock'                         # rosgraph_msgs/Clock
+
+
+def load_topic(limb: str) -> str:
+    """The load sensor topic of a limb (geometry_msgs/WrenchStamped): load/l_hand, load/r_knee, ..."""
+    return f'load/{limb}'
+
+
+#: The QoS of every topic above.
+QOS: Dict[str, QoSProfile] = {
+    MAP: LATCHED_QOS, PLANNED_PATH: LATCHED_QOS, COLLISION_COUNT: LATCHED_QOS,
+    CLICKED_POINT: EVENT_QOS, COLLISIONS: EVENT_QOS,
+    CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
+    CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS,
+    **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
+}

@@ -1,0 +1,56 @@
+"""analysis.crawl_metrics: the crawl's figures from odometry samples (pure, no ROS, no PyBullet)."""
+import math
+import subprocess
+import sys
+
+import pytest
+
+from aco_crawl.analysis.crawl_metrics import STARTUP_S, summarise
+from aco_crawl.locomotion.fall import FALL_HEIGHT
+
+
+def samples(seconds=10.0, rate=40.0, speed=0.3, yaw_rate=0.0, z=0.3, roll=0.0, heading=0.0):
+    out, x, y = [], 0.0, 0.0
+    for i in range(int(seconds * rate) + 1):
+        t = i / rate
+        yaw = heading + yaw_rate * t
+        out.append({'t': t, 'x': x, 'y': y, 'z': z, 'roll': roll, 'pitch': 0.1, 'yaw': yaw})
+        x += speed / rate * math.cos(yaw)
+        y += speed / rate * math.sin(yaw)
+    return out
+
+
+def test_a_straight_crawl_gives_its_speed_distance_and_no_drift():
+    result = summarise(samples(heading=0.7), wall_s=2.0)
+    assert result['speed_mps'] == pytest.approx(0.3, abs=1e-3)
+    assert result['distance_m'] == pytest.approx(3.0, abs=0.01)
+    assert result['lateral_m'] == pytest.approx(0.0, abs=1e-3)
+    assert result['yaw_rate_dps'] == 0.0
+    assert (result['sim_s'], result['wall_s'], result['real_time_factor']) == (10.0, 2.0, 5.0)
+    assert result['max_pitch_deg'] == pytest.approx(math.degrees(0.1), abs=0.1)
+    assert result['fell'] is False
+
+
+def test_the_turn_rate_is_unwrapped_across_pi():
+    result = summarise(samples(speed=0.0, yaw_rate=0.5, heading=3.0), wall_s=1.0)
+    assert result['yaw_rate_dps'] == pytest.approx(math.degrees(0.5), abs=0.01)
+
+
+def test_the_start_up_is_left_out_of_the_speed():
+    run = samples(seconds=10.0)
+    for s in run:                       # standing still during the start-up
+        if s['t'] < STARTUP_S:
+            s['x'] = 0.0
+    assert summarise(run, 1.0)['speed_mps'] == pytest.approx(0.3, abs=0.01)
+
+
+def test_a_collapsed_trunk_has_fallen():
+    assert summarise(samples(z=FALL_HEIGHT - 0.01), 1.0)['fell'] is True
+    assert summarise(samples(roll=1.2), 1.0)['fell'] is True
+
+
+def test_the_module_loads_neither_rclpy_nor_pybullet():
+    code = ('import sys, aco_crawl.analysis.crawl_metrics; '
+            'print(sorted(m for m in ("rclpy", "pybullet") if m in sys.modules))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == '[]', out.stderr
