@@ -64,7 +64,7 @@ simulator:
     friction: 0.8                   # lateral friction; PyBullet's default 0.5 lets the hands slip (measured)
     load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (DESIGN.md, measured)
     load_spike_cap: 400.0           # N, raw contact force clipped before the filter (about 1.2x body weight)
-    position_gain: 0.3
+    position_gain: 0.1              # at a 1/240 s step, rescaled with the step; 0.3 fights the floor: stance slips, motors at their caps (bench_crawl)
     record_gif: ''
     record_fps: 8.0
     record_width: 320
@@ -75,27 +75,28 @@ cpg_gait:
   ros__parameters:
     sync_inputs: true               # exact-time sync of /joint_states with /odom and /load/* (DDS orders no topics)
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
-    arm_amplitude: 0.25             # rad, sqrt(m) of shoulder pitch (random search of 40 gaits, 30 s each)
-    leg_amplitude: 0.35             # rad, sqrt(m) of hip pitch (same search)
-    omega_stance: 7.0               # rad/s: stance pi/7 = 0.45 s (same search; ~1.2 Hz)
-    omega_swing: 9.0                # rad/s: swing pi/9 = 0.35 s (same search)
+    arm_amplitude: 0.22             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, README "The crawl")
+    leg_amplitude: 0.26             # rad, sqrt(m) of hip pitch (same search)
+    omega_stance: 2.45              # rad/s: stance pi/2.45 = 1.28 s (same search; 0.49 Hz, the iCub demo's 0.3-1.5 Hz)
+    omega_swing: 4.12               # rad/s: swing pi/4.12 = 0.76 s (same search; duty factor 0.63)
     alpha: 50.0                     # eq. 3.4-3.5; large because x is in rad (m ~ 0.09): 2*alpha*m ~ 9 /s
     f: 100.0                        # eq. 3.6 sigmoid steepness (Righetti & Ijspeert use a steep switch)
     coupling: 1.0                   # k_ij = +-1 (Righetti & Ijspeert; RobotCub demo trot matrix)
     b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
     d: 10.0                         # eq. 3.1
-    speed_full: 0.5                 # m/s of /cmd_vel linear.x at full amplitude (measured ~0.49 m/s)
+    speed_full: 0.1                 # m/s of /cmd_vel linear.x at full amplitude (the trot's measured ~0.09 m/s)
     turn_full: 0.35                 # rad/s of /cmd_vel angular.z for the full turn schema
     turn_drive: 1.0                 # amplitude scale when turning on the spot (0.6 turns 2-3x slower, measured)
     min_drive: 0.05
     torso_yaw_sign: 1.0             # + torso_yaw turns this model left; -1 also turns but rolls over at 0.075/step (measured)
     torso_roll_sign: 1.0
-    elbow_lift: 0.4                 # rad at mid-swing: lifts the hand (same search; 0 drags it)
-    knee_lift: 0.0
-    hip_roll_lift: 0.0
+    elbow_lift: 0.4                 # rad at mid-swing: lifts the hand (same search; 0.31 taps the floor mid-swing)
+    knee_lift: -0.09                # rad at mid-swing (same search)
+    hip_roll_lift: 0.03             # rad at mid-swing (same search)
+    wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
     heading_gain: 1.0               # cmd_vel angular.z = 0 holds the heading with torso yaw (measured: the trot wanders)
     heading_max: 0.15
-    load_feedback: false            # thesis 3.1 u_i; off by default: slows and destabilises this model's trot (bench)
+    load_feedback: true             # thesis 3.1 u_i (Righetti & Ijspeert), hand and knee loads; effect in bench_crawl
     feedback_F: 4.0
     contact_n: 20.0                 # N; static loads: ~37 N per hand, ~125 N per shank (measured)
     unload_n: 10.0

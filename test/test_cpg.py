@@ -199,9 +199,9 @@ def test_gait_forward_command_starts_and_stops_the_crawl():
 def test_gait_turn_command_applies_torso_yaw_and_outer_amplitude():
     gait = CrawlGait(GaitParams())
     gait.set_command(0.3, 0.35)                       # full left turn
-    for _ in range(500):
+    for _ in range(1500):                             # the schema ramps once per crawl step, then holds
         gait.step(0.01)
-    assert gait.turning.yaw > 0.3
+    assert gait.turning.yaw == pytest.approx(gait.turning.max_yaw, abs=gait.turning.yaw_step)
     k = {j: i for i, j in enumerate(gait.icub.JOINTS)}['torso_yaw']
     assert gait.targets[k] == pytest.approx(gait.params.torso_yaw_sign * gait.turning.yaw, abs=0.05)
     amp = gait.network.amplitude

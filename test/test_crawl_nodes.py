@@ -12,11 +12,11 @@ pytestmark = pytest.mark.timeout(120)
 def test_two_nodes_crawl_forward_over_dds():
     from aco_crawl.orchestrate import CrawlRun
     with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-        result = crawl.run(6.0, 0.5, 0.0, timeout=60.0)
-    # The gait's stability is bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
+        result = crawl.run(6.0, 0.1, 0.0, timeout=60.0)
+    # The gait's figures are bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
     assert result['sim_s'] >= 5.9
-    assert result['speed_mps'] > 0.2, result
-    assert result['distance_m'] > 1.0, result
+    assert result['speed_mps'] > 0.04, result
+    assert result['distance_m'] > 0.2, result
 
 
 def test_lockstep_runs_repeat_exactly():
@@ -24,10 +24,10 @@ def test_lockstep_runs_repeat_exactly():
     runs = []
     for _ in range(2):
         with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-            result = crawl.run(2.0, 0.5, 0.2, timeout=60.0)
+            result = crawl.run(2.0, 0.1, 0.2, timeout=60.0)
         runs.append({k: v for k, v in result.items() if k not in ('wall_s', 'real_time_factor')})
     assert runs[0] == runs[1]
-    assert runs[0]['distance_m'] > 0.2
+    assert runs[0]['distance_m'] > 0.05
 
 
 @pytest.mark.parametrize('name, params, sig', [

@@ -107,7 +107,7 @@ class LoadFeedback:
     measured by bench/bench_crawl.py) slows the trot and destabilises it.
     """
     # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
-    enabled: bool = field(default=False, metadata={
+    enabled: bool = field(default=True, metadata={
         'param': 'load_feedback', 'help': 'load feedback u_i of §3.1 on (fast and stop transitions)'})
     F: float = field(default=4.0, metadata={           # speed of a fast transition (rad/s²)
         'param': 'feedback_F', 'help': 'F: speed of a fast transition', 'min': 0.0, 'max': 1000.0})
@@ -148,6 +148,13 @@ class RhythmicNetwork:
         self._hold = np.zeros(4)
         self._lifted = np.zeros(4, bool)   # the limb has been off the ground during this swing
         self._loaded = np.zeros(4, bool)   # the limb has carried weight during this stance
+
+    def set_gait(self, gait: str, coupling: float = 1.0) -> None:
+        """Switch the couplings k_ij to another gait; the cells drift into its phase relation."""
+        if gait not in GAITS:
+            raise ValueError(f'unknown gait {gait!r}: one of {", ".join(GAITS)}')
+        self.gait = gait
+        self.k = coupling * GAITS[gait]
 
     def omega(self) -> np.ndarray:
         """Eq. 3.6: ω_stance in stance (z > 0), ω_swing in swing (z < 0), a sigmoid in between."""
@@ -257,13 +264,13 @@ class GaitParams:
     gait: str = field(default='trot', metadata={
         'help': f'coupling of the 4-cell network: {", ".join(GAITS)}', 'choices': tuple(GAITS),
         'read_only': True})
-    arm_amplitude: float = field(default=0.25, metadata={   # √m of the arms' rhythmic units (rad)
+    arm_amplitude: float = field(default=0.22, metadata={   # √m of the arms' rhythmic units (rad)
         'help': 'full amplitude √m of the shoulder-pitch units (rad)', 'min': 0.0, 'max': 0.8})
-    leg_amplitude: float = field(default=0.35, metadata={   # √m of the legs' rhythmic units (rad)
+    leg_amplitude: float = field(default=0.26, metadata={   # √m of the legs' rhythmic units (rad)
         'help': 'full amplitude √m of the hip-pitch units (rad)', 'min': 0.0, 'max': 0.8})
-    omega_stance: float = field(default=7.0, metadata={     # rad/s (eq. 3.6)
+    omega_stance: float = field(default=2.45, metadata={     # rad/s (eq. 3.6)
         'help': 'ω_stance of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
-    omega_swing: float = field(default=9.0, metadata={      # rad/s (eq. 3.6)
+    omega_swing: float = field(default=4.12, metadata={      # rad/s (eq. 3.6)
         'help': 'ω_swing of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
     alpha: float = field(default=50.0, metadata={           # convergence to the limit cycle (eq. 3.4–3.5)
         'help': 'α of eq. 3.4-3.5: convergence to the limit cycle', 'min': 0.1, 'max': 1000.0})
@@ -275,7 +282,7 @@ class GaitParams:
         'help': 'b of eq. 3.3: discrete convergence speed', 'min': 0.1, 'max': 100.0})
     d: float = field(default=10.0, metadata={               # h ramp rate (eq. 3.1)
         'help': 'd of eq. 3.1: ramp rate of h', 'min': 0.1, 'max': 100.0})
-    speed_full: float = field(default=0.5, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
+    speed_full: float = field(default=0.1, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
         'help': '/cmd_vel linear.x (m/s) for the full amplitude', 'min': 0.01, 'max': 5.0})
     turn_full: float = field(default=0.35, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
         'help': '/cmd_vel angular.z (rad/s) for the full turn schema', 'min': 0.01, 'max': 10.0})
@@ -289,10 +296,13 @@ class GaitParams:
         'help': 'sign of torso_roll for a left turn', 'min': -1.0, 'max': 1.0})
     elbow_lift: float = field(default=0.4, metadata={       # extra elbow flexion at the middle of a swing (rad)
         'help': 'extra elbow flexion at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
-    knee_lift: float = field(default=0.0, metadata={        # extra knee flexion at the middle of a swing (rad)
+    knee_lift: float = field(default=-0.09, metadata={        # extra knee flexion at the middle of a swing (rad)
         'help': 'extra knee angle at mid-swing (rad, < 0 flexes)', 'min': -1.0, 'max': 1.0})
-    hip_roll_lift: float = field(default=0.0, metadata={    # extra hip abduction at the middle of a swing (rad)
+    hip_roll_lift: float = field(default=0.03, metadata={    # extra hip abduction at the middle of a swing (rad)
         'help': 'extra hip abduction at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
+    wrist_levelling: float = field(default=1.0, metadata={  # share of icub.WRIST_LEVELLING applied
+        'help': 'wrist levelling: 1 keeps the palms level while the arms sweep, 0 holds the wrists still',
+        'min': 0.0, 'max': 1.5})
     heading_gain: float = field(default=1.0, metadata={     # torso yaw (rad) per rad of heading error, going straight
         'help': 'torso yaw per rad of heading error while going straight (0 = no heading hold)',
         'min': 0.0, 'max': 10.0})
@@ -329,6 +339,11 @@ class CrawlGait:
         self._lift = [(idx[j], limb, attr) for limb, joints in icub.SWING_LIFT.items()
                       for j, attr in joints]
         self._torso_yaw, self._torso_roll = idx['torso_yaw'], idx['torso_roll']
+        # Wrist levelling: (wrist joint, its arm's shoulder pitch, gain) for both arms.
+        self._levelling = [(idx[f'{s}_{j}'], idx[f'{s}_shoulder_pitch'], gain,
+                            icub.JOINT_LIMITS[f'{s}_{j}'][0] + icub.LIMIT_MARGIN,
+                            icub.JOINT_LIMITS[f'{s}_{j}'][1] - icub.LIMIT_MARGIN)
+                           for s in 'lr' for j, gain in icub.WRIST_LEVELLING.items()]
         self.network.x = self.network.x + self.discrete.y[self._rhythmic]
         self.timer = PhaseTimer()
         self.t = 0.0
@@ -339,6 +354,7 @@ class CrawlGait:
         self.heading_ref: Optional[float] = None    # held while the command is straight
         self.heading_correction = 0.0
         self.targets = self.discrete.y.copy()
+        self._goals = self.discrete.g.copy()
 
     @property
     def drive(self) -> float:
@@ -354,6 +370,11 @@ class CrawlGait:
         """The turn command as −1..1 (> 0 left); small commands count as straight."""
         d = max(-1.0, min(1.0, self.turn / self.params.turn_full))
         return 0.0 if abs(d) < 0.05 else d
+
+    def set_gait(self, gait: str) -> None:
+        """The manager layer's gait switch (thesis §3.1): new couplings, same oscillator state, no restart."""
+        self.network.set_gait(gait, self.params.coupling)
+        self.params.gait = gait
 
     def set_command(self, forward: float, turn: float) -> None:
         self.forward, self.turn = float(forward), float(turn)
@@ -388,6 +409,7 @@ class CrawlGait:
         goals[self._torso_yaw] += prm.torso_yaw_sign * (tr.yaw + self.heading_correction)
         goals[self._torso_roll] += prm.torso_roll_sign * tr.roll
         self.discrete.set_goals(goals)
+        self._goals = goals
         drive = self.drive
         base = np.array([prm.arm_amplitude, prm.arm_amplitude, prm.leg_amplitude, prm.leg_amplitude])
         factor = np.array([tr.left_factor, tr.right_factor, tr.left_factor, tr.right_factor])
@@ -423,6 +445,10 @@ class CrawlGait:
         for j, limb, attr in self._lift:
             k = limb_index[limb]
             q[j] += getattr(self.params, attr) * swing[k] * (net.amplitude[k] > 0)
+        # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
+        level = self.params.wrist_levelling
+        for j, shoulder, gain, lo, hi in self._levelling:
+            q[j] = min(hi, max(lo, q[j] + level * gain * (q[shoulder] - self._goals[shoulder])))
         self.targets = q
         return q
 

@@ -32,32 +32,66 @@ RHYTHMIC_JOINT = {'LA': 'l_shoulder_pitch', 'RA': 'r_shoulder_pitch',
                   'LL': 'l_hip_pitch', 'RL': 'r_hip_pitch'}
 
 #: Crawl posture (rad): the discrete units' goals g_i (eq. 3.1–3.3) and the
-#: set-points of every joint that does not oscillate.
-#: Retuned from the RobotCub demo values (arm −1.2, 0.35, 0.26, 0.42; leg 1.4,
-#: 0.4, 0, −2.0) for this model in PyBullet, by a settle-and-measure sweep:
-#: with the demo's knee −2.0 and ankle 0 the feet, not the shanks, carry the
-#: legs; knee −2.15 (near its −2.16 limit) and ankle 0.3 put the shanks on
-#: the ground; shoulder pitch −1.5 with elbow 0.7 gives a trunk about 16°
-#: head-up (a horizontal trunk leaves the arms no room to swing) with both
-#: hands and both shanks loaded (about 37 N per hand, 125 N per knee); hip
-#: roll 0.3 (knees apart) came out of a random search of 40 gaits (30 s each)
-#: as the stable one: with 0.15 the trot rolls over within a minute.
+#: set-points of every joint that does not oscillate: a supported hands-and-knees
+#: stance with the trunk about 11° head-up.
+#: Solved for this model (icub-models 3.2.0) by forward kinematics in PyBullet,
+#: then checked by settling (2 s) and crawling (sources in the README, "The crawl"):
+#: - arms: under and slightly ahead of the shoulders (palm centre 0.12 m ahead),
+#:   the palm's box (sim.world.PALM_BOXES) flat on the floor, fingers forward,
+#:   thumb inwards; every joint at least 0.12 rad inside its limits, the wrist
+#:   pitch 0.3 rad (room for the levelling of WRIST_LEVELLING). The wrist pitch
+#:   is then turned 0.1 rad further up: the hand rests on the heel of its palm,
+#:   under the wrist, instead of the motor pressing the fingers into the floor
+#:   at its 5 N·m cap;
+#: - legs: thighs under the hips, the shanks' knee end on the floor and the
+#:   shank rising towards the foot, so the feet stay about 5 cm off the floor
+#:   through the whole swing of the hip (knee −2.0, 0.16 rad inside its limit).
+#: The RobotCub demo's values (arm −1.2, 0.35, 0.26, 0.42; leg 1.4, 0.4, 0,
+#: −2.0) were the starting point: on this model they leave the palms sideways
+#: (the hand lands on a fingertip) and the trunk 17° head-up.
 CRAWL_POSTURE: Dict[str, float] = {
     'torso_yaw': 0.0, 'torso_roll': 0.0, 'torso_pitch': 0.0,
     'neck_pitch': 0.3, 'neck_roll': 0.0, 'neck_yaw': 0.0,
-    'l_shoulder_pitch': -1.5, 'l_shoulder_roll': 0.35, 'l_shoulder_yaw': 0.26, 'l_elbow': 0.7,
-    'l_wrist_prosup': 0.0, 'l_wrist_pitch': 0.0, 'l_wrist_yaw': 0.0,
-    'r_shoulder_pitch': -1.5, 'r_shoulder_roll': 0.35, 'r_shoulder_yaw': 0.26, 'r_elbow': 0.7,
-    'r_wrist_prosup': 0.0, 'r_wrist_pitch': 0.0, 'r_wrist_yaw': 0.0,
-    'l_hip_pitch': 1.4, 'l_hip_roll': 0.3, 'l_hip_yaw': 0.0, 'l_knee': -2.15,
-    'l_ankle_pitch': 0.3, 'l_ankle_roll': 0.0,
-    'r_hip_pitch': 1.4, 'r_hip_roll': 0.3, 'r_hip_yaw': 0.0, 'r_knee': -2.15,
-    'r_ankle_pitch': 0.3, 'r_ankle_roll': 0.0,
+    **{f'{s}_{j}': q for s in 'lr' for j, q in (
+        ('shoulder_pitch', -1.26), ('shoulder_roll', 0.67), ('shoulder_yaw', 0.88), ('elbow', 0.70),
+        ('wrist_prosup', 0.89), ('wrist_pitch', -1.18), ('wrist_yaw', -0.27))},
+    **{f'{s}_{j}': q for s in 'lr' for j, q in (
+        ('hip_pitch', 1.37), ('hip_roll', 0.31), ('hip_yaw', -0.10), ('knee', -2.0),
+        ('ankle_pitch', 0.17), ('ankle_roll', 0.06))},
 }
 
-#: Motor force caps (N·m). The URDF gives 50000 placeholders for the torso,
-#: arms and neck; these are of the order of the real iCub's joint torques.
-#: Legs keep the URDF's own limits (55.5 hip pitch, 37 elsewhere).
+#: Joint position limits (rad) of the model's URDF (icub-models 3.2.0), in JOINTS
+#: order; test_world checks them against the loaded model.
+JOINT_LIMITS: Dict[str, Tuple[float, float]] = {
+    'torso_yaw': (-0.8727, 0.8727), 'torso_roll': (-0.5236, 0.5236), 'torso_pitch': (-0.3491, 1.2217),
+    'neck_pitch': (-0.6981, 0.3840), 'neck_roll': (-0.3491, 0.3491), 'neck_yaw': (-0.8727, 0.8727),
+    **{f'{s}_{j}': r for s in 'lr' for j, r in (
+        ('shoulder_pitch', (-1.6668, 0.1745)), ('shoulder_roll', (0.0, 2.8065)),
+        ('shoulder_yaw', (-0.6458, 1.3963)), ('elbow', (0.2618, 1.8500)),
+        ('wrist_prosup', (-1.0472, 1.0472)), ('wrist_pitch', (-1.3963, 0.4363)),
+        ('wrist_yaw', (-0.3491, 0.4363)))},
+    **{f'{s}_{j}': r for s in 'lr' for j, r in (
+        ('hip_pitch', (-0.7854, 2.3387)), ('hip_roll', (-0.3491, 2.0944)), ('hip_yaw', (-1.3963, 1.3963)),
+        ('knee', (-2.1642, 0.0698)), ('ankle_pitch', (-0.6109, 0.6109)), ('ankle_roll', (-0.4363, 0.4363)))},
+}
+
+#: The gait's commands stay at least this far (rad) inside every joint limit.
+LIMIT_MARGIN = 0.05
+
+#: Wrist levelling: wrist joint change per rad of shoulder-pitch change from the
+#: posture, so the palm keeps its orientation while the arm sweeps (without it
+#: the palm tilts 11° each way at a 0.2 rad sweep and the wrist rides its cap).
+#: The least-norm wrist motion cancelling the palm's tilt about both horizontal
+#: axes, from the Jacobian of the hand's orientation at CRAWL_POSTURE (finite
+#: differences in PyBullet; test_world checks the palm stays level). Where the
+#: wrist's range ends (LIMIT_MARGIN inside it) the levelling stops short.
+WRIST_LEVELLING: Dict[str, float] = {'wrist_prosup': 0.186, 'wrist_pitch': -0.962}
+
+#: Motor torque caps (N·m). Legs: the URDF's own effort limits (icub-models
+#: 3.2.0: 55.5 hip pitch, 37 elsewhere). Torso, arms and neck: the URDF has
+#: 50000 placeholders; these caps are assumptions of the order of the iCub's
+#: harmonic-drive joints, not datasheet values: 40 torso, 30 shoulder pitch and
+#: roll, 15 shoulder yaw, 20 elbow, 5 for the tendon-driven wrist and the neck.
 FORCE_LIMITS: Dict[str, float] = {
     'torso_yaw': 40.0, 'torso_roll': 40.0, 'torso_pitch': 40.0,
     'neck_pitch': 5.0, 'neck_roll': 5.0, 'neck_yaw': 5.0,
@@ -67,6 +101,17 @@ FORCE_LIMITS: Dict[str, float] = {
     **{f'{s}_{j}': f for s in 'lr' for j, f in (
         ('hip_pitch', 55.5), ('hip_roll', 37.0), ('hip_yaw', 37.0), ('knee', 37.0),
         ('ankle_pitch', 37.0), ('ankle_roll', 37.0))},
+}
+
+#: Joint speed limits (rad/s), enforced by the simulator's motors. Legs: the
+#: URDF's (5.1 hip pitch, 7.64 elsewhere). Torso, arms and neck: the URDF has
+#: 50000 placeholders; 4 rad/s (230°/s) is assumed, below the legs' values.
+VELOCITY_LIMITS: Dict[str, float] = {
+    **{j: 4.0 for j in TORSO + NECK},
+    **{f'{s}_{j}': 4.0 for s in 'lr' for j in ARM},
+    **{f'{s}_{j}': v for s in 'lr' for j, v in (
+        ('hip_pitch', 5.1), ('hip_roll', 7.64), ('hip_yaw', 7.64), ('knee', 7.64),
+        ('ankle_pitch', 7.64), ('ankle_roll', 7.64))},
 }
 
 #: Load sensors: sensor name -> the model link whose ground contact it measures.

@@ -58,7 +58,8 @@ class Simulator(Node):
                               'filter (s)', lo=0.0, hi=1.0, read_only=True),
             load_spike_cap=d('load_spike_cap', 400.0, 'raw contact force clipped to this before '
                              'filtering (N): single-step spikes exceed 1 kN', lo=1.0, hi=1e5, read_only=True),
-            position_gain=d('position_gain', 0.3, 'position-control gain of the joint motors',
+            position_gain=d('position_gain', 0.1, 'position-control gain of the joint motors at a 1/240 s step '
+                            '(rescaled to time_step)',
                             lo=0.01, hi=1.0, read_only=True))
         self.steps_per_state = max(1, int(round(1.0 / (self.state_rate * self.time_step))))
         from aco_crawl.sim.world import World

@@ -23,9 +23,28 @@ import pybullet as p
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.fall import has_fallen
+from aco_crawl.sim.ground_truth import GroundTruth
+from aco_crawl.sim.terrain import rough_floor
 
 # base_link axes in the model's root frame (columns: forward, left, up).
 _ROOT_TO_BASE = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+
+#: The hands' collision shape: a box over the palm and the open fingers, in each hand link's
+#: frame (centre, half extents; m). The hand mesh's convex hull, which includes the raised
+#: thumb, rests on a fingertip or an edge; a crawling hand rests on its palm. The box spans
+#: the mesh's bounding box along the hand (x, wrist to fingertips, mirrored for the right
+#: hand) and across its thickness (y, the palm normal), and the palm's width (z) without
+#: the thumb (icub-models 3.2.0 meshes, measured).
+PALM_BOXES: Dict[str, Tuple[Tuple[float, float, float], Tuple[float, float, float]]] = {
+    'l_hand': ((0.07, 0.006, 0.015), (0.07, 0.022, 0.035)),
+    'r_hand': ((-0.07, 0.006, 0.015), (0.07, 0.022, 0.035)),
+}
+
+#: The physics step at which ``position_gain`` is given (s).
+REFERENCE_STEP = 1.0 / 240.0
+
+#: Side (m) of the rough floor, centred on the origin: room for a minute of crawling.
+ROUGH_FLOOR_SIZE = 16.0
 
 WALL_HEIGHT = 0.30
 BOX_HEIGHT = 0.30
@@ -37,14 +56,15 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
 
     174 of the model's 213 links (skin, IMU, frames) have no <inertial>; PyBullet
     would give each 1 kg (207 kg in all). They are all leaves on fixed joints,
-    so removing them leaves the real 33.06 kg robot.
+    so removing them leaves the real 33.06 kg robot. The hands collide as the
+    boxes of :data:`PALM_BOXES`.
     """
     import icub_models
     src = str(icub_models.get_model_file(model))
     share = os.path.dirname(os.path.dirname(os.path.dirname(src)))  # <prefix>/share/iCub
     cache_dir = cache_dir or os.path.join(tempfile.gettempdir(), f'aco_crawl-{os.getuid()}')
     os.makedirs(cache_dir, exist_ok=True)
-    out = os.path.join(cache_dir, f'{model}-stripped.urdf')
+    out = os.path.join(cache_dir, f'{model}-stripped-palms.urdf')
     if os.path.exists(out) and os.path.getmtime(out) >= os.path.getmtime(src):
         return out
     tree = ET.parse(src)
@@ -61,6 +81,16 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
         for joint in root.findall('joint'):
             if joint.find('child').get('link') in drop:
                 root.remove(joint)
+    for link in root.findall('link'):
+        box = PALM_BOXES.get(link.get('name'))
+        if box is not None:
+            collision = link.find('collision')
+            collision.find('origin').set('xyz', ' '.join(str(v) for v in box[0]))
+            collision.find('origin').set('rpy', '0 0 0')
+            geometry = collision.find('geometry')
+            for child in list(geometry):
+                geometry.remove(child)
+            ET.SubElement(geometry, 'box', size=' '.join(str(2 * v) for v in box[1]))
     for element in root.findall('gazebo'):
         root.remove(element)
     for mesh in root.iter('mesh'):
@@ -123,8 +153,9 @@ class World:
 
     def __init__(self, time_step: float = 1.0 / 240.0, gui: bool = False,
                  load_filter_tau: float = 0.03, load_spike_cap: float = 400.0,
-                 friction: float = 0.8, position_gain: float = 0.3,
-                 solver_iterations: int = 30, cache_dir: Optional[str] = None):
+                 friction: float = 0.8, position_gain: float = 0.1,
+                 solver_iterations: int = 30, cache_dir: Optional[str] = None,
+                 ground_truth: bool = True, rough_floor_m: float = 0.0, floor_seed: int = 0):
         self.time_step = float(time_step)
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self._p = dict(physicsClientId=self.client)
@@ -135,7 +166,11 @@ class World:
         if gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, **self._p)
         self.friction = friction
+        # PyBullet's position gain closes that fraction of the error per step: the gain is
+        # given at the reference step and rescaled, so the motors' time constant (and the
+        # gait) does not change with the step.
         self.position_gain = position_gain
+        self._step_gain = position_gain * self.time_step / REFERENCE_STEP
         self.load_filter_tau = load_filter_tau
         self.load_spike_cap = load_spike_cap
         self.sim_time = 0.0
@@ -147,9 +182,13 @@ class World:
         self._walls: List[int] = []
         self._tiles: List[int] = []
         self._touching: set = set()
-        plane = p.createCollisionShape(p.GEOM_PLANE, **self._p)
-        self.ground = p.createMultiBody(0, plane, **self._p)
-        p.changeDynamics(self.ground, -1, lateralFriction=friction, **self._p)
+        if rough_floor_m > 0.0:     # bumps within ±rough_floor_m around z = 0 (sim.terrain)
+            self.ground = rough_floor(self.client, ROUGH_FLOOR_SIZE, rough_floor_m, seed=floor_seed,
+                                      friction=friction)
+        else:
+            plane = p.createCollisionShape(p.GEOM_PLANE, **self._p)
+            self.ground = p.createMultiBody(0, plane, **self._p)
+            p.changeDynamics(self.ground, -1, lateralFriction=friction, **self._p)
         self.robot = p.loadURDF(stripped_urdf(cache_dir), [0, 0, 1], useFixedBase=False,
                                 flags=p.URDF_USE_INERTIA_FROM_FILE, **self._p)
         self._index: Dict[str, int] = {}
@@ -165,6 +204,7 @@ class World:
         self.joint_ids = [self._index[j] for j in icub.JOINTS]
         self._link_names = {i: n for n, i in self._link_index.items()}
         self.forces = [icub.FORCE_LIMITS[j] for j in icub.JOINTS]
+        self.max_velocities = [icub.VELOCITY_LIMITS[j] for j in icub.JOINTS]
         self.limits = np.array([p.getJointInfo(self.robot, i, **self._p)[8:10] for i in self.joint_ids])
         self.load_link_ids = {name: self._link_index[link] for name, link in icub.LOAD_LINKS.items()}
         for link in [-1, *range(p.getNumJoints(self.robot, **self._p))]:
@@ -173,6 +213,8 @@ class World:
         self._inv_inertial = p.invertTransform(*self._inertial)
         self.loads = {name: 0.0 for name in icub.LOAD_LINKS}
         self.targets = np.array(icub.posture())
+        self.commanded = self.targets.copy()     # the last targets as requested, before clipping
+        self.truth: Optional[GroundTruth] = GroundTruth.for_world(self) if ground_truth else None
 
     # ----------------------------------------------------------------- robot
     @property
@@ -198,34 +240,45 @@ class World:
         self._touching = set()
 
     def settle(self, seconds: float = 1.0) -> None:
-        """Let the robot drop onto its hands and knees holding the current targets."""
+        """Let the robot drop onto its hands and knees holding the current targets.
+
+        The ground truth (:attr:`truth`) starts afresh after the settle: it measures the crawl.
+        """
         for _ in range(int(round(seconds / self.time_step))):
             self.step()
+        if self.truth is not None:
+            self.truth.reset()
 
     def set_targets(self, positions: Sequence[float], names: Optional[Sequence[str]] = None) -> None:
-        """Joint position targets (rad), in JOINTS order or for the given joint names; clipped to limits."""
+        """Joint position targets (rad), in JOINTS order or for the given joint names; clipped to limits.
+
+        The motors track them with the force caps of ``icub.FORCE_LIMITS`` and never
+        faster than ``icub.VELOCITY_LIMITS``; what was asked before clipping is kept in
+        :attr:`commanded` (the ground truth counts clipped commands).
+        """
         if names is None:
-            self.targets = np.clip(np.asarray(positions, float), self.limits[:, 0], self.limits[:, 1])
+            self.commanded = np.asarray(positions, float).copy()
         else:
             for name, q in zip(names, positions):
-                k = icub.JOINTS.index(name)
-                self.targets[k] = min(max(float(q), self.limits[k, 0]), self.limits[k, 1])
-        p.setJointMotorControlArray(self.robot, self.joint_ids, p.POSITION_CONTROL,
-                                    targetPositions=self.targets.tolist(), forces=self.forces,
-                                    positionGains=[self.position_gain] * len(self.joint_ids),
-                                    **self._p)
+                self.commanded[icub.JOINTS.index(name)] = float(q)
+        self.targets = np.clip(self.commanded, self.limits[:, 0], self.limits[:, 1])
+        for i, q, force, speed in zip(self.joint_ids, self.targets.tolist(), self.forces, self.max_velocities):
+            p.setJointMotorControl2(self.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
+                                    positionGain=self._step_gain, maxVelocity=speed, **self._p)
 
     def step(self) -> None:
         """One physics step; then the load filters and collision count are updated."""
         p.stepSimulation(**self._p)
         self.steps += 1
         self.sim_time = self.steps * self.time_step
-        self._update_loads()
-        self._update_collisions()
-
-    def _update_loads(self) -> None:
-        alpha = self.time_step / (self.time_step + self.load_filter_tau)
         contacts = p.getContactPoints(bodyA=self.robot, **self._p)
+        self._update_loads(contacts)
+        self._update_collisions()
+        if self.truth is not None:
+            self.truth.record(self.commanded, self.targets, contacts)
+
+    def _update_loads(self, contacts) -> None:
+        alpha = self.time_step / (self.time_step + self.load_filter_tau)
         raw = {name: 0.0 for name in self.load_link_ids}
         by_link = {i: name for name, i in self.load_link_ids.items()}
         for c in contacts:
