@@ -62,8 +62,11 @@ class RosClient:
     # -- topics -------------------------------------------------------------------
     def subscribe(self, msg_type, topic: str, qos: Optional[QoSProfile] = None,
                   callback: Optional[Callable] = None) -> List:
-        """Keep every message of ``topic`` in the returned list (also ``received[topic]``); the QoS
-        defaults to the topic's own (``topics.QOS``). ``callback`` replaces the list's append."""
+        """Keep every message of ``topic`` in the returned list (also ``received[topic]``).
+
+        The QoS defaults to the topic's own (``topics.QOS``). ``callback`` replaces the
+        list's append.
+        """
         self.received[topic] = []
         self.node.create_subscription(msg_type, topic, callback or self.received[topic].append,
                                       qos or _qos_of(topic))
@@ -77,7 +80,7 @@ class RosClient:
         return self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout)
 
     def wait_for_message(self, topic: str, timeout: float):
-        """The first message kept on ``topic`` (subscribe first), or None after ``timeout`` s."""
+        """Return the first message kept on ``topic`` (subscribe first), or None after ``timeout`` s."""
         messages = self.received[topic]
         return messages[0] if self.spin_until(lambda: messages, timeout) else None
 
@@ -161,7 +164,7 @@ class Session:
             self.client = None
 
     def failed(self, what: str) -> RunFailed:
-        """A RunFailed for ``what``, naming the node that died and the last line of its log."""
+        """Return a RunFailed for ``what``, naming the node that died and the last line of its log."""
         dead = self.nodes.failure()
         return RunFailed(f'{what}: {dead}' if dead else what)
 
@@ -171,7 +174,7 @@ class Session:
 
 
 def odom_sample(msg) -> dict:
-    """A crawl_metrics sample (t, x, y, z, roll, pitch, yaw) of a nav_msgs/Odometry."""
+    """Return a crawl_metrics sample (t, x, y, z, roll, pitch, yaw) of a nav_msgs/Odometry."""
     from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
     p = msg.pose.pose.position
     roll, pitch, yaw = quaternion_to_rpy(msg.pose.pose.orientation)

@@ -6,7 +6,7 @@ _SOURCE_CONFIG = Path(__file__).resolve().parent.parent / 'config'
 
 
 def config_dir() -> Path:
-    """The config/ folder: share/aco_crawl/config when installed, else the source tree's."""
+    """Return the config/ folder: share/aco_crawl/config when installed, else the source tree's."""
     if _SOURCE_CONFIG.is_dir():
         return _SOURCE_CONFIG
     try:
@@ -17,7 +17,7 @@ def config_dir() -> Path:
 
 
 def board_path(name: str) -> Path:
-    """A board shipped in config/boards, by file name (``board8.txt``) or stem (``board8``)."""
+    """Return a board shipped in config/boards, by file name (``board8.txt``) or stem (``board8``)."""
     boards = config_dir() / 'boards'
     for candidate in (boards / name, boards / f'{name}.txt'):
         if candidate.is_file():

@@ -19,12 +19,12 @@ LOG_TAIL = 4096
 
 
 def default_domain_id(pid: Optional[int] = None) -> int:
-    """The ROS domain of a run started without one: 30..89 from the process id (parallel runs differ)."""
+    """Return the ROS domain of a run started without one: 30..89 from the process id (parallel runs differ)."""
     return 30 + (os.getpid() if pid is None else pid) % 60
 
 
 def ros_env(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
-    """The environment for a node process: discovery kept on loopback, a private domain."""
+    """Return the environment for a node process: discovery kept on loopback, a private domain."""
     env = dict(os.environ if base is None else base)
     env.update(LOCALHOST_ENV)
     if domain_id is not None:
@@ -35,7 +35,7 @@ def ros_env(domain_id: Optional[int] = None, base: Optional[Mapping[str, str]] =
 
 
 def new_run_dir(prefix: str = 'aco_crawl_run_') -> Path:
-    """A fresh temporary folder for one run's logs."""
+    """Return a fresh temporary folder for one run's logs."""
     return Path(tempfile.mkdtemp(prefix=prefix))
 
 
@@ -119,7 +119,7 @@ class NodeProcess:
             return ''
 
     def error_line(self) -> str:
-        """The last non-empty line of the log (read from its tail): a dead node's reason."""
+        """Return the last non-empty line of the log (read from its tail): a dead node's reason."""
         try:
             with open(self.log_path, 'rb') as log:
                 log.seek(max(0, log.seek(0, os.SEEK_END) - LOG_TAIL))
@@ -168,7 +168,7 @@ class NodeGroup:
         return {node.name: node.stop(timeout) for node in reversed(self._started)}
 
     def dead(self) -> List[NodeProcess]:
-        """Started nodes that are no longer running."""
+        """Return the started nodes that are no longer running."""
         return [node for node in self._started if not node.alive]
 
     def failure(self) -> Optional[str]:

@@ -76,8 +76,11 @@ def declare_fields(node: Node, cls, base: Any = None, skip: Tuple[str, ...] = ()
 
 @contextmanager
 def publishing_guard(node: Node):
-    """Publish inside this from a callback: a SIGINT/SIGTERM that shut the context down meanwhile
-    ends the block quietly (a requested stop); any other RCLError is raised."""
+    """Publish inside this from a callback.
+
+    A SIGINT/SIGTERM that shut the context down meanwhile ends the block quietly (a
+    requested stop); any other RCLError is raised.
+    """
     try:
         yield
     except RCLError:

@@ -38,7 +38,7 @@ CLOCK = '/clock'                         # rosgraph_msgs/Clock
 
 
 def load_topic(limb: str) -> str:
-    """The load sensor topic of a limb (geometry_msgs/WrenchStamped): load/l_hand, load/r_knee, ..."""
+    """Return the load sensor topic of a limb (geometry_msgs/WrenchStamped): load/l_hand, load/r_knee, ..."""
     return f'load/{limb}'
 
 

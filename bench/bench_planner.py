@@ -32,7 +32,7 @@ TARGET_128_S = 1.0
 
 
 def random_map(size: int, density: float, seed: int) -> Grid:
-    """A random map, start top-left and goal bottom-right, with a path between them."""
+    """Return a random map, start top-left and goal bottom-right, with a path between them."""
     rng = np.random.default_rng(seed)
     while True:
         occ = rng.random((size, size)) < density
@@ -78,7 +78,8 @@ def quality_128(grids, seeds, params, rules):
         summary = (f'{min(over):5.1f} / {statistics.mean(over):4.1f} / {max(over):4.1f} %' if over else 'no path')
         if over and len(over) < len(steps):
             summary += f' ({len(steps) - len(over)} without a path)'
-        print(f'  {m:<6} {optimum:>7} {str(steps):<24} {summary:<24} {statistics.median(r.elapsed_s for r in results):7.3f}')
+        median_s = statistics.median(r.elapsed_s for r in results)
+        print(f'  {m:<6} {optimum:>7} {str(steps):<24} {summary:<24} {median_s:7.3f}')
     finite = [o for o in overs if math.isfinite(o)]
     if finite:
         print(f'  all: mean {statistics.mean(finite):.2f} %, worst {max(overs):.2f} % over the optimum; '
@@ -133,7 +134,8 @@ def main(argv=None) -> int:
     print(f'  128x128 within {TARGET_128_OVER:g} % (worst run {worst_128:.1f} %): '
           f'{"met" if worst_128 <= TARGET_128_OVER else "NOT met"}')
     slowest = max(times_18.values()) * 1000
-    print(f'  18x18 <= {TARGET_18_MS:g} ms (slowest map {slowest:.1f} ms): {"met" if slowest <= TARGET_18_MS else "NOT met"}')
+    print(f'  18x18 <= {TARGET_18_MS:g} ms (slowest map {slowest:.1f} ms): '
+          f'{"met" if slowest <= TARGET_18_MS else "NOT met"}')
     print(f'  128x128 <= {TARGET_128_S:g} s ({time_128:.3f} s): {"met" if time_128 <= TARGET_128_S else "NOT met"}')
     return 0
 

@@ -19,7 +19,7 @@ THESIS = AcoParams.from_preset('thesis')
 
 
 def random_grid(size, density, seed):
-    """A random map whose corners (0, size-1) and (size-1, 0) are free and connected."""
+    """Return a random map whose corners (0, size-1) and (size-1, 0) are free and connected."""
     rng = np.random.default_rng(seed)
     while True:
         occ = rng.random((size, size)) < density

@@ -12,7 +12,7 @@ BOARDS = Path(__file__).resolve().parents[1] / 'config' / 'boards'
 
 
 def brute_force(grid, start, goal, rules, heading, objective):
-    """The best simple path by exhaustive search (tiny grids only)."""
+    """Return the best simple path by exhaustive search (tiny grids only)."""
     best = [math.inf, None]
 
     def cost(path):

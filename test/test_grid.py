@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from aco_crawl.planning.grid import (DIRECTIONS, LETHAL_THRESHOLD, Grid, MapError, MoveRules,
-                                     from_occupancy_values, load_map, parse_text_map, path_length, path_steps, to_occupancy_values, turn_deg)
+                                     from_occupancy_values, load_map, parse_text_map, path_length, path_steps,
+                                     to_occupancy_values, turn_deg)
 
 BOARDS = Path(__file__).resolve().parents[1] / 'config' / 'boards'
 

@@ -1,4 +1,4 @@
-"""GroundTruth measures contacts, slip, floor load, torque caps, clipping and gait phases on scripted PyBullet scenes."""
+"""GroundTruth measures contacts, slip, floor load, torque caps, clipping and gait phases on scripted scenes."""
 import math
 
 import numpy as np
@@ -42,7 +42,7 @@ def _sphere(cid, radius=0.1, friction=0.8):
 
 
 def _truth(cid, body, floor, limbs=None, **joints):
-    """A GroundTruth of a jointless body whose base (link -1) is limb LA."""
+    """Return a GroundTruth of a jointless body whose base (link -1) is limb LA."""
     args = dict(joint_ids=[], joint_names=[], lower=[], upper=[], torque_caps=[])
     args.update(joints)
     return GroundTruth(cid, body, [floor], limbs or {'LA': [-1]}, [], mass_kg=BOX_KG, time_step=DT, **args)
@@ -86,7 +86,9 @@ def test_a_box_pushed_over_the_floor_slips_at_its_speed(client):
     truth = _truth(client, box, floor)
     _run(client, truth, 60)
     truth.reset()
-    push = lambda i: p.resetBaseVelocity(box, [0.3, 0, 0], [0, 0, 0], physicsClientId=client)
+
+    def push(i):
+        p.resetBaseVelocity(box, [0.3, 0, 0], [0, 0, 0], physicsClientId=client)
     _run(client, truth, 240, before=push)
     s = truth.summary()
     assert s['stance_slip_median_mps']['LA'] == pytest.approx(0.3, abs=0.003)
@@ -99,7 +101,9 @@ def test_a_box_spinning_on_the_spot_slips_at_its_corners(client):
     truth = _truth(client, box, floor)
     _run(client, truth, 60)
     truth.reset()
-    spin = lambda i: p.resetBaseVelocity(box, [0, 0, 0], [0, 0, 3.0], physicsClientId=client)
+
+    def spin(i):
+        p.resetBaseVelocity(box, [0, 0, 0], [0, 0, 3.0], physicsClientId=client)
     _run(client, truth, 120, before=spin)
     corner_speed = 3.0 * HALF * math.sqrt(2.0)          # ω × r at the four corner contacts
     assert truth.summary()['stance_slip_median_mps']['LA'] == pytest.approx(corner_speed, rel=0.02)
@@ -110,7 +114,9 @@ def test_a_rolling_ball_does_not_slip(client):
     truth = _truth(client, ball, floor)
     _run(client, truth, 60)
     truth.reset()
-    roll = lambda i: p.resetBaseVelocity(ball, [0.3, 0, 0], [0, 0.3 / 0.1, 0], physicsClientId=client)
+
+    def roll(i):
+        p.resetBaseVelocity(ball, [0.3, 0, 0], [0, 0.3 / 0.1, 0], physicsClientId=client)
     _run(client, truth, 120, before=roll)
     s = truth.summary()
     assert s['speed_mps'] == pytest.approx(0.3, abs=0.01)             # it moves ...
@@ -132,7 +138,7 @@ def test_motion_along_the_contact_normal_is_not_slip(client):
 
 
 def _arm(cid):
-    """A 1 kg rod on a revolute joint about y, 0.3 m from a fixed base: 2.94 N·m of gravity torque."""
+    """Return a 1 kg rod on a revolute joint about y, 0.3 m from a fixed base: 2.94 N·m of gravity torque."""
     col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.1, 0.02, 0.02], physicsClientId=cid)
     return p.createMultiBody(0, -1, basePosition=[0, 0, 1], linkMasses=[1], linkCollisionShapeIndices=[col],
                              linkVisualShapeIndices=[-1], linkPositions=[[0, 0, 0]],
@@ -186,7 +192,10 @@ def test_a_falling_motor_does_mechanical_work(client):
 
 
 def _hop(cid, box, down_s=0.25, up_s=0.25, blips=()):
-    """Hold the box up (z = 0.3 m) then down on the floor, alternately, starting up; ``blips``: step indices lifted anyway."""
+    """Hold the box up (z = 0.3 m) then down on the floor, alternately, starting up.
+
+    ``blips``: step indices lifted anyway.
+    """
     period = int(round((down_s + up_s) / DT))
     up_steps = int(round(up_s / DT))
 

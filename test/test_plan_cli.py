@@ -1,5 +1,8 @@
-"""`aco-crawl plan`: its output and exit statuses (0 found, 3 none, 2 bad input), run in this process
-through cli.main; one test runs the installed `aco-crawl` entry point as a real subprocess."""
+"""`aco-crawl plan`: its output and exit statuses (0 found, 3 none, 2 bad input).
+
+Run in this process through cli.main; one test runs the installed `aco-crawl` entry
+point as a real subprocess.
+"""
 import json
 import os
 import subprocess

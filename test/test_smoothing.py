@@ -61,7 +61,7 @@ def test_shortcut_refuses_paths_that_revisit_a_cell():
 
 
 def _random_walk(grid, rules, rng, length):
-    """A legal self-avoiding random walk from (0, 0): a path full of detours."""
+    """Return a legal self-avoiding random walk from (0, 0): a path full of detours."""
     path, heading = [(0, 0)], None
     for _ in range(length):
         x, y = path[-1]

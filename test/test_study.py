@@ -1,5 +1,8 @@
-"""The parameter study (thesis §2.6): `aco-crawl study` writes one CSV row per run, the figures and a report
-whose numbers are those of the CSV; bad input exits 2; Ctrl-C keeps the finished runs."""
+"""The parameter study (thesis §2.6) through `aco-crawl study`.
+
+It writes one CSV row per run, the figures and a report whose numbers are those of the
+CSV; bad input exits 2; Ctrl-C keeps the finished runs.
+"""
 import csv
 import io
 import os
@@ -41,7 +44,7 @@ def csv_rows(path):
 
 
 def markdown_table(report: str, heading: str):
-    """The rows (lists of cells) of the first table after ``heading``."""
+    """Return the rows (lists of cells) of the first table after ``heading``."""
     lines = report[report.index(heading):].splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith('|'))
     table = []
@@ -53,7 +56,7 @@ def markdown_table(report: str, heading: str):
 
 
 def summary(values):
-    """What the report prints for a setting, computed here from the CSV cells."""
+    """Compute here, from the CSV cells, what the report prints for a setting."""
     steps = [float(v) for v in values]
     return f'{statistics.mean(steps):.1f} ± {statistics.stdev(steps):.1f} (best {min(steps):.0f})'
 
@@ -70,8 +73,8 @@ def test_results_csv_has_one_row_per_run_and_a_column_per_parameter(quick):
     assert len(rows) == len(expected)
     header = list(rows[0])
     for name in [f.name for f in fields(AcoParams)] + ['environment', 'seed', 'best_steps',
-                                                        'mean_generation_best_steps', 'best_generation',
-                                                        'elapsed_s']:
+                                                       'mean_generation_best_steps', 'best_generation',
+                                                       'elapsed_s']:
         assert name in header
     assert {r['preset'] for r in rows} == {'thesis', 'default'}
     assert {r['environment'] for r in rows} == {'env1', 'env2', 'env3'}
@@ -106,7 +109,7 @@ def test_report_counts_the_runs_without_a_path(quick):
 
 
 def switches_on(row):
-    """The improvements a row has on (a boolean true, or a non-zero number such as restart_after)."""
+    """Return the improvements a row has on (a boolean true, or a non-zero number such as restart_after)."""
     def on(text):
         return text == 'True' or (text not in ('True', 'False') and float(text) != 0.0)
     return {name for name in AcoParams.improvement_fields() if on(row[name])}
@@ -224,6 +227,7 @@ def test_generation_sweep_runs_share_seeds_so_more_generations_never_end_worse(q
 def test_parallel_study_gives_the_serial_results(tmp_path):
     serial = study.run_study(tmp_path / 'one', quick=True, runs=2, jobs=1, only=['2.9'])
     parallel = study.run_study(tmp_path / 'two', quick=True, runs=2, jobs=2, only=['2.9'])
+
     def key(path):
         return [(r['preset'], r['generations'], r['run'], r['best_steps'], r['best_generation'])
                 for r in csv_rows(path)]

@@ -19,7 +19,7 @@ PHASES = ((0.5, -0.01), (4.0, 0.09), (1.5, -0.01))    # (seconds, m): rest, craw
 
 
 def simulate(gait: str):
-    """Times and the cells' x − y (rad) over the rest / crawl / stop schedule."""
+    """Run the rest / crawl / stop schedule; return the times and the cells' x − y (rad)."""
     net = RhythmicNetwork(gait)
     y = np.zeros(4)
     times, xs = [], []

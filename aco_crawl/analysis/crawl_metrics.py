@@ -14,8 +14,12 @@ STARTUP_S = 3.0
 
 
 def summarise(samples: Sequence[Dict[str, float]], wall_s: float, collisions: int = 0) -> dict:
-    """distance_m, speed_mps and yaw_rate_dps (after start-up), max_roll_deg, max_pitch_deg, fell,
-    sim_s, wall_s, real_time_factor, lateral_m (drift across the start heading) and collisions."""
+    """Summarise a crawl from its odometry samples.
+
+    The summary holds distance_m, speed_mps and yaw_rate_dps (after start-up), max_roll_deg,
+    max_pitch_deg, fell, sim_s, wall_s, real_time_factor, lateral_m (drift across the start
+    heading) and collisions.
+    """
     first, last = samples[0], samples[-1]
     sim_s = last['t'] - first['t']
     yaw, prev, unwrapped = first['yaw'], first['yaw'], []

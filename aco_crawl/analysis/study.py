@@ -32,7 +32,7 @@ from aco_crawl.analysis.study_runner import (  # noqa: F401
 
 
 def revision() -> str:
-    """The planner's source revision: git commit, and whether planning/ differs from it."""
+    """Return the planner's source revision: git commit, and whether planning/ differs from it."""
     import subprocess
     repo = Path(__file__).resolve().parent.parent.parent
     try:

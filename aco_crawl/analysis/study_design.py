@@ -55,11 +55,11 @@ class Sweep:
 
     @property
     def parameter(self) -> str:
-        """The x-axis parameter (the first axis)."""
+        """Return the parameter on the x axis, the first axis."""
         return self.axes[0][0]
 
     def points(self) -> List[Dict[str, float]]:
-        """The AcoParams overrides of every setting, axes varied, in a fixed order."""
+        """Return the AcoParams overrides of every setting, axes varied, in a fixed order."""
         names = [name for name, _ in self.axes]
         out = []
         for combo in itertools.product(*(values for _, values in self.axes)):
@@ -92,12 +92,12 @@ AXIS_LABELS = {'ants': 'ants per generation', 'generations': 'generations',
 
 
 def number_text(value: float) -> str:
-    """A parameter value as the report and the figures print it: 2, 0.5, 100."""
+    """Return a parameter value as the report and the figures print it: 2, 0.5, 100."""
     return f'{value:g}'
 
 
 def sweeps(quick: bool = False) -> List[Sweep]:
-    """The sweeps of thesis §2.6, one per figure, with the fixed values the text gives."""
+    """Return the sweeps of thesis §2.6, one per figure, with the fixed values the text gives."""
     q = QUICK if quick else {'ants': ANTS, 'generations': GENERATIONS, 'factors': FACTORS,
                              'grid_factors': GRID_FACTORS, 'grid_generations': GRID_GENERATIONS}
     one = 1.0
@@ -197,7 +197,7 @@ EARLY_GENERATIONS = 20
 
 
 def improvements() -> Tuple[str, ...]:
-    """The planner switches preset thesis turns off (aco.THESIS_OVERRIDES)."""
+    """Return the planner switches preset thesis turns off (aco.THESIS_OVERRIDES)."""
     return AcoParams.improvement_fields()
 
 
@@ -210,8 +210,11 @@ def one_off_variants() -> Tuple[str, ...]:
 
 
 def ablation_variants(presets: Sequence[str] = PRESET_CHOICES) -> Tuple[str, ...]:
-    """The variants the presets allow: the thesis rules and each improvement on over them
-    (preset thesis), the defaults and each improvement off (preset default)."""
+    """Return the ablation variants the presets allow.
+
+    The thesis rules and each improvement on over them (preset thesis), the defaults
+    and each improvement off (preset default).
+    """
     out: Tuple[str, ...] = ()
     if 'thesis' in presets:
         out += (NONE,) + improvements()
@@ -231,12 +234,12 @@ def variant_params(variant: str) -> Tuple[str, dict]:
 
 
 def ablation_label(figure: str, variant: str, early: bool = False) -> str:
-    """The sweep label of an ablation run: '<figure>+<variant>', '<figure>@<generations>+<variant>'."""
+    """Return the sweep label of an ablation run: '<figure>+<variant>', '<figure>@<generations>+<variant>'."""
     return f'{figure}{f"@{EARLY_GENERATIONS}" if early else ""}+{variant}'
 
 
 def ablation_budgets(point: dict) -> Tuple[bool, ...]:
-    """(False,) or (False, True): the reported setting, and its early cut if it runs longer."""
+    """Return (False,) or (False, True): the reported setting, and its early cut if it runs longer."""
     return (False, True) if point['generations'] > EARLY_GENERATIONS else (False,)
 
 
@@ -275,7 +278,7 @@ _OPTIMA: Dict[str, int] = {}
 
 
 def board(env: str):
-    """The environment's grid (loaded once per process)."""
+    """Return the environment's grid (loaded once per process)."""
     if env not in _GRIDS:
         from aco_crawl.paths import board_path
         from aco_crawl.planning.grid import load_map
@@ -284,7 +287,7 @@ def board(env: str):
 
 
 def optimum(env: str) -> int:
-    """The fewest moves from S to G under the study's move rules (exact search)."""
+    """Return the fewest moves from S to G under the study's move rules (exact search)."""
     if env not in _OPTIMA:
         from aco_crawl.planning.exact import optimum_steps
         grid = board(env)
@@ -293,7 +296,7 @@ def optimum(env: str) -> int:
 
 
 def select_sweeps(quick: bool, only: Optional[Sequence[str]] = None) -> List[Sweep]:
-    """The sweeps to run: all, or those behind the figures named in ``only`` ('2.4' runs sweep 2.2)."""
+    """Return the sweeps to run: all, or those behind the figures named in ``only`` ('2.4' runs sweep 2.2)."""
     every = sweeps(quick)
     if not only:
         return every

@@ -158,7 +158,7 @@ def _grid_cell(s: Stats) -> str:
 
 
 def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[str]) -> List[str]:
-    """Findings computed from the rows: each sentence's numbers come from the data."""
+    """Compute the findings from the rows: each sentence's numbers come from the data."""
     named = {s.figure: s for s in selected}
     claims = [c for c in THESIS_CLAIMS if c.figure in named]
     notes: List[str] = []
@@ -180,7 +180,7 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
         notes.append('The average path of all arriving ants (not the best one), averaged over the run, is '
                      + '; '.join(f'{s.mean_ant:.1f} for Fig. {c.figure}' for c, s in ant)
                      + ' — ' + ('closer to' if np.mean([abs(s.mean_ant - c.thesis_steps) for c, s in ant])
-                               < np.mean([abs(s.mean - c.thesis_steps) for c, s in ant]) else 'no closer to')
+                                < np.mean([abs(s.mean - c.thesis_steps) for c, s in ant]) else 'no closer to')
                      + ' the thesis\'s numbers than the best path is; the thesis does not say which '
                      'length its curves average.')
     gen_rows = [r for r in rows if r['sweep'] in named and named[r['sweep']].parameter == 'generations'
@@ -225,7 +225,7 @@ def explain(rows: Sequence[dict], selected: Sequence[Sweep], presets: Sequence[s
 
 
 def _optima_note() -> str:
-    """The boards' optima (exact search) against the thesis's: 'their optima are the thesis's 21/32/34'."""
+    """Return the boards' optima (exact search) against the thesis's: 'their optima are the thesis's 21/32/34'."""
     ours = '/'.join(str(optimum(env)) for env in ENVIRONMENTS)
     thesis = '/'.join(str(THESIS_OPTIMA[env]) for env in ENVIRONMENTS)
     if ours == thesis:
@@ -273,7 +273,7 @@ def _failure_note(rows, named, presets) -> List[str]:
 
 
 def _ablation_cells(rows, claim: Claim, early: bool) -> Dict[str, Stats]:
-    """variant -> Stats of the claim's setting (or its early cut) under that ablation variant."""
+    """Map each ablation variant to the Stats of the claim's setting (or its early cut) under it."""
     out = {}
     for variant in one_on_variants() + one_off_variants()[1:]:
         mine = select(rows, sweep=ablation_label(claim.figure, variant, early))
@@ -346,7 +346,7 @@ def _ablation_tables(rows, claims) -> List[str]:
             if body:
                 lines += [f'### {title}, {_budget(early)}', '',
                           '| Figure | ' + ' | '.join(heads.get(v, ('− ' + v[1:]) if v.startswith(OFF) else f'+ {v}')
-                                                  for v in variants) + ' |',
+                                                     for v in variants) + ' |',
                           '| --- | ' + ' | '.join('---' for _ in variants) + ' |'] + body + ['']
     return lines
 
@@ -387,7 +387,7 @@ def _factor_notes(rows, named, presets) -> List[str]:
 
 
 def _best_setting(series: Sequence[Tuple[float, Stats]]) -> Tuple[float, Stats]:
-    """The x with the lowest mean among those where every run found a path (ties: the smaller x)."""
+    """Return the x with the lowest mean among those where every run found a path (ties: the smaller x)."""
     return min(series, key=lambda xs: (xs[1].failures > 0, xs[1].mean, xs[0]))
 
 

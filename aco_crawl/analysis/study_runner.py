@@ -27,13 +27,13 @@ COLUMNS = (('sweep', 'environment', 'preset', 'run', 'seed') + PARAM_COLUMNS
 
 
 def nanmean(values) -> float:
-    """The mean of the finite values (nan if there are none)."""
+    """Return the mean of the finite values (nan if there are none)."""
     finite = [v for v in values if math.isfinite(v)]
     return float(np.mean(finite)) if finite else math.nan
 
 
 def first_best_generation(history_best: Sequence[float]) -> int:
-    """The first generation whose generation-best equals the run's best (-1: no ant arrived).
+    """Return the first generation whose generation-best equals the run's best (-1: no ant arrived).
 
     Unlike PlanResult.best_generation this ignores later paths of the same steps that
     only win the tie-break on length.

@@ -42,7 +42,7 @@ def _count(text: str) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from aco_crawl.planning.aco import OBJECTIVES, PRESETS
+    from aco_crawl.planning.aco_choices import OBJECTIVES, PRESETS
     from aco_crawl.planning.grid import CORNER_RULES, DEFAULT_MAX_TURN_DEG
 
     parser.add_argument('map', metavar='MAP', help='text map or map_server YAML')

@@ -18,7 +18,7 @@ BOTH = 'both'           # --preset both: every preset of the planner
 
 
 def _cores() -> int:
-    """The cores this process may run on."""
+    """Return the cores this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:          # not on Linux
@@ -26,7 +26,7 @@ def _cores() -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from aco_crawl.planning.aco import PRESETS
+    from aco_crawl.planning.aco_choices import PRESETS
 
     parser.add_argument('--out', required=True, metavar='DIR', help='output folder (created if missing)')
     parser.add_argument('--quick', action='store_true',

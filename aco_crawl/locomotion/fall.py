@@ -13,5 +13,5 @@ FALL_PITCH_DOWN = 0.6
 
 
 def has_fallen(roll: float, pitch: float, height: float) -> bool:
-    """True when a trunk at this roll, pitch (rad) and height (m) is no longer on hands and knees."""
+    """Tell whether a trunk at this roll, pitch (rad) and height (m) is no longer on hands and knees."""
     return bool(abs(roll) > FALL_ROLL or height < FALL_HEIGHT or pitch > FALL_PITCH_DOWN)

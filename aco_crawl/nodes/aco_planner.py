@@ -40,8 +40,8 @@ class AcoPlanner(Node):
         self.seed = declare(self, 'seed', 0, 'random seed of the colony (same seed, same path)', lo=0)
         self.use_start_heading = declare(self, 'use_start_heading', True,
                                          "limit the first move by the start pose's yaw")
-        self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD, 'OccupancyGrid value from which a cell is an obstacle',
-                              lo=1, hi=100)
+        self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD,
+                              'OccupancyGrid value from which a cell is an obstacle', lo=1, hi=100)
         self.unknown_is_obstacle = declare(self, 'unknown_is_obstacle', True, 'treat unknown cells (-1) as obstacles')
         try:
             self.rules = MoveRules(corner, max_turn)

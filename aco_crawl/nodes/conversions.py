@@ -7,7 +7,7 @@ from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import OccupancyGrid, Path
 
 from aco_crawl.planning.grid import (LETHAL_THRESHOLD, Cell, Grid, direction_of, from_occupancy_values,
-                                    to_occupancy_values)
+                                     to_occupancy_values)
 
 
 def seconds_to_stamp(seconds: float) -> Time:
@@ -40,7 +40,7 @@ def quaternion_to_rpy(q) -> Tuple[float, float, float]:
 
 
 def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
-    """An OccupancyGrid (0 free, 100 obstacle) of a Grid; origin at its lower-left corner."""
+    """Return an OccupancyGrid (0 free, 100 obstacle) of a Grid; origin at its lower-left corner."""
     msg = OccupancyGrid()
     msg.header.stamp = stamp
     msg.header.frame_id = grid.frame_id
@@ -56,7 +56,7 @@ def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
 
 def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = LETHAL_THRESHOLD,
                 unknown_is_obstacle: bool = True) -> Grid:
-    """A Grid from an OccupancyGrid; raise MapError if the data does not match its size."""
+    """Return a Grid from an OccupancyGrid; raise MapError if the data does not match its size."""
     info = msg.info
     yaw = quaternion_to_yaw(info.origin.orientation) or 0.0
     return from_occupancy_values(msg.data, info.width, info.height, info.resolution,
@@ -65,7 +65,7 @@ def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = LETHAL_THRESHOLD,
 
 
 def path_to_msg(grid: Grid, cells: Sequence[Cell], stamp: Time) -> Path:
-    """A nav_msgs/Path through the cells' centres, each pose facing its next move."""
+    """Return a nav_msgs/Path through the cells' centres, each pose facing its next move."""
     msg = Path()
     msg.header.stamp = stamp
     msg.header.frame_id = grid.frame_id

@@ -64,10 +64,9 @@ from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from .aco_choices import OBJECTIVES, PRESETS
 from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps
 
-OBJECTIVES = ('steps', 'length')
-PRESETS = ('default', 'thesis')
 REASONS = ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied',
            'no_valid_path', 'timeout')
 
@@ -87,7 +86,7 @@ def _compiled(function):
 
 
 def _inlined(function):
-    """A kernel helper, inlined into its caller by numba (saves the per-call array reference counting)."""
+    """Make a kernel helper, inlined into its caller by numba (saves the per-call array reference counting)."""
     return _njit(cache=True, nogil=True, inline='always')(function) if USE_NUMBA else function
 
 
@@ -150,7 +149,7 @@ class AcoParams:
 
     @classmethod
     def from_preset(cls, preset: str = 'default', **overrides) -> 'AcoParams':
-        """The preset's values with ``overrides`` on top ('thesis': every improvement off)."""
+        """Return the preset's values with ``overrides`` on top ('thesis': every improvement off)."""
         if preset not in PRESETS:
             raise ValueError(f'preset must be one of {", ".join(PRESETS)}, not {preset!r}')
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)} - {'preset'})
@@ -232,7 +231,7 @@ class PlanResult:
     seed: int = 0
 
     def to_json(self) -> dict:
-        """A JSON-ready dict (NaN becomes null)."""
+        """Return a JSON-ready dict (NaN becomes null)."""
         def clean(values):
             return [None if not math.isfinite(v) else round(float(v), 6) for v in values]
         return {
@@ -314,9 +313,12 @@ PROGRESS_OFFSET = 1.5
 
 @_compiled
 def _live_moves(nbr, turn_ok, goal):
-    """Bit k of moves[c]: the move from c in direction k is allowed and the goal can still be
+    """Find the live moves: a reverse search over (cell, heading) states.
+
+    Bit k of moves[c]: the move from c in direction k is allowed and the goal can still be
     reached after it (arriving with heading k; the no-revisit rule ignored, so this never
-    removes a move of a real path). A reverse search over (cell, heading) states."""
+    removes a move of a real path).
+    """
     n = nbr.shape[0]
     live = np.zeros((n, 8), dtype=np.bool_)
     queue = np.empty(n * 8, dtype=np.int64)
@@ -448,8 +450,11 @@ def _walk(moves, steps, turns, offset, weights, start, goal, q0, backtrack, rng,
 
 @_inlined
 def _shortcut(moves, turns, offset, path, heading, size, where, mark, stamp):
-    """Shorten a path in place: from each cell jump to the latest adjacent path cell
-    the move rules allow (the turn into it and the turn out of it); returns the new size."""
+    """Shorten a path in place; return the new size.
+
+    From each cell jump to the latest adjacent path cell the move rules allow (the turn
+    into it and the turn out of it).
+    """
     if size <= 2:
         return size
     for i in range(size):

@@ -20,6 +20,7 @@ GOAL_OCCUPIED = 'GOAL_OCCUPIED'
 @dataclass(frozen=True)
 class Endpoints:
     """Both cells when ``code`` is None; else the Nav2 code and a one-line message."""
+
     code: Optional[str]
     message: str = ''
     start: Optional[Cell] = None
@@ -27,14 +28,14 @@ class Endpoints:
 
 
 def _cell(grid: Grid, x: float, y: float) -> Optional[Cell]:
-    """The cell under (x, y), also outside the map; None for a point that is not finite."""
+    """Return the cell under (x, y), also outside the map; None for a point that is not finite."""
     if not (math.isfinite(x) and math.isfinite(y)):
         return None
     return grid.cell_at(x, y)
 
 
 def goal_within_tolerance(grid: Grid, x: float, y: float, tolerance: float) -> Optional[Cell]:
-    """The free cell nearest to (x, y) whose centre lies within ``tolerance`` metres (Nav2 semantics).
+    """Return the free cell nearest to (x, y) whose centre lies within ``tolerance`` metres (Nav2 semantics).
 
     The cell under the point if it is free; the search covers only cells of the
     map, so any tolerance (even an infinite one) ends.
@@ -63,7 +64,7 @@ def goal_within_tolerance(grid: Grid, x: float, y: float, tolerance: float) -> O
 
 def check_request(grid: Grid, start: Tuple[float, float], goal: Tuple[float, float], tolerance: float = 0.0,
                   start_frame: str = '', goal_frame: str = '') -> Endpoints:
-    """The start and goal cells of a plan request, or why it cannot be planned.
+    """Return the start and goal cells of a plan request, or why it cannot be planned.
 
     A frame other than the map's (or '') is outside the map (there is no tf
     here); an occupied goal moves to the nearest free cell within ``tolerance``.

@@ -43,7 +43,7 @@ def _unroll(parents: Dict[_State, Optional[_State]], state: _State) -> List[Cell
 def shortest_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
                   start_heading_deg: Optional[float] = None,
                   objective: str = 'steps') -> Optional[List[Cell]]:
-    """An optimal path from ``start`` to ``goal`` under ``rules``, or None if there is none.
+    """Return an optimal path from ``start`` to ``goal`` under ``rules``, or None if there is none.
 
     ``objective`` is ``steps`` (number of moves, thesis §2.3) or ``length``
     (Euclidean, a diagonal counts sqrt 2).
@@ -86,7 +86,7 @@ def reachable(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(
 
 def optimum_steps(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
                   start_heading_deg: Optional[float] = None) -> Optional[int]:
-    """The fewest moves from start to goal, or None when the goal is unreachable."""
+    """Return the fewest moves from start to goal, or None when the goal is unreachable."""
     path = shortest_path(grid, start, goal, rules, start_heading_deg)
     return None if path is None else len(path) - 1
 

@@ -84,7 +84,7 @@ class Grid:
         return [(int(x), int(y)) for x, y in zip(xs, ys)]
 
     def toggled(self, cell: Cell) -> 'Grid':
-        """A copy with the obstacle state of ``cell`` flipped."""
+        """Return a copy with the obstacle state of ``cell`` flipped."""
         if not self.in_bounds(cell):
             raise MapError(f'cell {cell} is outside the {self.width}x{self.height} map')
         occ = self.occupied.copy()
@@ -92,7 +92,7 @@ class Grid:
         return replace(self, occupied=occ)
 
     def with_occupied(self, cells: Iterable[Cell], value: bool = True) -> 'Grid':
-        """A copy with every cell of ``cells`` set to obstacle (or free with ``value=False``)."""
+        """Return a copy with every cell of ``cells`` set to obstacle (or free with ``value=False``)."""
         occ = self.occupied.copy()
         for x, y in cells:
             if not self.in_bounds((x, y)):
@@ -109,7 +109,7 @@ class Grid:
         return ox + c * lx - s * ly, oy + s * lx + c * ly
 
     def cell_at(self, x: float, y: float) -> Cell:
-        """The cell index under a map-frame point, also for points outside the map."""
+        """Return the cell index under a map-frame point, also for points outside the map."""
         ox, oy, yaw = self.origin
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = x - ox, y - oy
@@ -117,13 +117,13 @@ class Grid:
         return math.floor(lx / self.resolution), math.floor(ly / self.resolution)
 
     def world_to_cell(self, x: float, y: float) -> Optional[Cell]:
-        """The cell under a map-frame point, or None outside the map."""
+        """Return the cell under a map-frame point, or None outside the map."""
         cell = self.cell_at(x, y)
         return cell if self.in_bounds(cell) else None
 
     # -- text ----------------------------------------------------------------
     def to_text(self, path: Sequence[Cell] = ()) -> str:
-        """The map as text (top row first); ``path`` cells drawn as ``*``."""
+        """Return the map as text (top row first); ``path`` cells drawn as ``*``."""
         rows = [[TEXT_OBSTACLE if o else TEXT_FREE for o in row] for row in self.occupied]
         for x, y in path:
             rows[y][x] = '*'
@@ -171,7 +171,7 @@ def parse_text_map(text: str, source: str = '<text>') -> Grid:
 
 
 def _read_pgm(path: Path) -> np.ndarray:
-    """A binary (P5) or plain (P2) PGM as a uint8/uint16 array, top row first."""
+    """Return a binary (P5) or plain (P2) PGM as a uint8/uint16 array, top row first."""
     data = path.read_bytes()
     tokens: List[bytes] = []
     pos = 0
@@ -207,7 +207,7 @@ def _read_pgm(path: Path) -> np.ndarray:
 
 
 def _read_image(path: Path) -> np.ndarray:
-    """An image as grey levels in [0, 1], top row first (PGM natively, others with Pillow)."""
+    """Return an image as grey levels in [0, 1], top row first (PGM natively, others with Pillow)."""
     if not path.is_file():
         raise MapError(f'{path}: image file not found')
     if path.suffix.lower() in ('.pgm', '.pnm'):
@@ -224,7 +224,7 @@ def _read_image(path: Path) -> np.ndarray:
 
 
 def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
-    """A map_server map (YAML beside an image), trinary mode, as a Grid."""
+    """Return a map_server map (YAML beside an image), trinary mode, as a Grid."""
     import yaml
     try:
         meta = yaml.safe_load(path.read_text())
@@ -283,7 +283,7 @@ def from_occupancy_values(values: Sequence[int], width: int, height: int, resolu
                           origin: Tuple[float, float, float] = (0.0, 0.0, 0.0),
                           lethal_threshold: int = LETHAL_THRESHOLD, unknown_is_obstacle: bool = True,
                           frame_id: str = 'map') -> Grid:
-    """A Grid from OccupancyGrid data (row-major from the origin; 0..100, -1 unknown)."""
+    """Return a Grid from OccupancyGrid data (row-major from the origin; 0..100, -1 unknown)."""
     data = np.asarray(values, dtype=np.int16)
     if width <= 0 or height <= 0 or data.size != width * height:
         raise MapError(f'occupancy data has {data.size} cells, expected {width}x{height}')
@@ -293,7 +293,7 @@ def from_occupancy_values(values: Sequence[int], width: int, height: int, resolu
 
 
 def to_occupancy_values(grid: Grid) -> np.ndarray:
-    """OccupancyGrid data of a Grid: int8, row-major from the origin, 100 obstacle and 0 free."""
+    """Return the OccupancyGrid data of a Grid: int8, row-major from the origin, 100 obstacle and 0 free."""
     return np.where(grid.occupied, OCCUPIED, FREE).astype(np.int8).ravel()
 
 
@@ -307,7 +307,7 @@ def turn_deg(heading_deg: float, direction: int) -> float:
 
 
 def direction_of(a: Cell, b: Cell) -> int:
-    """The direction index of the single move a -> b (raises KeyError if not adjacent)."""
+    """Return the direction index of the single move a -> b (raises KeyError if not adjacent)."""
     return DIRECTION_INDEX[(b[0] - a[0], b[1] - a[1])]
 
 
@@ -343,7 +343,7 @@ class MoveRules:
         return heading_deg is None or turn_deg(heading_deg, direction) <= self.max_turn_deg + 1e-9
 
     def moves(self, grid: Grid, cell: Cell, heading_deg: Optional[float] = None) -> List[int]:
-        """The directions allowed from ``cell`` when the robot faces ``heading_deg`` (None: any)."""
+        """Return the directions allowed from ``cell`` when the robot faces ``heading_deg`` (None: any)."""
         return [k for k in range(8)
                 if self.turn_allowed(heading_deg, k) and self.step_allowed(grid, cell, k)]
 
@@ -371,7 +371,7 @@ class MoveRules:
 
 
 def path_steps(path: Sequence[Cell]) -> int:
-    """Number of moves of a path (its squares minus one)."""
+    """Count the moves of a path (its squares minus one)."""
     return max(len(path) - 1, 0)
 
 

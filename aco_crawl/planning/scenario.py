@@ -37,7 +37,7 @@ class ObstacleEvent:
     toggle: Tuple[Cell, ...] = ()
 
     def apply(self, grid: Grid) -> Grid:
-        """The grid after this event; raise MapError for a cell outside the map."""
+        """Return the grid after this event; raise MapError for a cell outside the map."""
         grid = grid.with_occupied(self.add, True).with_occupied(self.remove, False)
         for cell in self.toggle:
             grid = grid.toggled(cell)
@@ -76,7 +76,7 @@ def _cells(value, where: str) -> Tuple[Cell, ...]:
 
 
 def parse_scenario(data, source: str = 'scenario') -> Scenario:
-    """A Scenario from YAML data already loaded; raise MapError with one line if malformed."""
+    """Return a Scenario from YAML data already loaded; raise MapError with one line if malformed."""
     if not isinstance(data, dict) or not isinstance(data.get('events', []), list):
         raise MapError(f'{source}: a scenario is a mapping with a list "events"')
     unknown = sorted(set(data) - {'map', 'events', 'description'})

@@ -20,7 +20,7 @@ from .grid import DIRECTIONS, Cell, Grid, MoveRules, direction_of
 
 
 def _heading_before(path: Sequence[Cell], index: int, start_heading_deg: Optional[float]) -> Optional[float]:
-    """The robot's heading on arriving at path[index] (the start heading at index 0)."""
+    """Return the robot's heading on arriving at path[index] (the start heading at index 0)."""
     if index == 0:
         return start_heading_deg
     return 45.0 * direction_of(path[index - 1], path[index])

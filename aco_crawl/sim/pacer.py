@@ -47,15 +47,18 @@ class Pacer:
         self._wall0, self._sim0 = wall, 0.0
 
     def answer(self, stamp: float, sim_time: float) -> bool:
-        """A joint command stamped ``stamp`` (s) arrived; True when the node should step at once."""
+        """Take a joint command stamped ``stamp`` (s); True when the node should step at once."""
         if stamp >= sim_time - 1e-6 and not self.answered:
             self.answered = True
             return self.lockstep and self.started
         return False
 
     def decide(self, wall: float, sim_time: float, subscribers: int = 0) -> Decision:
-        """What to do now, at wall time ``wall`` and simulated time ``sim_time``, with ``subscribers``
-        on /odom (only read before the start)."""
+        """Decide what to do now.
+
+        At wall time ``wall`` and simulated time ``sim_time``, with ``subscribers`` on /odom
+        (only read before the start).
+        """
         if not self.started:
             if subscribers < self.wait_for_subscribers:
                 return self._resend_if_due(wall)
