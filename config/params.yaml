@@ -85,16 +85,16 @@ cpg_gait:
     b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
     d: 10.0                         # eq. 3.1
     speed_full: 0.1                 # m/s of /cmd_vel linear.x at full amplitude (the trot's measured ~0.09 m/s)
-    turn_full: 0.35                 # rad/s of /cmd_vel angular.z for the full turn schema
+    turn_full: 0.12                 # rad/s of /cmd_vel angular.z for the full turn (the crawl turns 7-8 deg/s, bench_crawl)
     turn_drive: 1.0                 # amplitude scale when turning on the spot (0.6 turns 2-3x slower, measured)
     min_drive: 0.05
-    torso_yaw_sign: 1.0             # + torso_yaw turns this model left; -1 also turns but rolls over at 0.075/step (measured)
-    torso_roll_sign: 1.0
+    torso_yaw_sign: 1.0             # sign of torso_yaw for a left turn; idle while turn_max_yaw is 0 (see below)
+    torso_roll_sign: -1.0           # -1: the torso roll helps a left turn on this posture (+1 works against it, measured)
     elbow_lift: 0.4                 # rad at mid-swing: lifts the hand (same search; 0.31 taps the floor mid-swing)
     knee_lift: -0.09                # rad at mid-swing (same search)
     hip_roll_lift: 0.03             # rad at mid-swing (same search)
     wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
-    heading_gain: 1.0               # cmd_vel angular.z = 0 holds the heading with torso yaw (measured: the trot wanders)
+    heading_gain: 0.0               # torso-yaw heading hold; off: the trot drifts 0.1 % without it and slows with it (measured)
     heading_max: 0.15
     load_feedback: true             # thesis 3.1 u_i (Righetti & Ijspeert), hand and knee loads; effect in bench_crawl
     feedback_F: 4.0
@@ -105,5 +105,9 @@ cpg_gait:
     max_hold_s: 0.15
     turn_yaw_step: 0.05             # thesis 3.2
     turn_roll_step: 0.012           # thesis 3.2
-    turn_factor_step: 0.05          # thesis 3.2 says 0.025: 3-5 deg/s here; 0.05: 21-26 deg/s; 0.1 rolls over (measured)
-    turn_max_yaw: 0.43              # thesis 3.2
+    turn_factor_step: 0.15          # per crawl step towards the factor targets (thesis 0.025: a turn would take 20 cycles)
+    turn_max_yaw: 0.0               # thesis 0.43; torso yaw cuts the turn on the spot from 8 to 2 deg/s here (measured)
+    turn_max_roll: 0.1              # thesis 0.103 (0.43 / 0.05 * 0.012)
+    turn_outer_max: 1.0             # outer limbs' amplitude factor at a full turn
+    turn_inner_min: -0.2            # inner limbs' factor at a full turn while crawling (< 0 steps backwards)
+    turn_inner_min_spin: -1.0       # inner limbs' factor at a full turn on the spot

@@ -156,11 +156,15 @@ def test_stop_transition_holds_the_end_of_swing_until_contact():
     assert np.all(net.z > 0.06) or np.all(net.x < 0.25)
 
 
-def test_turning_schema_ramps_per_step_up_to_the_yaw_limit():
-    schema = TurningSchema(factor_step=0.025)        # the thesis's factor step (the default is tuned)
+def test_turning_schema_with_the_thesis_values_ramps_per_step_up_to_its_limits():
+    schema = TurningSchema(max_yaw=0.43, max_roll=9 * 0.012, factor_step=0.025,
+                           outer_max=1 + 9 * 0.025, inner_min=1 - 9 * 0.025)
+    schema.crawl_step(-1.0)                          # right turn: one step of the schema
+    assert (schema.yaw, schema.roll) == (pytest.approx(-0.05), pytest.approx(-0.012))
+    assert schema.left_factor == pytest.approx(1.025) and schema.right_factor == pytest.approx(0.975)
     for _ in range(30):
-        schema.crawl_step(-1.0)                      # right turn
-    assert schema.yaw == pytest.approx(-0.45)        # 9 steps of 0.05: the first at or over 0.43
+        schema.crawl_step(-1.0)
+    assert schema.yaw == pytest.approx(-0.43)
     assert schema.roll == pytest.approx(-9 * 0.012)
     assert schema.left_factor == pytest.approx(1 + 9 * 0.025)     # outer (left) limbs step longer
     assert schema.right_factor == pytest.approx(1 - 9 * 0.025)
@@ -170,16 +174,28 @@ def test_turning_schema_resets_when_straight():
     schema = TurningSchema()
     for _ in range(4):
         schema.crawl_step(0.7)
-    assert schema.yaw > 0 and schema.right_factor > 1 > schema.left_factor
+    assert schema.roll > 0 and schema.left_factor < 1
     schema.crawl_step(0.0)
     assert (schema.yaw, schema.roll, schema.left_factor, schema.right_factor) == (0.0, 0.0, 1.0, 1.0)
 
 
-def test_turning_schema_scales_the_limit_with_the_command():
-    schema = TurningSchema()
+def test_turning_schema_scales_the_limits_with_the_command():
+    schema = TurningSchema(max_yaw=0.4)
     for _ in range(30):
         schema.crawl_step(0.5)
-    assert schema.yaw == pytest.approx(0.25)
+    assert schema.yaw == pytest.approx(0.2)
+    assert schema.roll == pytest.approx(0.5 * schema.max_roll)
+    assert schema.left_factor == pytest.approx(1 - 0.5 * (1 - schema.inner_min))
+
+
+def test_turning_schema_reverses_the_inner_limbs_on_the_spot():
+    schema = TurningSchema()
+    schema.crawl_step(1.0, spin=1.0)                 # left turn, no forward command
+    assert schema.left_factor == pytest.approx(1 - schema.factor_step)     # one small step at a time
+    for _ in range(30):
+        schema.crawl_step(1.0, spin=1.0)
+    assert schema.left_factor == pytest.approx(schema.inner_min_spin)      # inner (left) limbs step back
+    assert schema.right_factor == pytest.approx(schema.outer_max)
 
 
 def test_gait_forward_command_starts_and_stops_the_crawl():
@@ -196,16 +212,16 @@ def test_gait_forward_command_starts_and_stops_the_crawl():
     assert np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(50)]) < 0.01
 
 
-def test_gait_turn_command_applies_torso_yaw_and_outer_amplitude():
+def test_gait_turn_command_applies_torso_roll_and_reverses_the_inner_limbs_on_the_spot():
     gait = CrawlGait(GaitParams())
-    gait.set_command(0.3, 0.35)                       # full left turn
+    gait.set_command(0.0, gait.params.turn_full)      # full left turn on the spot
     for _ in range(1500):                             # the schema ramps once per crawl step, then holds
         gait.step(0.01)
-    assert gait.turning.yaw == pytest.approx(gait.turning.max_yaw, abs=gait.turning.yaw_step)
-    k = {j: i for i, j in enumerate(gait.icub.JOINTS)}['torso_yaw']
-    assert gait.targets[k] == pytest.approx(gait.params.torso_yaw_sign * gait.turning.yaw, abs=0.05)
-    amp = gait.network.amplitude
-    assert amp[1] > amp[0] and amp[3] > amp[2]        # right limbs are the outer ones
+    assert gait.turning.roll == pytest.approx(gait.turning.max_roll)
+    k = {j: i for i, j in enumerate(gait.icub.JOINTS)}['torso_roll']
+    assert gait.targets[k] == pytest.approx(gait.params.torso_roll_sign * gait.turning.roll, abs=0.02)
+    np.testing.assert_array_equal(gait._direction, [-1, 1, -1, 1])   # left (inner) limbs step back
+    assert np.all(gait.network.m > 0)
 
 
 def test_cpg_plot_writes_a_png_of_every_gait(tmp_path):
@@ -214,3 +230,20 @@ def test_cpg_plot_writes_a_png_of_every_gait(tmp_path):
     assert main(['--out', str(out)]) == 0
     assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert main(['--out', str(tmp_path / 'missing' / 'cpg.png')]) == 2
+
+
+@pytest.mark.parametrize('gait_name', sorted(GAITS))
+def test_every_command_stays_inside_the_joint_limits_with_the_margin(gait_name):
+    from aco_crawl.locomotion import icub
+    lo = np.array([icub.JOINT_LIMITS[j][0] for j in icub.JOINTS]) + icub.LIMIT_MARGIN - 1e-9
+    hi = np.array([icub.JOINT_LIMITS[j][1] for j in icub.JOINTS]) - icub.LIMIT_MARGIN + 1e-9
+    gait = CrawlGait(GaitParams(gait=gait_name))
+    rng = np.random.default_rng(0)
+    full_turn = gait.params.turn_full
+    for forward, turn in ((0.1, 0.0), (0.1, full_turn), (0.1, -full_turn), (0.0, full_turn),
+                          (0.0, -full_turn), (0.05, 0.5 * full_turn), (0.0, 0.0)):
+        gait.set_command(forward, turn)
+        for _ in range(400):                          # 10 s at the nodes' 40 Hz, load feedback on
+            q = gait.step(0.025, rng.choice([0.0, 60.0, 200.0], size=4))
+            bad = (q < lo) | (q > hi)
+            assert not bad.any(), (gait_name, forward, turn, [icub.JOINTS[i] for i in np.flatnonzero(bad)])

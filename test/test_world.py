@@ -28,8 +28,74 @@ def test_total_mass_is_the_real_icub(world):
     assert world.mass == pytest.approx(33.06, abs=0.1)
 
 
-def test_every_crawl_joint_is_in_the_model(world):
-    assert len(world.joint_ids) == len(icub.JOINTS)
+def test_joint_map_names_the_models_joints_with_their_limits(world):
+    import pybullet as p
+    names = [p.getJointInfo(world.robot, i, physicsClientId=world.client)[1].decode() for i in world.joint_ids]
+    assert names == list(icub.JOINTS)
+    for name, (lo, hi) in zip(icub.JOINTS, world.limits):
+        assert icub.JOINT_LIMITS[name] == pytest.approx((lo, hi), abs=1e-4), name
+
+
+def test_crawl_posture_is_inside_every_joint_limit_with_the_margin():
+    for name, q in icub.CRAWL_POSTURE.items():
+        lo, hi = icub.JOINT_LIMITS[name]
+        assert lo + icub.LIMIT_MARGIN <= q <= hi - icub.LIMIT_MARGIN, name
+
+
+def test_the_hands_collide_as_palm_boxes(world):
+    import pybullet as p
+    for name in world_module().PALM_BOXES:
+        shape = p.getCollisionShapeData(world.robot, world._link_index[name], physicsClientId=world.client)
+        assert shape[0][2] == p.GEOM_BOX, name
+
+
+def test_wrist_levelling_keeps_the_palm_level_while_the_arm_sweeps(world):
+    import pybullet as p
+    k = {name: i for i, name in enumerate(icub.JOINTS)}
+
+    def palm_normal(sweep, level):
+        q = icub.posture()
+        q[k['l_shoulder_pitch']] += sweep
+        for joint, gain in icub.WRIST_LEVELLING.items():
+            q[k[f'l_{joint}']] += level * gain * sweep
+        world.reset_robot(0.0, 0.0, 0.0, pitch=-0.2, height=0.32, joints=q)
+        state = p.getLinkState(world.robot, world._link_index['l_hand'], computeForwardKinematics=1,
+                               physicsClientId=world.client)
+        return np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)[:, 1]   # the palm normal
+
+    level = palm_normal(0.0, 1.0)
+    for sweep in (-0.2, 0.2):
+        tilt = np.degrees(np.arccos(np.clip(np.dot(level, palm_normal(sweep, 1.0)), -1, 1)))
+        unlevelled = np.degrees(np.arccos(np.clip(np.dot(level, palm_normal(sweep, 0.0)), -1, 1)))
+        assert tilt < 2.0 and unlevelled > 8.0, (sweep, tilt, unlevelled)
+
+
+def test_motors_never_move_faster_than_the_velocity_limits(settled):
+    k = icub.JOINTS.index('l_hip_pitch')
+    q = settled.targets.copy()
+    q[k] = q[k] - 1.0                                   # a 1 rad jump of the target
+    settled.set_targets(q)
+    fastest = 0.0
+    for _ in range(60):
+        settled.step()
+        fastest = max(fastest, abs(settled.joint_states()[1][k]))
+    assert 0.5 * icub.VELOCITY_LIMITS['l_hip_pitch'] < fastest <= 1.05 * icub.VELOCITY_LIMITS['l_hip_pitch']
+
+
+def test_ground_truth_sees_the_robot_supported_at_rest(settled):
+    for _ in range(240):
+        settled.step()
+    summary = settled.truth.summary()
+    assert summary['limbs_down_share'][4] == pytest.approx(1.0)
+    assert summary['feet_down_share'] == 0.0
+    assert summary['stance_slip_median_max_mps'] < 0.005
+    assert summary['normal_force_p95_bw'] == pytest.approx(1.0, abs=0.15)
+    assert summary['clipped_share'] == 0.0
+
+
+def world_module():
+    from aco_crawl.sim import world
+    return world
 
 
 def test_robot_rests_on_hands_and_knees(settled):
@@ -71,17 +137,18 @@ def test_boxes_follow_the_grid(world):
 
 
 def test_collision_with_a_box_is_detected_and_counted(world):
-    world.set_grid(np.array([[False, True]]), 0.5, (0.0, 0.0, 0.0))    # a box on cell (1, 0)
+    occupied = np.zeros((4, 4), bool)
+    occupied[1, 3] = True                               # a box on cell (3, 1): x 1.5-2.0, y 0.5-1.0
+    world.set_grid(occupied, 0.5, (0.0, 0.0, 0.0))
+    world.reset_robot(0.6, 0.75, 0.0)                   # facing the box, its head about 0.2 m short of it
     before = world.collision_count
-    world.reset_robot(0.05, 0.25, 0.0)                  # facing the box, 0.2 m short of it
-    for _ in range(600):
+    for _ in range(120):
         world.step()
-        if world.collision_count > before:
-            break
-    world.reset_robot(0.75, 0.25, 0.0)                  # inside the box: certainly touching
+    assert world.collision_count == before, world.last_collision   # near a box is no collision
+    world.reset_robot(1.75, 0.75, 0.0)                  # inside the box: certainly touching
     world.step()
     assert world.collision_count > before
-    assert world.last_collision.obstacle == 'box 1,0'
+    assert world.last_collision.obstacle == 'box 3,1'
 
 
 def test_render_gives_an_rgb_image(world):

@@ -84,7 +84,7 @@ class DiscreteUnits:
         self.h[:] = self.p
 
     def set_goals(self, goals: Sequence[float]) -> None:
-        """New goals g; each unit whose goal moved restarts its h ramp (eq. 3.1) from 0."""
+        """Set new goals g; each unit whose goal moved restarts its h ramp (eq. 3.1) from 0."""
         goals = np.asarray(goals, float)
         moved = np.abs(goals - self.g) > 1e-9
         self.h[moved] = 0.0
@@ -106,6 +106,7 @@ class LoadFeedback:
     lifting, so the knee loads never drop in swing, and the feedback (as
     measured by bench/bench_crawl.py) slows the trot and destabilises it.
     """
+
     # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
     enabled: bool = field(default=True, metadata={
         'param': 'load_feedback', 'help': 'load feedback u_i of §3.1 on (fast and stop transitions)'})
@@ -227,6 +228,7 @@ class RhythmicNetwork:
 @dataclass
 class PhaseTimer:
     """Measures stance (z > 0) and swing (z < 0) durations of each cell."""
+
     t: float = 0.0
     last_sign: np.ndarray = field(default_factory=lambda: np.zeros(4))
     last_change: np.ndarray = field(default_factory=lambda: np.full(4, np.nan))
@@ -260,6 +262,7 @@ class PhaseTimer:
 @dataclass
 class GaitParams:
     """Everything that shapes the crawl; defaults are the tuned values (config/params.yaml has sources)."""
+
     # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
     gait: str = field(default='trot', metadata={
         'help': f'coupling of the 4-cell network: {", ".join(GAITS)}', 'choices': tuple(GAITS),
@@ -284,7 +287,7 @@ class GaitParams:
         'help': 'd of eq. 3.1: ramp rate of h', 'min': 0.1, 'max': 100.0})
     speed_full: float = field(default=0.1, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
         'help': '/cmd_vel linear.x (m/s) for the full amplitude', 'min': 0.01, 'max': 5.0})
-    turn_full: float = field(default=0.35, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
+    turn_full: float = field(default=0.12, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
         'help': '/cmd_vel angular.z (rad/s) for the full turn schema', 'min': 0.01, 'max': 10.0})
     turn_drive: float = field(default=1.0, metadata={       # amplitude scale when turning without forward command
         'help': 'amplitude scale when turning with no forward command', 'min': 0.0, 'max': 1.0})
@@ -292,7 +295,7 @@ class GaitParams:
         'help': 'amplitude scale under which the crawl stops (m < 0)', 'min': 0.0, 'max': 1.0})
     torso_yaw_sign: float = field(default=1.0, metadata={   # torso_yaw joint sign for a left turn
         'help': 'sign of torso_yaw for a left turn', 'min': -1.0, 'max': 1.0})
-    torso_roll_sign: float = field(default=1.0, metadata={  # torso_roll joint sign for a left turn
+    torso_roll_sign: float = field(default=-1.0, metadata={  # torso_roll joint sign for a left turn
         'help': 'sign of torso_roll for a left turn', 'min': -1.0, 'max': 1.0})
     elbow_lift: float = field(default=0.4, metadata={       # extra elbow flexion at the middle of a swing (rad)
         'help': 'extra elbow flexion at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
@@ -303,7 +306,7 @@ class GaitParams:
     wrist_levelling: float = field(default=1.0, metadata={  # share of icub.WRIST_LEVELLING applied
         'help': 'wrist levelling: 1 keeps the palms level while the arms sweep, 0 holds the wrists still',
         'min': 0.0, 'max': 1.5})
-    heading_gain: float = field(default=1.0, metadata={     # torso yaw (rad) per rad of heading error, going straight
+    heading_gain: float = field(default=0.0, metadata={     # torso yaw (rad) per rad of heading error, going straight
         'help': 'torso yaw per rad of heading error while going straight (0 = no heading hold)',
         'min': 0.0, 'max': 10.0})
     heading_max: float = field(default=0.15, metadata={     # at most this much torso yaw for holding the heading (rad)
@@ -336,6 +339,7 @@ class CrawlGait:
         idx = {name: k for k, name in enumerate(icub.JOINTS)}
         self._rhythmic = np.array([idx[icub.RHYTHMIC_JOINT[limb]] for limb in icub.LIMBS])
         self._sign = np.array([icub.STANCE_SIGN[limb] for limb in icub.LIMBS], float)
+        self._direction = np.ones(4)                 # −1: the limb's sweep reversed (see _update_goals)
         self._lift = [(idx[j], limb, attr) for limb, joints in icub.SWING_LIFT.items()
                       for j, attr in joints]
         self._torso_yaw, self._torso_roll = idx['torso_yaw'], idx['torso_roll']
@@ -366,13 +370,18 @@ class CrawlGait:
         return drive if drive >= prm.min_drive else 0.0
 
     @property
+    def spin(self) -> float:
+        """How much of a turn is on the spot: 1 with no forward command, 0 at full forward speed."""
+        return 1.0 - min(1.0, max(0.0, self.forward / self.params.speed_full))
+
+    @property
     def turn_direction(self) -> float:
-        """The turn command as −1..1 (> 0 left); small commands count as straight."""
+        """Give the turn command as −1..1 (> 0 left); small commands count as straight."""
         d = max(-1.0, min(1.0, self.turn / self.params.turn_full))
         return 0.0 if abs(d) < 0.05 else d
 
     def set_gait(self, gait: str) -> None:
-        """The manager layer's gait switch (thesis §3.1): new couplings, same oscillator state, no restart."""
+        """Switch gait, the manager layer's job (thesis §3.1): new couplings, same oscillator state."""
         self.network.set_gait(gait, self.params.coupling)
         self.params.gait = gait
 
@@ -383,7 +392,7 @@ class CrawlGait:
         self._update_goals()
 
     def set_heading(self, heading: float) -> None:
-        """The trunk's heading (rad, from odometry): held while the command is straight.
+        """Take the trunk's heading (rad, from odometry): held while the command is straight.
 
         /cmd_vel's angular.z is a yaw-rate command, so 0 means keep the heading;
         the crawl's own yaw wander is corrected with a small torso yaw,
@@ -397,8 +406,8 @@ class CrawlGait:
             if self.heading_ref is None:
                 self.heading_ref = self.heading
             error = math.remainder(self.heading_ref - self.heading, 2 * math.pi)
-            correction = max(-self.params.heading_max, min(self.params.heading_max,
-                                                            self.params.heading_gain * error))
+            limit = self.params.heading_max
+            correction = max(-limit, min(limit, self.params.heading_gain * error))
         if abs(correction - self.heading_correction) > 0.01:
             self.heading_correction = correction
             self._update_goals()
@@ -414,8 +423,11 @@ class CrawlGait:
         base = np.array([prm.arm_amplitude, prm.arm_amplitude, prm.leg_amplitude, prm.leg_amplitude])
         factor = np.array([tr.left_factor, tr.right_factor, tr.left_factor, tr.right_factor])
         amp = base * drive * factor
+        # A negative factor reverses the limb's sweep: it steps backwards (the inner limbs of a
+        # turn on the spot).
+        self._direction = np.where(amp < 0, -1.0, 1.0)
         # m > 0: oscillate with amplitude √m; m < 0 stops through the Hopf bifurcation.
-        self.network.m = np.where(amp > 0, amp ** 2, -np.maximum(base, 0.1) ** 2)
+        self.network.m = np.where(amp != 0, amp ** 2, -np.maximum(base, 0.1) ** 2)
 
     def step(self, dt: float, loads: Optional[Sequence[float]] = None) -> np.ndarray:
         """Advance ``dt`` seconds with the limbs' loads (N, order LA, RA, LL, RL); return joint targets."""
@@ -428,7 +440,7 @@ class CrawlGait:
             onsets = self.timer.update(self.t, self.network.z)
             if onsets.any() and self.turn_direction != 0.0:
                 for _ in range(int(onsets.sum())):
-                    self.turning.crawl_step(self.turn_direction)
+                    self.turning.crawl_step(self.turn_direction, self.spin)
                     self.steps += 1
                 self._update_goals()
         return self._outputs()
@@ -438,7 +450,7 @@ class CrawlGait:
         net = self.network
         xt = net.x - q[self._rhythmic]
         # Stance (z > 0, x decreasing) must move each limb backward: STANCE_SIGN orients the joint.
-        q[self._rhythmic] += self._sign * xt
+        q[self._rhythmic] += self._sign * self._direction * xt
         amp = np.maximum(net.amplitude, 1e-6)
         swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
         limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
@@ -453,7 +465,7 @@ class CrawlGait:
         return q
 
     def state(self) -> Dict[str, np.ndarray]:
-        """The oscillator states for plots: x − y, z, ω, m, u, feedback mode, per cell."""
+        """Return the oscillator states for plots: x − y, z, ω, m, u, feedback mode, per cell."""
         net = self.network
         y = self.discrete.y[self._rhythmic]
         return {'x': net.x - y, 'z': net.z.copy(), 'omega': net.omega(), 'm': net.m.copy(),

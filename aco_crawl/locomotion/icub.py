@@ -123,10 +123,11 @@ LIMB_LOAD: Tuple[str, ...] = ('l_hand', 'r_hand', 'l_knee', 'r_knee')
 
 
 def posture(overrides: Dict[str, float] = None) -> List[float]:
-    """The crawl posture as a list in JOINTS order, with optional per-joint overrides."""
+    """Return the crawl posture as a list in JOINTS order, with optional per-joint overrides."""
     values = dict(CRAWL_POSTURE)
     values.update(overrides or {})
     return [values[name] for name in JOINTS]
+
 
 #: +1 when the rhythmic joint's angle decreases during stance (limb moving
 #: backward under the body), −1 when it increases. Leg: hip flexion shrinks as

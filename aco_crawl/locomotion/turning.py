@@ -15,6 +15,15 @@ and both factors to 1. Here ``direction`` is signed like a ROS yaw rate
 (positive = left, counter-clockwise), its magnitude (0..1) scales the yaw
 limit, and the angles are signed the same way; which joint sign that is on
 the robot is the gait's business (``CrawlGait``). No ROS here.
+
+On the hands-and-knees crawl of this model the torso rotations turn little and
+cost support (measured in bench/bench_crawl.py), so the yaw limit is small and
+the amplitude factors carry the turn. They move in steps of at most
+``factor_step`` per crawl step towards targets set by the command: the outer
+limbs towards ``outer_max``, the inner ones towards ``inner_min`` while
+crawling and ``inner_min_spin`` on the spot. A negative factor reverses the
+inner limbs' sweep (they step backwards): that turns the robot on the spot,
+which the thesis's schema (factors 1 ± 0.025 per step) cannot.
 """
 from dataclasses import dataclass, field
 
@@ -28,15 +37,30 @@ class TurningSchema:
     roll_step: float = field(default=0.012, metadata={    # rad per crawl step (thesis §3.2)
         'param': 'turn_roll_step', 'help': 'torso roll added per crawl step (rad; thesis 0.012)',
         'min': 0.0, 'max': 0.5})
-    # Amplitude factor per crawl step. The thesis (§3.2) says 0.025, which turns this model only
-    # 3-5 deg/s on the spot; 0.05 turns it 21-26 deg/s without falling, 0.1 rolls it over
-    # (bench/bench_crawl.py and a sweep, see the README).
-    factor_step: float = field(default=0.05, metadata={
-        'param': 'turn_factor_step', 'help': 'outer/inner amplitude factor change per crawl step '
-        '(thesis 0.025)', 'min': -0.5, 'max': 0.5})
-    max_yaw: float = field(default=0.43, metadata={       # rad (thesis §3.2: steering more makes the robot fall)
+    # Amplitude factors: each moves at most factor_step per crawl step towards its target (the
+    # thesis moves them 0.025 per step with the yaw; here they have targets of their own, below).
+    factor_step: float = field(default=0.15, metadata={
+        'param': 'turn_factor_step', 'help': 'largest outer/inner amplitude factor change per crawl step '
+        '(thesis 0.025)', 'min': 0.0, 'max': 1.0})
+    # Limits of the torso rotations (thesis: yaw 0.43, roll 0.103 = 0.43 / 0.05 · 0.012). On this
+    # model's crawl a torso yaw of 0.1 cuts the turn on the spot from 8 to 2 deg/s and 0.43 turns
+    # it the wrong way while the feet drag (bench_crawl.py): off by default; the roll (with
+    # torso_roll_sign −1) adds about 2 deg/s.
+    max_yaw: float = field(default=0.0, metadata={
         'param': 'turn_max_yaw', 'help': 'largest torso yaw of a turn (rad; thesis 0.43)',
         'min': 0.0, 'max': 0.87})
+    max_roll: float = field(default=0.1, metadata={
+        'param': 'turn_max_roll', 'help': 'largest torso roll of a turn (rad; thesis 0.103)',
+        'min': 0.0, 'max': 0.52})
+    outer_max: float = field(default=1.0, metadata={
+        'param': 'turn_outer_max', 'help': 'outer limbs\' amplitude factor at a full turn (thesis: above 1)',
+        'min': 0.0, 'max': 2.0})
+    inner_min: float = field(default=-0.2, metadata={
+        'param': 'turn_inner_min', 'help': 'inner limbs\' amplitude factor at a full turn while crawling '
+        '(< 0: they step backwards)', 'min': -1.0, 'max': 1.0})
+    inner_min_spin: float = field(default=-1.0, metadata={
+        'param': 'turn_inner_min_spin', 'help': 'inner limbs\' amplitude factor at a full turn on the spot '
+        '(forward = 0)', 'min': -1.0, 'max': 1.0})
     yaw: float = 0.0
     roll: float = 0.0
     left_factor: float = 1.0
@@ -47,21 +71,30 @@ class TurningSchema:
         self.yaw = self.roll = 0.0
         self.left_factor = self.right_factor = 1.0
 
-    def crawl_step(self, direction: float) -> None:
-        """One crawl step of the schema; ``direction`` in [−1, 1], > 0 turns left, 0 goes straight."""
+    def crawl_step(self, direction: float, spin: float = 0.0) -> None:
+        """Advance the schema by one crawl step.
+
+        ``direction`` in [−1, 1]: > 0 turns left, 0 goes straight; ``spin`` in [0, 1]:
+        0 while crawling at full speed, 1 turning on the spot (no forward command).
+        """
         if direction == 0.0:
             self.reset()
             return
         sign = 1.0 if direction > 0 else -1.0
-        limit = self.max_yaw * min(1.0, abs(direction))
-        if sign * self.yaw < limit - 1e-9:
-            self._ramp(sign)
-        elif sign * self.yaw > limit + self.yaw_step - 1e-9:    # a weaker command: ramp back down
-            self._ramp(-sign)
-
-    def _ramp(self, sign: float) -> None:
-        self.yaw += sign * self.yaw_step
-        self.roll += sign * self.roll_step
+        size = min(1.0, abs(direction))
+        # The torso angles ramp a step at a time to their limits, scaled by the command.
+        self.yaw = _towards(self.yaw, sign * self.max_yaw * size, self.yaw_step)
+        self.roll = _towards(self.roll, sign * self.max_roll * size, self.roll_step)
+        spin = min(1.0, max(0.0, spin))
+        inner_min = self.inner_min + spin * (self.inner_min_spin - self.inner_min)
+        inner = 1.0 - size * (1.0 - inner_min)
+        outer = 1.0 + size * (self.outer_max - 1.0)
         # Turning left (sign > 0): the right limbs are the outer ones.
-        self.right_factor += sign * self.factor_step
-        self.left_factor -= sign * self.factor_step
+        left, right = (inner, outer) if sign > 0 else (outer, inner)
+        self.left_factor = _towards(self.left_factor, left, self.factor_step)
+        self.right_factor = _towards(self.right_factor, right, self.factor_step)
+
+
+def _towards(value: float, target: float, step: float) -> float:
+    """``value`` moved towards ``target`` by at most ``step``."""
+    return value + max(-step, min(step, target - value))

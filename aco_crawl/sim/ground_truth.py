@@ -85,7 +85,7 @@ class GroundTruth:
 
     @classmethod
     def for_world(cls, world, **kwargs) -> 'GroundTruth':
-        """A GroundTruth wired to an :class:`aco_crawl.sim.world.World` (its ground, limbs, feet, joints)."""
+        """Make a GroundTruth wired to an :class:`aco_crawl.sim.world.World` (its ground, limbs, feet, joints)."""
         from aco_crawl.locomotion import icub
         links = world._link_index
         limb_links = {'LA': [links['l_hand']], 'RA': [links['r_hand']],
@@ -279,7 +279,7 @@ class GroundTruth:
         return list(self._timeline)
 
     def summary(self, distance_m: Optional[float] = None) -> Dict:
-        """What was recorded, as plain floats (lists and dicts of them); see the module docstring."""
+        """Summarise what was recorded, as plain floats (lists and dicts of them); see the module docstring."""
         self._flush_joints()
         n = max(self.steps, 1)
         seconds = self.steps * self.time_step
@@ -358,7 +358,7 @@ class GroundTruth:
 
 
 def _hist_quantile(hist, q: float, bin_width: float) -> float:
-    """The q-quantile of histogrammed samples, interpolated inside its bin (0 when empty)."""
+    """Return the q-quantile of histogrammed samples, interpolated inside its bin (0 when empty)."""
     counts = np.asarray(hist, float)
     total = counts.sum()
     if total <= 0:

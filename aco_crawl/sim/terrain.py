@@ -31,7 +31,7 @@ def floor_heights(size_m: float, bump_m: float = 0.02, cell_m: float = 0.1, seed
 
 def rough_floor(client: int, size_m: float, bump_m: float = 0.02, cell_m: float = 0.1, seed: int = 0,
                 friction: float = 0.8, centre_xy: Sequence[float] = (0.0, 0.0)) -> int:
-    """A square static heightfield ``size_m`` wide centred on ``centre_xy``, bumps within ±``bump_m``; its body id.
+    """Build a square static heightfield ``size_m`` wide at ``centre_xy``, bumps within ±``bump_m``; return its id.
 
     The vertices are :func:`floor_heights`, ``size_m / (n − 1)`` apart (about
     ``cell_m``). ``friction`` is the lateral friction coefficient (PyBullet

@@ -104,6 +104,7 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
 @dataclass
 class TrunkState:
     """The trunk (base_link) in the map frame."""
+
     position: np.ndarray            # x, y, z (m)
     orientation: np.ndarray         # quaternion x, y, z, w
     rpy: np.ndarray                 # roll, pitch, yaw (rad); pitch < 0 is head-up
@@ -123,6 +124,7 @@ class TrunkState:
 @dataclass
 class Collision:
     """A new contact of the robot with a wall or an obstacle box."""
+
     count: int
     link: str
     point: Tuple[float, float, float]
@@ -132,6 +134,7 @@ class Collision:
 @dataclass
 class Board:
     """The board now built: obstacle mask [y, x], cell size (m), lower-left corner (x, y, yaw)."""
+
     occupied: np.ndarray
     resolution: float
     origin: Tuple[float, float, float]
@@ -325,7 +328,7 @@ class World:
                 np.array([s[3] for s in states]))
 
     def fallen(self) -> bool:
-        """True when the robot is no longer on hands and knees (rolled over, collapsed or nose-down)."""
+        """Tell whether the robot is no longer on hands and knees (rolled over, collapsed or nose-down)."""
         trunk = self.trunk()
         return has_fallen(trunk.rpy[0], trunk.rpy[1], trunk.position[2])
 
@@ -426,7 +429,7 @@ class World:
     # ------------------------------------------------------------- rendering
     def render(self, width: int = 320, height: int = 240, distance: float = 1.6,
                yaw: float = 45.0, pitch: float = -30.0, target: Optional[Sequence[float]] = None) -> np.ndarray:
-        """An RGB image (height, width, 3) from a camera looking at ``target`` (default: the trunk)."""
+        """Render an RGB image (height, width, 3) from a camera looking at ``target`` (default: the trunk)."""
         if target is None:
             target = self.trunk().position.tolist()
             target[2] = 0.2
