@@ -21,6 +21,10 @@ STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=Re
 #: Sparse events (a clicked point, a collision): reliable, a burst of ten is kept (RViz's default depth).
 EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+#: /diagnostics at about 1 Hz: reliable and volatile like diagnostic_updater's publisher (a late
+#: subscriber waits for the next report), so rqt_robot_monitor and diagnostic_aggregator match it.
+DIAGNOSTICS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
 
 # --- names --------------------------------------------------------------------------
 MAP = 'map'                              # nav_msgs/OccupancyGrid
@@ -34,6 +38,7 @@ JOINT_COMMANDS = 'joint_commands'        # sensor_msgs/JointState
 CPG_STATE = 'cpg_state'                  # std_msgs/Float64MultiArray
 COLLISIONS = 'collisions'                # geometry_msgs/PointStamped
 COLLISION_COUNT = 'collision_count'      # std_msgs/UInt32
+DIAGNOSTICS = 'diagnostics'              # diagnostic_msgs/DiagnosticArray (the simulator's ground truth)
 CLOCK = '/clock'                         # rosgraph_msgs/Clock
 
 
@@ -47,6 +52,6 @@ QOS: Dict[str, QoSProfile] = {
     MAP: LATCHED_QOS, PLANNED_PATH: LATCHED_QOS, COLLISION_COUNT: LATCHED_QOS,
     CLICKED_POINT: EVENT_QOS, COLLISIONS: EVENT_QOS,
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
-    CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS,
+    CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
 }

@@ -65,6 +65,10 @@ simulator:
     load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (DESIGN.md, measured)
     load_spike_cap: 400.0           # N, raw contact force clipped before the filter (about 1.2x body weight)
     position_gain: 0.1              # at a 1/240 s step, rescaled with the step; 0.3 fights the floor: stance slips, motors at their caps (bench_crawl)
+    rough_floor_m: 0.0              # m, bumps of a heightfield floor (sim.terrain, 16 m square); 0 = the flat ground plane
+    floor_seed: 0                   # random seed of the bumps
+    ground_truth: true              # World.truth: contacts, slip, loads, torque caps, clipping, power every physics step
+    diagnostics_period: 1.0         # simulated s between ground-truth reports on /diagnostics (the ROS convention: ~1 Hz); 0 = none
     record_gif: ''
     record_fps: 8.0
     record_width: 320

@@ -1,11 +1,12 @@
-"""The crawl's figures from odometry samples: distance, forward speed, turn rate, tilt, falls, drift.
+"""The crawl's figures from odometry samples (distance, speed, turn rate, tilt, falls, drift) and the ground truth.
 
 A sample is a dict with ``t`` (simulated s), ``x``, ``y``, ``z`` (m, map frame)
-and ``roll``, ``pitch``, ``yaw`` (rad) of the trunk. Pure: no ROS, no PyBullet
-(the fall rule is ``locomotion.fall.has_fallen``).
+and ``roll``, ``pitch``, ``yaw`` (rad) of the trunk. The ground truth is the dict
+of ``sim.ground_truth.GroundTruth.summary()`` as the simulator reports it on
+/diagnostics. Pure: no ROS, no PyBullet (the fall rule is ``locomotion.fall.has_fallen``).
 """
 import math
-from typing import Dict, Sequence
+from typing import Any, Dict, Mapping, Sequence
 
 from aco_crawl.locomotion.fall import has_fallen
 
@@ -51,3 +52,45 @@ def summarise(samples: Sequence[Dict[str, float]], wall_s: float, collisions: in
         'lateral_m': round(-dx * math.sin(h0) + dy * math.cos(h0), 3),
         'collisions': int(collisions),
     }
+
+
+#: The ground truth's figures in a crawl summary: summary name -> ground-truth summary key.
+GROUND_TRUTH_FIGURES = {
+    'limbs_down_share': 'limbs_down_share',                 # share of steps with 0..4 limbs down (5 values)
+    'two_plus_down_share': 'two_plus_down_share',
+    'diagonal_pair_share': 'diagonal_pair_share',           # a diagonal pair (LA+RL or RA+LL) down
+    'stance_slip_median_mps': 'stance_slip_median_mps',     # per limb: LA, RA, LL, RL
+    'stance_slip_median_max_mps': 'stance_slip_median_max_mps',
+    'slip_over_2cm_share': 'slip_over_2cm_share',
+    'normal_force_p95_bw': 'normal_force_p95_bw',           # floor load, body weights
+    'torque_cap_worst': 'torque_cap_worst',                 # joint and share of steps at its cap
+    'clipped_share': 'clipped_share',                       # joint targets clipped to the limits
+    'stride_hz': 'stride_hz_mean',
+    'duty_factor': 'duty_factor_mean',
+    'power_w': 'power_w',
+    'cost_of_transport': 'cost_of_transport',               # None when the robot did not move
+    'feet_down_share': 'feet_down_share',
+    'ground_truth_s': 'seconds',                            # simulated s the ground truth covers
+}
+
+
+def ground_truth_figures(truth: Mapping[str, Any], digits: int = 4) -> dict:
+    """Return the ground truth's figures of a crawl summary (:data:`GROUND_TRUTH_FIGURES`).
+
+    Floats keep ``digits`` significant digits (a tiny share stays non-zero); a
+    value that is not finite (the cost of transport of a robot that did not move)
+    is None, so the summary is plain JSON.
+    """
+    return {name: _significant(truth[key], digits) for name, key in GROUND_TRUTH_FIGURES.items() if key in truth}
+
+
+def _significant(value: Any, digits: int) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _significant(v, digits) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_significant(v, digits) for v in value]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return value
+    if not math.isfinite(value):
+        return None
+    return float(f'{value:.{digits}g}')

@@ -1,13 +1,22 @@
-"""Crawl the iCub for a while under a constant /cmd_vel and report speed, turn rate and stability.
+"""Crawl the iCub for a while under a constant /cmd_vel and report speed, turn rate, stability and ground truth.
 
 Starts the `cpg_gait` and `simulator` nodes as separate processes (lockstep,
 as fast as possible; real time with --gui; aco_crawl.orchestrate.CrawlRun,
-node logs in a temporary folder), publishes a constant /cmd_vel,
-runs the given simulated seconds and prints distance_m, speed_mps (mean
-forward speed after start-up), yaw_rate_dps, max_roll_deg, max_pitch_deg,
-fell, sim_s, wall_s and real_time_factor (plus lateral_m, the drift across
-the start heading, and collisions). Exit status 0 unless the run failed or
-the robot fell.
+node logs in a temporary folder), publishes a constant /cmd_vel (linear.x in
+m/s: 0.1, the gait's speed_full, is the full crawl of about 0.09 m/s), runs
+the given simulated seconds and prints, from the odometry, distance_m,
+speed_mps (mean forward speed after start-up), yaw_rate_dps, max_roll_deg,
+max_pitch_deg, fell, sim_s, wall_s and real_time_factor (plus lateral_m, the
+drift across the start heading, and collisions); and from the simulator's
+ground truth on /diagnostics (measured every physics step over the whole run):
+limbs_down_share (shares of time with 0..4 limbs down), two_plus_down_share,
+diagonal_pair_share, stance_slip_median_mps (per limb, m/s) and
+stance_slip_median_max_mps, slip_over_2cm_share, normal_force_p95_bw (floor
+load in body weights), torque_cap_worst (the joint most often at its torque
+cap and that share), clipped_share (joint targets clipped to the limits),
+stride_hz, duty_factor, power_w, cost_of_transport, feet_down_share and
+ground_truth_s (the simulated seconds it covers). Exit status 0 unless the
+run failed or the robot fell.
 """
 import json
 import math
@@ -18,8 +27,8 @@ from aco_crawl.locomotion.cpg import GAITS
 
 def add_arguments(parser) -> None:
     parser.add_argument('--seconds', type=float, default=10.0, metavar='S', help='simulated seconds (default 10)')
-    parser.add_argument('--forward', type=float, default=0.5, metavar='F',
-                        help='/cmd_vel linear.x in m/s (default 0.5, the full crawl)')
+    parser.add_argument('--forward', type=float, default=0.1, metavar='F',
+                        help='/cmd_vel linear.x in m/s (default 0.1, the full crawl: the gait\'s speed_full)')
     parser.add_argument('--turn', type=float, default=0.0, metavar='T',
                         help='/cmd_vel angular.z in rad/s, > 0 turns left (default 0)')
     parser.add_argument('--gait', choices=tuple(GAITS), default=None,
@@ -53,5 +62,14 @@ def run(args) -> int:
         print(json.dumps(result))
     else:
         for key, value in result.items():
-            print(f'{key:18s} {value}')
+            print(f'{key:26s} {_text(value)}')
     return 1 if result['fell'] else 0
+
+
+def _text(value) -> str:
+    """Return a summary value for the text output: a dict as key=value pairs, a list space-separated."""
+    if isinstance(value, dict):
+        return ' '.join(f'{k}={_text(v)}' for k, v in value.items())
+    if isinstance(value, list):
+        return ' '.join(_text(v) for v in value)
+    return str(value)

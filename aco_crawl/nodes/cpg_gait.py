@@ -1,17 +1,19 @@
 """The `cpg_gait` node: /cmd_vel in, CPG joint targets out, with load feedback (a thin layer over locomotion.cpg)."""
 import math
+from dataclasses import fields
 
 from geometry_msgs.msg import Twist, WrenchStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from aco_crawl.locomotion import icub
-from aco_crawl.locomotion.cpg import CrawlGait, GaitParams, LoadFeedback
+from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
 from aco_crawl.nodes.conversions import quaternion_to_yaw, stamp_seconds
-from aco_crawl.ros_common import declare, declare_fields, publishing_guard, run_node
+from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, load_topic
 
 #: Fields of /cpg_state, per cell (LA, RA, LL, RL): a Float64MultiArray [cell][field].
@@ -19,9 +21,23 @@ STATE_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
 
 
 class CpgGait(Node):
+    """The CPG crawl behind /cmd_vel: one /joint_commands answer per /joint_states.
+
+    Every parameter is read at start-up except ``gait``, the manager layer's
+    switch (thesis §3.1): ``ros2 param set /cpg_gait gait walk`` changes the
+    network's couplings while it crawls (an unknown gait is refused with the
+    reason).
+    """
+
     def __init__(self):
         super().__init__('cpg_gait')
-        params = GaitParams(**declare_fields(self, GaitParams))
+        built_in = set(self.get_parameters_by_prefix(''))     # use_sim_time, ...: rclpy's own
+        gait = _gait_field().metadata
+        # gait is the one run-time parameter: declared here without GaitParams' read_only metadata.
+        params = GaitParams(**declare_fields(self, GaitParams, skip=('gait',)),
+                            gait=declare(self, 'gait', GaitParams.gait, gait['help'] + ' (settable at run time)'))
+        if params.gait not in GAITS:
+            raise ConfigError(f'gait must be one of {", ".join(GAITS)}, not {params.gait!r}')
         feedback = LoadFeedback(**declare_fields(self, LoadFeedback))
         turning = TurningSchema(**declare_fields(self, TurningSchema))
         self.sync_inputs = declare(self, 'sync_inputs', True, 'step on a /joint_states only together with '
@@ -42,7 +58,30 @@ class CpgGait(Node):
         for name in icub.LIMB_LOAD:
             self.create_subscription(WrenchStamped, load_topic(name),
                                      lambda msg, name=name: self.on_load(name, msg), QOS[load_topic(name)])
+        #: Parameters read once at start-up: a change would be accepted and silently ignored, so it is refused.
+        self.fixed = set(self.get_parameters_by_prefix('')) - built_in - {'gait'}
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.add_post_set_parameters_callback(self.on_parameters_set)
         self.get_logger().info(f'{params.gait} gait, load feedback {"on" if feedback.enabled else "off"}')
+
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        """Accept a known gait name; refuse any other of this node's parameters (read at start-up)."""
+        for parameter in parameters:
+            if parameter.name in self.fixed:
+                return SetParametersResult(successful=False, reason=f'{parameter.name} is read at start-up only: '
+                                           'restart cpg_gait to change it (gait can change while it runs)')
+            if parameter.name == 'gait' and parameter.value not in GAITS:
+                return SetParametersResult(successful=False, reason=f'unknown gait {parameter.value!r}: '
+                                           f'one of {", ".join(GAITS)}')
+        return SetParametersResult(successful=True)
+
+    def on_parameters_set(self, parameters) -> None:
+        """Switch the gait once the new value is accepted: new couplings, same oscillators, no restart."""
+        for parameter in parameters:
+            if parameter.name == 'gait' and parameter.value != self.gait.params.gait:
+                previous = self.gait.params.gait
+                self.gait.set_gait(parameter.value)
+                self.get_logger().info(f'gait switched from {previous} to {parameter.value}')
 
     def on_cmd_vel(self, msg: Twist) -> None:
         if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):
@@ -102,6 +141,10 @@ class CpgGait(Node):
                                               stride=len(STATE_FIELDS))]
         out.data = [float(state[field][i]) for i in range(4) for field in STATE_FIELDS]
         self.pub_state.publish(out)
+
+
+def _gait_field():
+    return next(f for f in fields(GaitParams) if f.name == 'gait')
 
 
 def _key(stamp):

@@ -1,8 +1,10 @@
 """The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
+import math
 import os
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.node import Node
@@ -12,14 +14,28 @@ from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
 from aco_crawl.nodes.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
+from aco_crawl.nodes.diagnostics import ground_truth_array
 from aco_crawl.planning.grid import LETHAL_THRESHOLD
 from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node
 from aco_crawl.sim.pacer import Decision, Pacer
-from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, JOINT_COMMANDS, JOINT_STATES, MAP, ODOM, QOS,
-                              load_topic)
+from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
+                              ODOM, QOS, load_topic)
 
 
 class Simulator(Node):
+    """The PyBullet world of the crawling iCub behind ROS topics.
+
+    Subscribes to /map (the board: walls and obstacle boxes) and /joint_commands
+    (position targets); publishes /odom, /joint_states, /load/*, /clock,
+    /collisions and /collision_count at ``state_rate``, and the ground truth
+    measured every physics step (``World.truth``: support, slip, floor load,
+    torque caps, clipping, stride, power; since the start of the run, the settle
+    excluded) on /diagnostics every ``diagnostics_period`` simulated seconds, one
+    DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has
+    fallen or joint targets were clipped). ``rough_floor_m`` > 0 replaces the
+    ground plane with a heightfield of random bumps (``floor_seed``).
+    """
+
     def __init__(self):
         super().__init__('simulator')
         d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
@@ -60,7 +76,18 @@ class Simulator(Node):
                              'filtering (N): single-step spikes exceed 1 kN', lo=1.0, hi=1e5, read_only=True),
             position_gain=d('position_gain', 0.1, 'position-control gain of the joint motors at a 1/240 s step '
                             '(rescaled to time_step)',
-                            lo=0.01, hi=1.0, read_only=True))
+                            lo=0.01, hi=1.0, read_only=True),
+            rough_floor_m=d('rough_floor_m', 0.0, 'bump height of a rough heightfield floor (m); 0 = flat',
+                            lo=0.0, hi=0.1, read_only=True),
+            floor_seed=d('floor_seed', 0, 'random seed of the rough floor\'s bumps', lo=0, hi=2**31 - 1,
+                         read_only=True),
+            ground_truth=d('ground_truth', True, 'measure the ground truth every physics step (support, '
+                           'slip, floor load, torque caps, clipping, power) for /diagnostics', read_only=True))
+        self.diagnostics_period = d('diagnostics_period', 1.0, 'publish the ground truth on /diagnostics every '
+                                    'this many simulated seconds (0 = never)', lo=0.0, hi=3600.0,
+                                    read_only=True)
+        self.floor = (f'a rough floor (bumps ±{world_args["rough_floor_m"]:g} m, seed {world_args["floor_seed"]})'
+                      if world_args['rough_floor_m'] > 0.0 else 'a flat floor')
         self.steps_per_state = max(1, int(round(1.0 / (self.state_rate * self.time_step))))
         from aco_crawl.sim.world import World
         if gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
@@ -83,6 +110,9 @@ class Simulator(Node):
                           for name in icub.LOAD_LINKS}
         self.pub_collision = self.create_publisher(PointStamped, COLLISIONS, QOS[COLLISIONS])
         self.pub_collision_count = self.create_publisher(UInt32, COLLISION_COUNT, QOS[COLLISION_COUNT])
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, QOS[DIAGNOSTICS])
+        reporting = self.world.truth is not None and self.diagnostics_period > 0.0
+        self._next_report = self.diagnostics_period if reporting else math.inf
         self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self._collisions_seen = 0
@@ -97,8 +127,10 @@ class Simulator(Node):
         else:
             period = min(0.01, self.steps_per_state * self.time_step / self.rtf / 2)
         self.create_timer(period, self.tick)
-        self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg), step {self.time_step:.5f} s, '
-                               f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}')
+        self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg) on {self.floor}, '
+                               f'step {self.time_step:.5f} s, '
+                               f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}, ground truth '
+                               + (f'on /diagnostics every {self.diagnostics_period:g} s' if reporting else 'off'))
 
     @property
     def sim_time(self) -> float:
@@ -160,6 +192,7 @@ class Simulator(Node):
             self.world.step()
         with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
             self.publish_state()
+            self.publish_diagnostics()
             self.record_frame()
 
     # ------------------------------------------------------------- outputs
@@ -204,6 +237,16 @@ class Simulator(Node):
             self.pub_collision.publish(point)
             self.pub_collision_count.publish(UInt32(data=self.world.collision_count))
             self.get_logger().info(f'collision {hit.count}: {hit.link} with the {hit.obstacle}')
+
+    def publish_diagnostics(self) -> None:
+        """Publish the ground truth since the start on /diagnostics when a report is due (simulated time)."""
+        now = self.sim_time
+        if now + 1e-9 < self._next_report:
+            return
+        while self._next_report <= now + 1e-9:
+            self._next_report += self.diagnostics_period
+        msg = ground_truth_array(self.world.truth.summary(), self.world.fallen(), seconds_to_stamp(now))
+        self.pub_diagnostics.publish(msg)
 
     def record_frame(self) -> None:
         if not self.gif_path or self.sim_time < self._next_frame:
