@@ -9,13 +9,22 @@ from typing import Any, Callable, Dict, Iterator, Optional, Tuple
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 #: What rcl raises when an interface is used after the context shut down (rclpy's own modules
 #: reach it the same way; rclpy.exceptions does not re-export it).
 RCLError = _rclpy.RCLError
+
+#: Longest time (s) the executor waits before it checks the context again. rclpy's
+#: SIGINT/SIGTERM handler thread wakes the executors first and shuts the contexts
+#: down after that (rcl_shutdown, with no on_shutdown callbacks, so no second
+#: wake-up): an executor that woke in between, saw the context still valid and went
+#: back to an unbounded wait would never see the shutdown. Found as nodes that
+#: ignored SIGTERM now and then (SIGINT is spared: its KeyboardInterrupt is raised
+#: when the executor wakes).
+SHUTDOWN_POLL_S = 0.2
 
 
 class ConfigError(Exception):
@@ -88,6 +97,21 @@ def publishing_guard(node: Node):
             raise
 
 
+def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S) -> None:
+    """Run the node's callbacks until its context shuts down (SIGINT/SIGTERM, or rclpy.shutdown()).
+
+    Like rclpy.spin, but no wait lasts longer than ``poll_s``: a shutdown that
+    came without a wake-up (see SHUTDOWN_POLL_S) ends the spin within that time.
+    """
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=poll_s)
+    finally:
+        executor.shutdown()
+
+
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
@@ -100,7 +124,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None)
     status = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        spin_until_shutdown(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, rclpy.exceptions.ParameterException) as error:
