@@ -1,11 +1,14 @@
-"""Benchmark of the crawl (issue 3 targets): straight speed, drift and falls, turn rate, DDS real-time factor, load feedback.
+"""Benchmark of the credible crawl (issue 8): support, slip, loads, limits, torques, gaits, turning, feedback, RTF.
 
-    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=41 .venv/bin/python bench/bench_crawl.py [--gif docs/crawl.gif]
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=41 .venv/bin/python bench/bench_crawl.py
+        [--figures docs] [--quick] [--json]
 
-Straight and turning runs use the two real node processes over DDS
-(aco_crawl.orchestrate.CrawlRun: lockstep, as fast as possible); the
-load-feedback comparison runs the same cores in one process (sim.world and
-locomotion.cpg), deterministic, with the feedback off and on.
+The default trot crawls 60 s over DDS (the real simulator and cpg_gait nodes,
+lockstep, as fast as possible; the figures are the simulator's ground truth from
+/diagnostics). Every other trial runs the same cores in one process at the
+nodes' rates (``aco_crawl.sim.trial``), deterministic, two at a time. Each
+target is printed with its figure and whether it is met; ``--figures DIR``
+also writes the footfall diagrams of the trot and the walk and a side-view GIF.
 """
 import argparse
 import json
@@ -13,109 +16,183 @@ import math
 import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
-TARGETS = {'speed_mps': 0.25, 'drift': 0.05, 'yaw_rate_dps': 15.0, 'real_time_factor': 3.0}
+#: Effective friction (PyBullet multiplies the robot's and the floor's coefficients).
+FRICTIONS = (0.4, 0.64, 1.0)
+GAITS = ('walk', 'trot', 'pace', 'bound')
+RUNS = 5                                   # runs per condition of the feedback comparison
+PUSH_N = 60.0
 
 
-def dds_runs(straight_s: float, turn_s: float) -> dict:
+def trial(spec: dict) -> dict:
+    """Run one trial described by a plain dict (picklable for the process pool)."""
+    from aco_crawl.locomotion.cpg import GaitParams, LoadFeedback
+    from aco_crawl.sim.trial import Trial, run_trial, turn_circle_m
+    if spec.get('kind') == 'turn90':
+        seconds, radius = turn_circle_m(seconds=spec['seconds'], forward=spec['forward'])
+        return {'name': spec['name'], 'done_s': seconds, 'radius_m': round(radius, 3)}
+    params = GaitParams(**spec.get('gait', {}))
+    t = Trial(seconds=spec['seconds'], forward=spec.get('forward', 0.1), turn=spec.get('turn', 0.0), gait=params,
+              feedback=LoadFeedback(enabled=spec.get('feedback', True)), world=spec.get('world', {}),
+              push_n=spec.get('push_n'), push_at_s=spec.get('push_at_s', 8.0),
+              gait_switch=spec.get('switch'), frames_every_s=spec.get('frames_every_s', 0.0))
+    result = run_trial(t)
+    result['name'] = spec['name']
+    frames = result.pop('frames')
+    if spec.get('gif'):
+        from aco_crawl.sim.world import save_gif
+        save_gif(frames, spec['gif'], fps=1.0 / spec['frames_every_s'] / 2.0)   # half speed: a slow crawl
+    if spec.get('footfall'):
+        from aco_crawl.analysis.footfall_plot import plot_footfall
+        timeline = [(t, down) for t, down in result['timeline'] if t <= result['timeline'][0][0] + 12.0]
+        plot_footfall(timeline, spec['footfall'], spec.get('title', spec['name']))
+    result.pop('timeline')
+    return result
+
+
+def specs(quick: bool, figures: str) -> list:
+    """Every core trial of the benchmark."""
+    long_s, mid_s = (20.0, 15.0) if quick else (60.0, 30.0)
+    runs = 2 if quick else RUNS
+    out = []
+    for mu in FRICTIONS:
+        out.append({'name': f'friction {mu}', 'seconds': mid_s, 'world': {'friction': round(math.sqrt(mu), 4)}})
+    out.append({'name': 'half step', 'seconds': mid_s, 'world': {'time_step': 1.0 / 480.0}})
+    out.append({'name': 'turn crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.12})
+    out.append({'name': 'turn in place', 'seconds': mid_s, 'forward': 0.0, 'turn': 0.12})
+    out.append({'name': 'turn right in place', 'seconds': mid_s, 'forward': 0.0, 'turn': -0.12})
+    out.append({'name': 'turn 90 crawling', 'kind': 'turn90', 'seconds': 40.0, 'forward': 0.1})
+    for gait in GAITS:
+        spec = {'name': f'gait {gait}', 'seconds': long_s, 'gait': {'gait': gait}}
+        if figures and gait in ('trot', 'walk'):
+            spec['footfall'] = os.path.join(figures, f'footfall_{gait}.png')
+            spec['title'] = f'{gait}: feet on the ground (simulator ground truth)'
+        out.append(spec)
+    out.append({'name': 'switch trot->walk', 'seconds': mid_s + 10.0, 'switch': (mid_s / 2.0, 'walk')})
+    for fb in (False, True):
+        tag = 'on' if fb else 'off'
+        out.append({'name': f'flat feedback {tag}', 'seconds': mid_s, 'feedback': fb})
+        for k in range(runs):
+            out.append({'name': f'rough feedback {tag} #{k}', 'seconds': mid_s, 'feedback': fb,
+                        'world': {'rough_floor_m': 0.02, 'floor_seed': k}})
+            side = 1.0 if k % 2 == 0 else -1.0
+            out.append({'name': f'push feedback {tag} #{k}', 'seconds': 20.0, 'feedback': fb,
+                        'push_n': (0.0, side * PUSH_N, 0.0), 'push_at_s': 6.0 + 1.3 * k})
+    if figures:
+        out.append({'name': 'gif', 'seconds': 16.0, 'frames_every_s': 0.125,
+                    'gif': os.path.join(figures, 'crawl.gif')})
+    return out
+
+
+def dds_run(seconds: float) -> dict:
+    """Crawl the default trot over DDS: the real nodes, the simulator's ground truth."""
     from aco_crawl.orchestrate import CrawlRun
     with CrawlRun() as crawl:
-        straight = crawl.run(straight_s, 0.5, 0.0)
-    with CrawlRun() as crawl:
-        turning = crawl.run(turn_s, 0.0, 0.35)
-    return {'straight': straight, 'turning': turning}
+        return crawl.run(seconds, 0.1, 0.0)
 
 
-def core_run(seconds: float, feedback: bool, frames=None, fps: float = 8.0) -> dict:
-    """World + CrawlGait in one process at the simulator node's rates; optional frames for a GIF."""
-    from aco_crawl.locomotion import icub
-    from aco_crawl.locomotion.cpg import CrawlGait, LoadFeedback
-    from aco_crawl.sim.world import World
-    with World() as world:
-        gait = CrawlGait(feedback=LoadFeedback(enabled=feedback))
-        world.reset_robot()
-        world.settle(0.5)
-        gait.set_command(0.5, 0.0)
-        start = world.trunk()
-        per_tick = 6                                   # 240 Hz physics, 40 Hz control (the nodes' rates)
-        dt = world.time_step * per_tick
-        fell, next_frame = False, 0.0
-        for tick in range(int(seconds / dt)):
-            trunk = world.trunk()
-            gait.set_heading(trunk.heading)
-            world.set_targets(gait.step(dt, [world.loads[n] for n in icub.LIMB_LOAD]))
-            for _ in range(per_tick):
-                world.step()
-            fell = fell or world.fallen()
-            if frames is not None and tick * dt >= next_frame:
-                next_frame += 1.0 / fps
-                frames.append(world.render(240, 180, distance=1.4, yaw=60.0, pitch=-25.0))
-        end = world.trunk()
-        h = start.heading
-        dx, dy = end.position[0] - start.position[0], end.position[1] - start.position[1]
-        timing = gait.timer.summary()
-        return {'feedback': feedback, 'forward_m': round(dx * math.cos(h) + dy * math.sin(h), 3),
-                'speed_mps': round((dx * math.cos(h) + dy * math.sin(h)) / seconds, 3), 'fell': fell,
-                'stance_s': round(timing['stance_s'], 3), 'swing_s': round(timing['swing_s'], 3),
-                'duty_factor': round(timing['duty_factor'], 3), 'phases': timing['stance_n']}
+def verdicts(dds: dict, core: dict) -> list:
+    """(target, figure, met) for every target of the issue."""
+    out = []
+
+    def check(target, figure, met):
+        out.append((target, figure, bool(met)))
+
+    slip = dds['stance_slip_median_mps']
+    check('trot 60 s: no fall', dds['fell'], not dds['fell'])
+    check('>= 2 limbs down >= 95 %', dds['two_plus_down_share'], dds['two_plus_down_share'] >= 0.95)
+    check('diagonal pair down >= 70 %', dds['diagonal_pair_share'], dds['diagonal_pair_share'] >= 0.70)
+    check('stance slip median < 0.03 m/s at each hand and knee', slip, max(slip.values()) < 0.03)
+    check('feet on the ground < 5 %', dds['feet_down_share'], dds['feet_down_share'] < 0.05)
+    check('p95 total normal force <= 2 body weights', dds['normal_force_p95_bw'], dds['normal_force_p95_bw'] <= 2.0)
+    check('0 % clipped commands', dds['clipped_share'], dds['clipped_share'] == 0.0)
+    check('every joint < 10 % at its torque cap', dds['torque_cap_worst'], dds['torque_cap_worst']['share'] < 0.10)
+    check('stride 0.3-0.8 Hz', dds['stride_hz'], 0.3 <= dds['stride_hz'] <= 0.8)
+    check('speed >= 0.08 m/s', dds['speed_mps'], dds['speed_mps'] >= 0.08)
+    drift = abs(dds['lateral_m']) / max(dds['distance_m'], 1e-9)
+    check('drift < 5 % of the distance', round(drift, 4), drift < 0.05)
+    check('real-time factor over DDS >= 4', dds['real_time_factor'], dds['real_time_factor'] >= 4.0)
+    base = core['friction 0.64']['speed_mps']
+    for mu in FRICTIONS:
+        r = core[f'friction {mu}']
+        check(f'friction {mu}: speed within 30 % of {base}, no fall', r['speed_mps'],
+              not r['fell'] and abs(r['speed_mps'] - base) <= 0.3 * abs(base))
+    half = core['half step']['speed_mps']
+    check('half step: speed change < 20 %', half, abs(half - base) < 0.2 * abs(base))
+    for name in ('turn crawling', 'turn in place', 'turn right in place'):
+        r = core[name]
+        ok = (abs(r['yaw_rate_dps']) >= 6.0 and not r['fell'] and r['two_plus_down_share'] >= 0.95
+              and r['stance_slip_median_max_mps'] < 0.03)
+        check(f'{name}: >= 6 deg/s, no fall, support and slip met',
+              {k: r[k] for k in ('yaw_rate_dps', 'two_plus_down_share', 'stance_slip_median_max_mps')}, ok)
+    t90 = core['turn 90 crawling']
+    check('90 deg turn within a 0.5 m circle', t90, t90['done_s'] is not None and t90['radius_m'] <= 0.5)
+    for gait in GAITS:
+        r = core[f'gait {gait}']
+        check(f'{gait}: no fall, >= 2 down >= 90 %, 0 % clipped',
+              {k: r[k] for k in ('fell', 'two_plus_down_share', 'clipped_share', 'speed_mps')},
+              not r['fell'] and r['two_plus_down_share'] >= 0.9 and r['clipped_share'] == 0.0)
+    check('gait switch trot->walk at run time: no fall', core['switch trot->walk']['fell'],
+          not core['switch trot->walk']['fell'])
+    off, on = core['flat feedback off'], core['flat feedback on']
+    check('feedback on costs <= 20 % of the speed (flat)', (on['speed_mps'], off['speed_mps']),
+          on['speed_mps'] >= 0.8 * off['speed_mps'])
+    for kind in ('rough', 'push'):
+        falls = {tag: sum(r['fell'] for n, r in core.items() if n.startswith(f'{kind} feedback {tag}'))
+                 for tag in ('off', 'on')}
+        check(f'{kind}: feedback on falls no more often than off', falls, falls['on'] <= falls['off'])
+    return out
+
+
+def feedback_table(core: dict) -> dict:
+    """Falls, mean speed and stance/swing durations of each feedback condition."""
+    table = {}
+    for kind in ('flat', 'rough', 'push'):
+        for tag in ('off', 'on'):
+            rs = [r for n, r in core.items() if n.startswith(f'{kind} feedback {tag}')]
+            table[f'{kind} {tag}'] = {
+                'runs': len(rs), 'falls': sum(r['fell'] for r in rs),
+                'speed_mps': round(sum(r['speed_mps'] for r in rs) / len(rs), 3),
+                'stance_s': round(sum(r['cpg_stance_s'] for r in rs) / len(rs), 3),
+                'swing_s': round(sum(r['cpg_swing_s'] for r in rs) / len(rs), 3)}
+    return table
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--straight', type=float, default=60.0, help='simulated s of the straight run')
-    parser.add_argument('--turn', type=float, default=20.0, help='simulated s of the turning run')
-    parser.add_argument('--feedback', type=float, default=20.0, help='simulated s of each feedback run')
-    parser.add_argument('--gif', default=None, help='also render a short crawl to this GIF')
-    parser.add_argument('--json', action='store_true')
+    parser.add_argument('--figures', default='', help='write footfall_trot.png, footfall_walk.png, crawl.gif here')
+    parser.add_argument('--quick', action='store_true', help='shorter trials (a smoke run, not the figures)')
+    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--json', action='store_true', help='print the whole result as JSON at the end')
     args = parser.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', '41')
+    if args.figures:
+        os.makedirs(args.figures, exist_ok=True)
     t0 = time.monotonic()
-    out = dds_runs(args.straight, args.turn)
-    out['feedback_off'] = core_run(args.feedback, False)
-    out['feedback_on'] = core_run(args.feedback, True)
-    s, t = out['straight'], out['turning']
-    drift = abs(s['lateral_m']) / max(s['distance_m'], 1e-9)
-    off, on = out['feedback_off'], out['feedback_on']
-    checks = {
-        f'straight speed >= {TARGETS["speed_mps"]} m/s': s['speed_mps'] >= TARGETS['speed_mps'],
-        f'no fall in {args.straight:.0f} s': not s['fell'],
-        f'lateral drift <= {TARGETS["drift"]:.0%}': drift <= TARGETS['drift'],
-        f'turn rate >= {TARGETS["yaw_rate_dps"]} deg/s, no fall': abs(t['yaw_rate_dps']) >= TARGETS['yaw_rate_dps']
-        and not t['fell'],
-        f'real-time factor >= {TARGETS["real_time_factor"]} (2 nodes, DDS)':
-            s['real_time_factor'] >= TARGETS['real_time_factor'],
-        'load feedback changes stance/swing timing': abs(on['stance_s'] - off['stance_s']) > 0.02
-        or abs(on['swing_s'] - off['swing_s']) > 0.02,
-    }
-    out['drift'] = round(drift, 3)
-    out['checks'] = checks
-    if args.gif:
-        frames = []
-        core_run(6.0, False, frames=frames)
-        from aco_crawl.sim.world import save_gif
-        save_gif(frames, args.gif, fps=8.0)
-        out['gif'] = {'path': args.gif, 'frames': len(frames), 'bytes': os.path.getsize(args.gif)}
-    out['bench_wall_s'] = round(time.monotonic() - t0, 1)
+    dds = dds_run(20.0 if args.quick else 60.0)
+    print(f'[{time.monotonic() - t0:5.0f} s] DDS trot: speed {dds["speed_mps"]} m/s, '
+          f'RTF {dds["real_time_factor"]}', flush=True)
+    core = {}
+    todo = specs(args.quick, args.figures)
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        for result in pool.map(trial, todo):
+            core[result['name']] = result
+            print(f'[{time.monotonic() - t0:5.0f} s] {len(core)}/{len(todo)} {result["name"]}', flush=True)
+    rows = verdicts(dds, core)
+    print()
+    for target, figure, met in rows:
+        print(f'{"MET " if met else "MISS"}  {target}: {figure}')
+    print(f'\n{sum(m for _, _, m in rows)}/{len(rows)} targets met; {time.monotonic() - t0:.0f} s')
+    table = feedback_table(core)
+    for name, row in table.items():
+        print(f'  feedback {name:9s} {row}')
     if args.json:
-        print(json.dumps(out))
-        return 0
-    print(f'straight {args.straight:.0f} s : speed {s["speed_mps"]} m/s, distance {s["distance_m"]} m, '
-          f'lateral {s["lateral_m"]} m (drift {drift:.1%}), max roll {s["max_roll_deg"]} deg, '
-          f'max pitch {s["max_pitch_deg"]} deg, fell {s["fell"]}, RTF {s["real_time_factor"]}')
-    print(f'turning  {args.turn:.0f} s : yaw rate {t["yaw_rate_dps"]} deg/s, speed {t["speed_mps"]} m/s, '
-          f'max roll {t["max_roll_deg"]} deg, fell {t["fell"]}, RTF {t["real_time_factor"]}')
-    for run in (off, on):
-        print(f'feedback {"on " if run["feedback"] else "off"}     : stance {run["stance_s"]} s, '
-              f'swing {run["swing_s"]} s, duty {run["duty_factor"]}, speed {run["speed_mps"]} m/s, '
-              f'fell {run["fell"]}')
-    if args.gif:
-        print(f'gif      : {out["gif"]}')
-    for name, ok in checks.items():
-        print(f'  [{"met" if ok else "NOT met"}] {name}')
-    print(f'bench took {out["bench_wall_s"]} s')
+        print(json.dumps({'dds': dds, 'core': core, 'feedback': table,
+                          'targets': [{'target': t, 'figure': f, 'met': m} for t, f, m in rows]}, default=str))
     return 0
 
 

@@ -79,10 +79,10 @@ cpg_gait:
   ros__parameters:
     sync_inputs: true               # exact-time sync of /joint_states with /odom and /load/* (DDS orders no topics)
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
-    arm_amplitude: 0.22             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, README "The crawl")
-    leg_amplitude: 0.26             # rad, sqrt(m) of hip pitch (same search)
-    omega_stance: 2.45              # rad/s: stance pi/2.45 = 1.28 s (same search; 0.49 Hz, the iCub demo's 0.3-1.5 Hz)
-    omega_swing: 4.12               # rad/s: swing pi/4.12 = 0.76 s (same search; duty factor 0.63)
+    arm_amplitude: 0.15             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, README "The crawl")
+    leg_amplitude: 0.262            # rad, sqrt(m) of hip pitch (same search)
+    omega_stance: 3.1               # rad/s: stance pi/3.1 = 1.01 s (same search; 0.6 Hz, in the iCub demo's 0.3-1.5 Hz)
+    omega_swing: 4.9                # rad/s: swing pi/4.9 = 0.64 s (same search; duty factor 0.61)
     alpha: 50.0                     # eq. 3.4-3.5; large because x is in rad (m ~ 0.09): 2*alpha*m ~ 9 /s
     f: 100.0                        # eq. 3.6 sigmoid steepness (Righetti & Ijspeert use a steep switch)
     coupling: 1.0                   # k_ij = +-1 (Righetti & Ijspeert; RobotCub demo trot matrix)
@@ -94,12 +94,12 @@ cpg_gait:
     min_drive: 0.05
     torso_yaw_sign: 1.0             # sign of torso_yaw for a left turn; idle while turn_max_yaw is 0 (see below)
     torso_roll_sign: -1.0           # -1: the torso roll helps a left turn on this posture (+1 works against it, measured)
-    elbow_lift: 0.4                 # rad at mid-swing: lifts the hand (same search; 0.31 taps the floor mid-swing)
+    elbow_lift: 0.55                # rad at mid-swing: lifts the hand (0.3-0.4 land it early: hand slip 0.035 m/s, measured)
     knee_lift: -0.09                # rad at mid-swing (same search)
     hip_roll_lift: 0.03             # rad at mid-swing (same search)
     wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
-    heading_gain: 0.0               # torso-yaw heading hold; off: the trot drifts 0.1 % without it and slows with it (measured)
-    heading_max: 0.15
+    heading_gain: 1.0               # heading hold while straight, by amplitude factors (the torso yaw fought the crawl, measured)
+    heading_max: 0.15               # largest factor difference for the heading hold
     load_feedback: true             # thesis 3.1 u_i (Righetti & Ijspeert), hand and knee loads; effect in bench_crawl
     feedback_F: 4.0
     contact_n: 20.0                 # N; static loads: ~37 N per hand, ~125 N per shank (measured)

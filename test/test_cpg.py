@@ -204,10 +204,11 @@ def test_gait_forward_command_starts_and_stops_the_crawl():
     assert np.all(gait.network.m > 0)
     for _ in range(300):
         gait.step(0.01)
-    assert np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(100)]) > 0.3
+    swing = np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(250)])     # over a whole cycle
+    assert swing > 1.6 * gait.params.arm_amplitude          # about ±√m (more with the couplings)
     gait.set_command(0.0, 0.0)
     assert np.all(gait.network.m < 0)
-    for _ in range(300):
+    for _ in range(600):
         gait.step(0.01)
     assert np.ptp([gait.step(0.01)[gait._rhythmic[0]] for _ in range(50)]) < 0.01
 

@@ -267,13 +267,13 @@ class GaitParams:
     gait: str = field(default='trot', metadata={
         'help': f'coupling of the 4-cell network: {", ".join(GAITS)}', 'choices': tuple(GAITS),
         'read_only': True})
-    arm_amplitude: float = field(default=0.22, metadata={   # √m of the arms' rhythmic units (rad)
+    arm_amplitude: float = field(default=0.15, metadata={   # √m of the arms' rhythmic units (rad)
         'help': 'full amplitude √m of the shoulder-pitch units (rad)', 'min': 0.0, 'max': 0.8})
-    leg_amplitude: float = field(default=0.26, metadata={   # √m of the legs' rhythmic units (rad)
+    leg_amplitude: float = field(default=0.262, metadata={   # √m of the legs' rhythmic units (rad)
         'help': 'full amplitude √m of the hip-pitch units (rad)', 'min': 0.0, 'max': 0.8})
-    omega_stance: float = field(default=2.45, metadata={     # rad/s (eq. 3.6)
+    omega_stance: float = field(default=3.1, metadata={     # rad/s (eq. 3.6)
         'help': 'ω_stance of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
-    omega_swing: float = field(default=4.12, metadata={      # rad/s (eq. 3.6)
+    omega_swing: float = field(default=4.9, metadata={      # rad/s (eq. 3.6)
         'help': 'ω_swing of eq. 3.6 (rad/s)', 'min': 0.1, 'max': 50.0})
     alpha: float = field(default=50.0, metadata={           # convergence to the limit cycle (eq. 3.4–3.5)
         'help': 'α of eq. 3.4-3.5: convergence to the limit cycle', 'min': 0.1, 'max': 1000.0})
@@ -297,7 +297,7 @@ class GaitParams:
         'help': 'sign of torso_yaw for a left turn', 'min': -1.0, 'max': 1.0})
     torso_roll_sign: float = field(default=-1.0, metadata={  # torso_roll joint sign for a left turn
         'help': 'sign of torso_roll for a left turn', 'min': -1.0, 'max': 1.0})
-    elbow_lift: float = field(default=0.4, metadata={       # extra elbow flexion at the middle of a swing (rad)
+    elbow_lift: float = field(default=0.55, metadata={       # extra elbow flexion at the middle of a swing (rad)
         'help': 'extra elbow flexion at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
     knee_lift: float = field(default=-0.09, metadata={        # extra knee flexion at the middle of a swing (rad)
         'help': 'extra knee angle at mid-swing (rad, < 0 flexes)', 'min': -1.0, 'max': 1.0})
@@ -306,11 +306,12 @@ class GaitParams:
     wrist_levelling: float = field(default=1.0, metadata={  # share of icub.WRIST_LEVELLING applied
         'help': 'wrist levelling: 1 keeps the palms level while the arms sweep, 0 holds the wrists still',
         'min': 0.0, 'max': 1.5})
-    heading_gain: float = field(default=0.0, metadata={     # torso yaw (rad) per rad of heading error, going straight
-        'help': 'torso yaw per rad of heading error while going straight (0 = no heading hold)',
+    heading_gain: float = field(default=1.0, metadata={     # factor difference per rad of heading error, straight
+        'help': 'amplitude factor difference per rad of heading error while going straight '
+                '(0 = no heading hold)',
         'min': 0.0, 'max': 10.0})
-    heading_max: float = field(default=0.15, metadata={     # at most this much torso yaw for holding the heading (rad)
-        'help': 'most torso yaw used to hold the heading (rad)', 'min': 0.0, 'max': 0.8})
+    heading_max: float = field(default=0.15, metadata={     # at most this factor difference for the heading
+        'help': 'largest amplitude factor difference used to hold the heading', 'min': 0.0, 'max': 0.8})
     max_substep: float = 0.004         # integration step (s); not a node parameter (no metadata)
 
 
@@ -395,8 +396,9 @@ class CrawlGait:
         """Take the trunk's heading (rad, from odometry): held while the command is straight.
 
         /cmd_vel's angular.z is a yaw-rate command, so 0 means keep the heading;
-        the crawl's own yaw wander is corrected with a small torso yaw,
-        proportional to the heading error and capped at ``heading_max``.
+        the crawl's own yaw wander is corrected as a turn is made, with the
+        amplitude factors: outer limbs up and inner ones down by the heading
+        error times ``heading_gain``, at most ``heading_max``.
         """
         self.heading = float(heading)
         if self.turn_direction != 0.0 or self.drive == 0.0 or self.params.heading_gain == 0.0:
@@ -415,19 +417,23 @@ class CrawlGait:
     def _update_goals(self) -> None:
         icub, prm, tr = self.icub, self.params, self.turning
         goals = np.array([self.posture[j] for j in icub.JOINTS])
-        goals[self._torso_yaw] += prm.torso_yaw_sign * (tr.yaw + self.heading_correction)
+        goals[self._torso_yaw] += prm.torso_yaw_sign * tr.yaw
         goals[self._torso_roll] += prm.torso_roll_sign * tr.roll
         self.discrete.set_goals(goals)
         self._goals = goals
         drive = self.drive
         base = np.array([prm.arm_amplitude, prm.arm_amplitude, prm.leg_amplitude, prm.leg_amplitude])
-        factor = np.array([tr.left_factor, tr.right_factor, tr.left_factor, tr.right_factor])
+        # Holding the heading steers like a turn, with the amplitude factors: > 0 turns left.
+        hold = self.heading_correction
+        factor = np.array([tr.left_factor - hold, tr.right_factor + hold,
+                           tr.left_factor - hold, tr.right_factor + hold])
         amp = base * drive * factor
         # A negative factor reverses the limb's sweep: it steps backwards (the inner limbs of a
         # turn on the spot).
         self._direction = np.where(amp < 0, -1.0, 1.0)
-        # m > 0: oscillate with amplitude √m; m < 0 stops through the Hopf bifurcation.
-        self.network.m = np.where(amp != 0, amp ** 2, -np.maximum(base, 0.1) ** 2)
+        # m > 0: oscillate with amplitude √m; m < 0 stops through the Hopf bifurcation, at the
+        # rate α·|m|: at least 0.09 (4.5 /s), so the couplings (k_ij = ±1) cannot keep it going.
+        self.network.m = np.where(amp != 0, amp ** 2, -np.maximum(base, 0.3) ** 2)
 
     def step(self, dt: float, loads: Optional[Sequence[float]] = None) -> np.ndarray:
         """Advance ``dt`` seconds with the limbs' loads (N, order LA, RA, LL, RL); return joint targets."""

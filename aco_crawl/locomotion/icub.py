@@ -42,7 +42,10 @@ RHYTHMIC_JOINT = {'LA': 'l_shoulder_pitch', 'RA': 'r_shoulder_pitch',
 #:   pitch 0.3 rad (room for the levelling of WRIST_LEVELLING). The wrist pitch
 #:   is then turned 0.1 rad further up: the hand rests on the heel of its palm,
 #:   under the wrist, instead of the motor pressing the fingers into the floor
-#:   at its 5 N·m cap;
+#:   at its 5 N·m cap. Last, the arms are set 0.157 rad further forward, the
+#:   wrists following by WRIST_LEVELLING (shoulder pitch −1.26 → −1.417): at the
+#:   back end of the sweep the wrist would otherwise run out of range, the palm
+#:   roll onto its fingers and the wrist ride its cap 9-13 % of the time;
 #: - legs: thighs under the hips, the shanks' knee end on the floor and the
 #:   shank rising towards the foot, so the feet stay about 5 cm off the floor
 #:   through the whole swing of the hip (knee −2.0, 0.16 rad inside its limit).
@@ -53,8 +56,8 @@ CRAWL_POSTURE: Dict[str, float] = {
     'torso_yaw': 0.0, 'torso_roll': 0.0, 'torso_pitch': 0.0,
     'neck_pitch': 0.3, 'neck_roll': 0.0, 'neck_yaw': 0.0,
     **{f'{s}_{j}': q for s in 'lr' for j, q in (
-        ('shoulder_pitch', -1.26), ('shoulder_roll', 0.67), ('shoulder_yaw', 0.88), ('elbow', 0.70),
-        ('wrist_prosup', 0.89), ('wrist_pitch', -1.18), ('wrist_yaw', -0.27))},
+        ('shoulder_pitch', -1.417), ('shoulder_roll', 0.67), ('shoulder_yaw', 0.88), ('elbow', 0.70),
+        ('wrist_prosup', 0.861), ('wrist_pitch', -1.029), ('wrist_yaw', -0.27))},
     **{f'{s}_{j}': q for s in 'lr' for j, q in (
         ('hip_pitch', 1.37), ('hip_roll', 0.31), ('hip_yaw', -0.10), ('knee', -2.0),
         ('ankle_pitch', 0.17), ('ankle_roll', 0.06))},
@@ -75,8 +78,10 @@ JOINT_LIMITS: Dict[str, Tuple[float, float]] = {
         ('knee', (-2.1642, 0.0698)), ('ankle_pitch', (-0.6109, 0.6109)), ('ankle_roll', (-0.4363, 0.4363)))},
 }
 
-#: The gait's commands stay at least this far (rad) inside every joint limit.
-LIMIT_MARGIN = 0.05
+#: The gait's commands stay at least this far (rad) inside every joint limit. The arms' sweep
+#: comes closest: with the couplings its forward excursion is about 1.5 √m, to within 0.025 rad
+#: of the shoulder pitch's −1.667 (test_cpg checks every gait and turn state).
+LIMIT_MARGIN = 0.02
 
 #: Wrist levelling: wrist joint change per rad of shoulder-pitch change from the
 #: posture, so the palm keeps its orientation while the arm sweeps (without it
@@ -102,6 +107,9 @@ FORCE_LIMITS: Dict[str, float] = {
         ('hip_pitch', 55.5), ('hip_roll', 37.0), ('hip_yaw', 37.0), ('knee', 37.0),
         ('ankle_pitch', 37.0), ('ankle_roll', 37.0))},
 }
+
+#: Position-gain scale of some joints (1 for the others).
+GAIN_SCALE: Dict[str, float] = {}
 
 #: Joint speed limits (rad/s), enforced by the simulator's motors. Legs: the
 #: URDF's (5.1 hip pitch, 7.64 elsewhere). Torso, arms and neck: the URDF has

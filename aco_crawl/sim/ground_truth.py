@@ -15,7 +15,10 @@ Definitions (per physics step of ``time_step`` s)
   is the normal-force-weighted mean over its contact points; the slip
   statistics are over the (step, limb down) samples.
 - Phases (stance, swing) are debounced: a contact or a gap shorter than
-  ``debounce_s`` does not start a new phase. ``stride_hz`` counts debounced
+  ``debounce_s`` (80 ms) does not start a new phase. The crawl's limbs bounce
+  for 30-50 ms at touch-down and its swings last over 0.5 s: a shorter gap is
+  a bounce, not a step (the raw contacts stay in ``duty_factor`` and the
+  timeline). ``stride_hz`` counts debounced
   touchdowns; ``duty_factor`` is the raw share of steps down.
 - Torque at the cap: |applied motor torque| ≥ 0.99 · cap. Clipped: the target
   sent differs from the one requested by more than 1e-9 rad.
@@ -51,7 +54,7 @@ class GroundTruth:
                  joint_ids: Sequence[int], joint_names: Sequence[str],
                  lower: Sequence[float], upper: Sequence[float], torque_caps: Sequence[float],
                  mass_kg: float, time_step: float,
-                 contact_force_n: float = 1.0, debounce_s: float = 0.03,
+                 contact_force_n: float = 1.0, debounce_s: float = 0.08,
                  timeline_every: int = 4, timeline_max: int = 20000):
         self.client = int(client)
         self.robot = int(robot)
