@@ -61,9 +61,10 @@ def specs(quick: bool, figures: str) -> list:
     for mu in FRICTIONS:
         out.append({'name': f'friction {mu}', 'seconds': mid_s, 'world': {'friction': round(math.sqrt(mu), 4)}})
     out.append({'name': 'half step', 'seconds': mid_s, 'world': {'time_step': 1.0 / 480.0}})
-    out.append({'name': 'turn crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.12})
-    out.append({'name': 'turn in place', 'seconds': mid_s, 'forward': 0.0, 'turn': 0.12})
-    out.append({'name': 'turn right in place', 'seconds': mid_s, 'forward': 0.0, 'turn': -0.12})
+    out.append({'name': 'turn crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.5})
+    out.append({'name': 'turn in place', 'seconds': mid_s, 'forward': 0.0, 'turn': 0.5})
+    out.append({'name': 'turn right in place', 'seconds': mid_s, 'forward': 0.0, 'turn': -0.5})
+    out.append({'name': 'turn gently', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.15})
     out.append({'name': 'turn 90 crawling', 'kind': 'turn90', 'seconds': 40.0, 'forward': 0.1})
     for gait in GAITS:
         spec = {'name': f'gait {gait}', 'seconds': long_s, 'gait': {'gait': gait}}
@@ -122,7 +123,7 @@ def verdicts(dds: dict, core: dict) -> list:
               not r['fell'] and abs(r['speed_mps'] - base) <= 0.3 * abs(base))
     half = core['half step']['speed_mps']
     check('half step: speed change < 20 %', half, abs(half - base) < 0.2 * abs(base))
-    for name in ('turn crawling', 'turn in place', 'turn right in place'):
+    for name in ('turn crawling', 'turn in place', 'turn right in place', 'turn gently'):
         r = core[name]
         ok = (abs(r['yaw_rate_dps']) >= 6.0 and not r['fell'] and r['two_plus_down_share'] >= 0.95
               and r['stance_slip_median_max_mps'] < 0.03)

@@ -89,7 +89,7 @@ cpg_gait:
     b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
     d: 10.0                         # eq. 3.1
     speed_full: 0.1                 # m/s of /cmd_vel linear.x at full amplitude (the trot's measured ~0.09 m/s)
-    turn_full: 0.12                 # rad/s of /cmd_vel angular.z for the full turn (the crawl turns 7-8 deg/s, bench_crawl)
+    turn_full: 0.5                  # rad/s of /cmd_vel angular.z for the full turn (about 30 deg/s on the spot, bench_crawl)
     turn_drive: 1.0                 # amplitude scale when turning on the spot (0.6 turns 2-3x slower, measured)
     min_drive: 0.05
     torso_yaw_sign: 1.0             # sign of torso_yaw for a left turn; idle while turn_max_yaw is 0 (see below)
@@ -98,6 +98,8 @@ cpg_gait:
     knee_lift: -0.09                # rad at mid-swing (same search)
     hip_roll_lift: 0.03             # rad at mid-swing (same search)
     wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
+    turn_sweep_arm: 1.4             # shoulder roll per rad of the arm unit at a full turn: hands follow the rotation (slip 0.2 -> 0.06 m/s)
+    turn_sweep_leg: 0.7             # hip roll per rad of the leg unit at a full turn (search of 14 turning settings, bench_crawl)
     heading_gain: 1.0               # heading hold while straight, by amplitude factors (the torso yaw fought the crawl, measured)
     heading_max: 0.15               # largest factor difference for the heading hold
     load_feedback: true             # thesis 3.1 u_i (Righetti & Ijspeert), hand and knee loads; effect in bench_crawl
@@ -114,4 +116,4 @@ cpg_gait:
     turn_max_roll: 0.1              # thesis 0.103 (0.43 / 0.05 * 0.012)
     turn_outer_max: 1.0             # outer limbs' amplitude factor at a full turn
     turn_inner_min: -0.2            # inner limbs' factor at a full turn while crawling (< 0 steps backwards)
-    turn_inner_min_spin: -1.0       # inner limbs' factor at a full turn on the spot
+    turn_inner_min_spin: -0.7       # inner limbs' factor at a full turn on the spot (the lateral sweep does the rest)

@@ -287,7 +287,7 @@ class GaitParams:
         'help': 'd of eq. 3.1: ramp rate of h', 'min': 0.1, 'max': 100.0})
     speed_full: float = field(default=0.1, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
         'help': '/cmd_vel linear.x (m/s) for the full amplitude', 'min': 0.01, 'max': 5.0})
-    turn_full: float = field(default=0.12, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
+    turn_full: float = field(default=0.5, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
         'help': '/cmd_vel angular.z (rad/s) for the full turn schema', 'min': 0.01, 'max': 10.0})
     turn_drive: float = field(default=1.0, metadata={       # amplitude scale when turning without forward command
         'help': 'amplitude scale when turning with no forward command', 'min': 0.0, 'max': 1.0})
@@ -303,6 +303,12 @@ class GaitParams:
         'help': 'extra knee angle at mid-swing (rad, < 0 flexes)', 'min': -1.0, 'max': 1.0})
     hip_roll_lift: float = field(default=0.03, metadata={    # extra hip abduction at the middle of a swing (rad)
         'help': 'extra hip abduction at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
+    turn_sweep_arm: float = field(default=1.4, metadata={  # shoulder roll per rad of the arm's unit, full turn
+        'help': 'shoulder roll swept per rad of the arm unit at a full turn: the hands follow the rotation',
+        'min': 0.0, 'max': 4.0})
+    turn_sweep_leg: float = field(default=0.7, metadata={  # hip roll per rad of the leg's unit, full turn
+        'help': 'hip roll swept per rad of the leg unit at a full turn: the knees follow the rotation',
+        'min': 0.0, 'max': 4.0})
     wrist_levelling: float = field(default=1.0, metadata={  # share of icub.WRIST_LEVELLING applied
         'help': 'wrist levelling: 1 keeps the palms level while the arms sweep, 0 holds the wrists still',
         'min': 0.0, 'max': 1.5})
@@ -344,6 +350,9 @@ class CrawlGait:
         self._lift = [(idx[j], limb, attr) for limb, joints in icub.SWING_LIFT.items()
                       for j, attr in joints]
         self._torso_yaw, self._torso_roll = idx['torso_yaw'], idx['torso_roll']
+        # Lateral sweep of a turn: each limb's roll joint, in LIMBS order, and the side (+1 left).
+        self._roll = np.array([idx[icub.LATERAL_JOINT[limb]] for limb in icub.LIMBS])
+        self._side = np.array([1.0 if limb.startswith('L') else -1.0 for limb in icub.LIMBS])
         # Wrist levelling: (wrist joint, its arm's shoulder pitch, gain) for both arms.
         self._levelling = [(idx[f'{s}_{j}'], idx[f'{s}_shoulder_pitch'], gain,
                             icub.JOINT_LIMITS[f'{s}_{j}'][0] + icub.LIMIT_MARGIN,
@@ -459,10 +468,19 @@ class CrawlGait:
         q[self._rhythmic] += self._sign * self._direction * xt
         amp = np.maximum(net.amplitude, 1e-6)
         swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
+        prm = self.params
         limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
         for j, limb, attr in self._lift:
             k = limb_index[limb]
             q[j] += getattr(self.params, attr) * swing[k] * (net.amplitude[k] > 0)
+        # Turning, the body rotates over the limbs in stance: seen from the trunk a hand (far ahead of
+        # the turning centre) then moves sideways more than fore and aft, a knee less. Each limb's
+        # roll joint sweeps with its rhythmic unit, so the stance limbs follow the rotation instead
+        # of sliding: hands towards the outside of the turn, knees towards its inside.
+        turn = self.turn_direction
+        if turn != 0.0:
+            gain = np.array([prm.turn_sweep_arm, prm.turn_sweep_arm, -prm.turn_sweep_leg, -prm.turn_sweep_leg])
+            q[self._roll] += gain * self._side * turn * xt
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
         for j, shoulder, gain, lo, hi in self._levelling:

@@ -137,6 +137,9 @@ def posture(overrides: Dict[str, float] = None) -> List[float]:
     return [values[name] for name in JOINTS]
 
 
+#: The joint that moves each limb sideways (abduction > 0): swept while turning.
+LATERAL_JOINT = {'LA': 'l_shoulder_roll', 'RA': 'r_shoulder_roll', 'LL': 'l_hip_roll', 'RL': 'r_hip_roll'}
+
 #: +1 when the rhythmic joint's angle decreases during stance (limb moving
 #: backward under the body), −1 when it increases. Leg: hip flexion shrinks as
 #: the trunk passes over the knee. Arm: shoulder pitch grows from −1.2 towards 0.

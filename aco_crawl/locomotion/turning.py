@@ -58,7 +58,7 @@ class TurningSchema:
     inner_min: float = field(default=-0.2, metadata={
         'param': 'turn_inner_min', 'help': 'inner limbs\' amplitude factor at a full turn while crawling '
         '(< 0: they step backwards)', 'min': -1.0, 'max': 1.0})
-    inner_min_spin: float = field(default=-1.0, metadata={
+    inner_min_spin: float = field(default=-0.7, metadata={
         'param': 'turn_inner_min_spin', 'help': 'inner limbs\' amplitude factor at a full turn on the spot '
         '(forward = 0)', 'min': -1.0, 'max': 1.0})
     yaw: float = 0.0
