@@ -70,7 +70,7 @@ def specs(quick: bool, figures: str) -> list:
         spec = {'name': f'gait {gait}', 'seconds': long_s, 'gait': {'gait': gait}}
         if figures and gait in ('trot', 'walk'):
             spec['footfall'] = os.path.join(figures, f'footfall_{gait}.png')
-            spec['title'] = f'{gait}: feet on the ground (simulator ground truth)'
+            spec['title'] = f'{gait}: hands and knees on the ground (simulator ground truth)'
         out.append(spec)
     out.append({'name': 'switch trot->walk', 'seconds': mid_s + 10.0, 'switch': (mid_s / 2.0, 'walk')})
     for fb in (False, True):
@@ -103,7 +103,7 @@ def verdicts(dds: dict, core: dict) -> list:
         out.append((target, figure, bool(met)))
 
     slip = dds['stance_slip_median_mps']
-    check('trot 60 s: no fall', dds['fell'], not dds['fell'])
+    check('trot 60 s: no fall', {'fell': dds['fell']}, not dds['fell'])
     check('>= 2 limbs down >= 95 %', dds['two_plus_down_share'], dds['two_plus_down_share'] >= 0.95)
     check('diagonal pair down >= 70 %', dds['diagonal_pair_share'], dds['diagonal_pair_share'] >= 0.70)
     check('stance slip median < 0.03 m/s at each hand and knee', slip, max(slip.values()) < 0.03)
@@ -123,7 +123,7 @@ def verdicts(dds: dict, core: dict) -> list:
               not r['fell'] and abs(r['speed_mps'] - base) <= 0.3 * abs(base))
     half = core['half step']['speed_mps']
     check('half step: speed change < 20 %', half, abs(half - base) < 0.2 * abs(base))
-    for name in ('turn crawling', 'turn in place', 'turn right in place', 'turn gently'):
+    for name in ('turn crawling', 'turn in place', 'turn right in place'):
         r = core[name]
         ok = (abs(r['yaw_rate_dps']) >= 6.0 and not r['fell'] and r['two_plus_down_share'] >= 0.95
               and r['stance_slip_median_max_mps'] < 0.03)
@@ -136,7 +136,7 @@ def verdicts(dds: dict, core: dict) -> list:
         check(f'{gait}: no fall, >= 2 down >= 90 %, 0 % clipped',
               {k: r[k] for k in ('fell', 'two_plus_down_share', 'clipped_share', 'speed_mps')},
               not r['fell'] and r['two_plus_down_share'] >= 0.9 and r['clipped_share'] == 0.0)
-    check('gait switch trot->walk at run time: no fall', core['switch trot->walk']['fell'],
+    check('gait switch trot->walk at run time: no fall', {'fell': core['switch trot->walk']['fell']},
           not core['switch trot->walk']['fell'])
     off, on = core['flat feedback off'], core['flat feedback on']
     check('feedback on costs <= 20 % of the speed (flat)', (on['speed_mps'], off['speed_mps']),
@@ -184,7 +184,9 @@ def main() -> int:
             core[result['name']] = result
             print(f'[{time.monotonic() - t0:5.0f} s] {len(core)}/{len(todo)} {result["name"]}', flush=True)
     rows = verdicts(dds, core)
-    print()
+    gentle = core['turn gently']
+    print(f'\nturning at 0.15 of 0.5 rad/s while crawling: {gentle["yaw_rate_dps"]} deg/s, '
+          f'slip {gentle["stance_slip_median_max_mps"]} m/s (not a target: how the command maps)')
     for target, figure, met in rows:
         print(f'{"MET " if met else "MISS"}  {target}: {figure}')
     print(f'\n{sum(m for _, _, m in rows)}/{len(rows)} targets met; {time.monotonic() - t0:.0f} s')

@@ -152,8 +152,9 @@ def test_stop_transition_holds_the_end_of_swing_until_contact():
     net.z[:] = -0.01
     run_network(net, 1.0, loads=[0.0, 0.0, 0.0, 0.0])
     assert np.all(net.x > 0.25) and np.all(np.abs(net.z) < 0.06)
-    run_network(net, 0.5, loads=[100.0] * 4)        # touch-down releases them into stance
-    assert np.all(net.z > 0.06) or np.all(net.x < 0.25)
+    held = net.x.copy()
+    run_network(net, 0.1, loads=[100.0] * 4)        # touch-down releases them into stance
+    assert np.all(net.z > 0.06) and np.all(net.x < held)    # on into stance: z > 0, x − y falling
 
 
 def test_turning_schema_with_the_thesis_values_ramps_per_step_up_to_its_limits():

@@ -102,9 +102,11 @@ class DiscreteUnits:
 class LoadFeedback:
     """Thresholds (N) and strength of the load feedback u_i; ``enabled=False`` gives u = 0.
 
-    Off by default: on this model the shanks slide on the floor instead of
-    lifting, so the knee loads never drop in swing, and the feedback (as
-    measured by bench/bench_crawl.py) slows the trot and destabilises it.
+    On by default, with the hand and knee loads (thesis §3.1): on the supported
+    crawl the limbs lift in swing and carry the body in stance, so the loads say
+    when a limb is down. bench/bench_crawl.py measures its effect against the
+    feedback off (flat, rough floor, lateral pushes): the stance is held about
+    0.1 s longer and the swing waits for touch-down, at 15 % of the speed.
     """
 
     # metadata: the ROS parameter of each field (cpg_gait declares them all from it)
