@@ -15,7 +15,8 @@ Method (thesis §2.1–2.5; the symbols are the thesis's):
   generation-best and the best-so-far ant (best since the last restart) deposit
   Δτ = Q/J on their cells (Dorigo's elitist update), Q = 1; J is the number of
   squares of the path (thesis) or its Euclidean length (objective ``length``).
-* Termination after ``generations`` generations or ``time_limit_s`` (§2.5);
+* Termination after ``generations`` generations or ``time_limit_s`` (§2.5; the
+  limit is checked before every ant, so it holds inside a long generation);
   restart on stagnation and best-of-several executions (§2.5, §4.3).
 
 Improvements, on by default on top of the thesis's values; preset ``thesis``
@@ -58,6 +59,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
 from dataclasses import dataclass, field, fields
 from typing import Callable, List, NamedTuple, Optional, Tuple
@@ -509,11 +511,13 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
             ants, alpha, q0, rho, tau0, backtrack, shortcut, max_min, tau_min_ratio,
             normalised, restart_after, walk_limit, steps_objective,
             tau, rng, visited, where, mark, ints, floats,
-            path, heading, gen_path, best_path, rb_path, hist_best, hist_mean):
-    """Run generations first_gen .. last_gen - 1 of one colony, resuming from its state.
+            path, heading, gen_path, best_path, rb_path, hist_best, hist_mean, stop):
+    """Run generations first_gen .. last_gen - 1 of one colony, resuming from its state; return the next one.
 
     ``ints`` and ``floats`` hold the colony's state, slots named STAMP .. RESTARTS and
-    BEST_OBJ .. RESTART_BEST_TIE above.
+    BEST_OBJ .. RESTART_BEST_TIE above. ``stop[0]`` != 0 (set by the time limit's
+    timer thread) ends the run after the ant that is walking: the ants of that
+    generation so far still count for the best path, nothing else of it is done.
     """
     n = tau.shape[0]
     tau_alpha = np.empty(n, dtype=np.float64)
@@ -542,7 +546,11 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
         arrived = 0
         # walk limit: moves and back-outs allowed per ant, from the best path so far
         budget = int(walk_limit * ints[BEST_SIZE]) if walk_limit > 0.0 and ints[BEST_SIZE] > 0 else 1 << 40
+        halted = False
         for _ in range(ants):
+            if stop[0] != 0:
+                halted = True
+                break
             ints[STAMP] += 1
             stamp = ints[STAMP]
             size, loops = _walk(moves, steps, turns, offset, weights, start, goal, q0, backtrack, rng,
@@ -581,6 +589,8 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
                 ints[STAGNATION] = 0
             else:
                 ints[STAGNATION] += 1
+        if halted:
+            return g + 1
         if arrived == 0 and ints[RESTART_BEST_SIZE] > 0:
             ints[STAGNATION] += 1
         # evaporation on every cell (§2.3)
@@ -615,7 +625,7 @@ def _colony(first_gen, last_gen, generations, moves, steps, turns, offset, eta_b
             floats[RESTART_BEST_OBJ] = np.inf
             floats[RESTART_BEST_TIE] = np.inf
             ints[RESTARTS] += 1
-    return 0
+    return last_gen
 
 
 # ---------------------------------------------------------------------------
@@ -738,18 +748,24 @@ class _Execution:
         self.hist_best = np.full(params.generations, np.nan)
         self.hist_mean = np.full(params.generations, np.nan)
         self.done = 0
+        #: Set to 1 by the time limit's timer: the kernel stops after the ant that is walking.
+        self.stop = np.zeros(1, dtype=np.int64)
+
+    @property
+    def stopped(self) -> bool:
+        return bool(self.stop[0])
 
     def run(self, generations: int) -> None:
         p, t = self.params, self.tables
         last = min(self.done + generations, p.generations)
-        _colony(self.done, last, p.generations, t.moves, t.steps, t.turns, t.offset, t.eta_beta,
-                t.start, t.goal, p.ants, float(p.alpha), float(p.q0), float(p.rho),
-                float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
-                p.normalised_deposit, p.restart_after, float(p.walk_limit), p.objective == 'steps',
-                self.tau, self.rng, self.visited, self.where, self.mark, self.ints, self.floats,
-                self.path, self.heading, self.gen_path, self.best_path, self.rb_path,
-                self.hist_best, self.hist_mean)
-        self.done = last
+        self.done = _colony(
+            self.done, last, p.generations, t.moves, t.steps, t.turns, t.offset, t.eta_beta,
+            t.start, t.goal, p.ants, float(p.alpha), float(p.q0), float(p.rho),
+            float(p.tau0), p.dead_ends, p.ant_shortcut, p.max_min, float(p.tau_min_ratio),
+            p.normalised_deposit, p.restart_after, float(p.walk_limit), p.objective == 'steps',
+            self.tau, self.rng, self.visited, self.where, self.mark, self.ints, self.floats,
+            self.path, self.heading, self.gen_path, self.best_path, self.rb_path,
+            self.hist_best, self.hist_mean, self.stop)
 
     @property
     def finished(self) -> bool:
@@ -813,15 +829,27 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
         # each execution may use its share of the time that is left
         share_end = (time.perf_counter() + (deadline - time.perf_counter()) / (params.executions - index)
                      if math.isfinite(deadline) else math.inf)
-        while not run.finished:
-            if time.perf_counter() >= share_end:
-                timed_out = True
-                break
-            run.run(chunk)
-            if progress is not None:
-                best_so_far = min(e.best_key[0] for e in executions)
-                progress(run.done + index * params.generations,
-                         best_so_far if math.isfinite(best_so_far) else math.nan)
+        # The time limit also holds inside a generation: a timer thread raises the kernel's stop flag
+        # (the kernels release the GIL), checked before every ant.
+        timer = None
+        if math.isfinite(share_end):
+            timer = threading.Timer(max(0.0, share_end - time.perf_counter()), run.stop.fill, (1,))
+            timer.daemon = True
+            timer.start()
+        try:
+            while not run.finished:
+                if time.perf_counter() >= share_end or run.stopped:
+                    timed_out = True
+                    break
+                run.run(chunk)
+                if progress is not None:
+                    best_so_far = min(e.best_key[0] for e in executions)
+                    progress(run.done + index * params.generations,
+                             best_so_far if math.isfinite(best_so_far) else math.nan)
+            timed_out = timed_out or run.stopped
+        finally:
+            if timer is not None:
+                timer.cancel()
 
     if not executions:
         return _failure('timeout', f'the time limit of {params.time_limit_s:g} s ended before planning',
