@@ -15,10 +15,11 @@ from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from aco_crawl.nodes.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
-from aco_crawl.planning.aco import AcoParams, plan, warm_up
-from aco_crawl.planning.endpoints import check_request
+from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan, warm_up
+from aco_crawl.planning.endpoints import check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
 from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, QOS
@@ -54,19 +55,35 @@ class AcoPlanner(Node):
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
         self.create_service(GetPlan, PLAN, self.on_plan)
+        switches = ', '.join(f'{name} {getattr(self.params, name)}' for name in THESIS_OVERRIDES)
         self.get_logger().info(f'serving /plan (preset {self.params.preset}, {self.params.ants} ants x '
                                f'{self.params.generations} generations, corner rule {self.rules.corner_rule}, '
-                               f'max turn {self.rules.max_turn_deg:g} deg)')
+                               f'max turn {self.rules.max_turn_deg:g} deg; {switches})')
 
     # -- parameters ---------------------------------------------------------
     def _declare_aco_params(self) -> AcoParams:
-        """One parameter per AcoParams field, described by its metadata; preset first."""
+        """One parameter per AcoParams field, described by its metadata; preset first.
+
+        Precedence at start-up: ``preset: thesis`` wins over every switch it sets
+        (aco.THESIS_OVERRIDES: the improvements and the path optimisation), whatever
+        a params file or ``-p`` says for them; a value it overrules is named in one
+        warning, and the parameters then hold the effective values. Other parameters
+        come from the overrides as usual. After start-up, ``ros2 param set`` of a
+        switch is applied (an explicit change of the running planner).
+        """
         preset = declare(self, 'preset', 'default', AcoParams.__dataclass_fields__['preset'].metadata['help'])
         try:
             base = AcoParams.from_preset(preset, **NODE_DEFAULTS)
         except ValueError as error:
             raise ConfigError(str(error)) from None
         values = declare_fields(self, AcoParams, base, skip=('preset',))
+        if preset == 'thesis':
+            overruled = sorted(name for name, value in THESIS_OVERRIDES.items() if values[name] != value)
+            if overruled:
+                self.get_logger().warning(f'preset thesis overrules {", ".join(f"{n}={values[n]}" for n in overruled)}'
+                                          ' (the preset wins over its switches)')
+                values.update({name: THESIS_OVERRIDES[name] for name in overruled})
+                self.set_parameters([Parameter(name, value=THESIS_OVERRIDES[name]) for name in overruled])
         try:
             params = replace(base, **values)
             params.validate()
@@ -109,6 +126,14 @@ class AcoPlanner(Node):
         self.grid = grid
 
     def on_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
+        """Answer every request: a path, or an empty one with the reason logged (never an exception)."""
+        try:
+            return self._plan(request, response)
+        except Exception as error:          # a bug must not take the service down: log it, answer empty
+            self.get_logger().error(f'planning failed: {error.__class__.__name__}: {error}')
+            return GetPlan.Response()
+
+    def _plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
         # One single-threaded executor runs every callback: nothing changes under a request.
         grid = self.grid
         stamp = self.get_clock().now().to_msg()
@@ -119,6 +144,12 @@ class AcoPlanner(Node):
             return response
         response.plan.header.frame_id = grid.frame_id
         start, goal = request.start, request.goal
+        for name, pose in (('start', start.pose), ('goal', goal.pose)):
+            p, q = pose.position, pose.orientation
+            bad = nonfinite_pose(name, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+            if bad is not None:
+                self.get_logger().error(f'planning failed: {bad.code}: {bad.message}')
+                return response
         ends = check_request(grid, (start.pose.position.x, start.pose.position.y),
                              (goal.pose.position.x, goal.pose.position.y), request.tolerance,
                              start.header.frame_id, goal.header.frame_id)

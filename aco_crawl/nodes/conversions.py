@@ -24,11 +24,25 @@ def yaw_to_quaternion(yaw: float) -> Quaternion:
 
 
 def quaternion_to_yaw(q: Quaternion) -> Optional[float]:
-    """Yaw of a quaternion in radians, or None for the all-zero (unset) quaternion."""
-    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    """Yaw of a quaternion in radians, or None for the all-zero (unset) or a non-finite quaternion.
+
+    The quaternion need not be normalised: it is scaled by its largest component
+    first, so huge components (1e300) do not overflow.
+    """
+    values = (q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in values):
+        return None
+    scale = max(abs(v) for v in values)
+    if scale < 1e-9:
+        return None
+    x, y, z, w = (v / scale for v in values)
+    norm = math.sqrt(x * x + y * y + z * z + w * w) * scale
     if norm < 1e-9:
         return None
-    return quaternion_to_rpy(q)[2]
+    if abs(norm - 1.0) < 1e-9:          # already a unit quaternion (odometry's): used as it is
+        return quaternion_to_rpy(q)[2]
+    norm /= scale
+    return quaternion_to_rpy(Quaternion(x=x / norm, y=y / norm, z=z / norm, w=w / norm))[2]
 
 
 def quaternion_to_rpy(q) -> Tuple[float, float, float]:

@@ -7,7 +7,9 @@ of ``aco.REASONS``). No ROS here.
 """
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
 
 from .grid import Cell, Grid
 
@@ -25,6 +27,21 @@ class Endpoints:
     message: str = ''
     start: Optional[Cell] = None
     goal: Optional[Cell] = None
+
+
+def _xy(x: float, y: float) -> str:
+    """Format a point for a message: three significant digits, so 1e300 stays short."""
+    return f'({x:.3g}, {y:.3g})'
+
+
+def nonfinite_pose(name: str, position: Sequence[float], orientation: Sequence[float]) -> Optional[Endpoints]:
+    """Return START/GOAL_OUTSIDE_MAP if any coordinate of a pose (x, y, z; qx, qy, qz, qw) is NaN or infinite."""
+    for label, values in (('position', position), ('orientation', orientation)):
+        for axis, value in zip('xyzw' if label == 'orientation' else 'xyz', values):
+            if not math.isfinite(value):
+                return Endpoints(f'{name.upper()}_OUTSIDE_MAP',
+                                 f'{name} {label}.{axis} is {value}, not a finite number')
+    return None
 
 
 def _cell(grid: Grid, x: float, y: float) -> Optional[Cell]:
@@ -49,17 +66,22 @@ def goal_within_tolerance(grid: Grid, x: float, y: float, tolerance: float) -> O
         return None
     cx, cy = cell
     reach = tolerance / grid.resolution + 1.0          # cells; may be infinite: clip to the map
-    xs = range(int(max(0.0, cx - reach)), int(min(grid.width, cx + reach + 1.0)))
-    ys = range(int(max(0.0, cy - reach)), int(min(grid.height, cy + reach + 1.0)))
-    best, best_d = None, math.inf
-    for gx in xs:
-        for gy in ys:
-            if grid.is_free((gx, gy)):
-                px, py = grid.cell_center((gx, gy))
-                d = math.hypot(px - x, py - y)
-                if d <= tolerance and d < best_d:
-                    best, best_d = (gx, gy), d
-    return best
+    x0, x1 = int(max(0.0, cx - reach)), int(min(grid.width, cx + reach + 1.0))
+    y0, y1 = int(max(0.0, cy - reach)), int(min(grid.height, cy + reach + 1.0))
+    if x0 >= x1 or y0 >= y1:
+        return None
+    gx, gy = np.mgrid[x0:x1, y0:y1]          # x-major, as the reference loop: same cell on ties
+    # cell centres in the map frame (the grid's origin may be rotated)
+    ox, oy, yaw = grid.origin
+    lx, ly = (gx + 0.5) * grid.resolution, (gy + 0.5) * grid.resolution
+    px = ox + math.cos(yaw) * lx - math.sin(yaw) * ly
+    py = oy + math.sin(yaw) * lx + math.cos(yaw) * ly
+    d = np.hypot(px - x, py - y)
+    d[grid.occupied[y0:y1, x0:x1].T | (d > tolerance)] = np.inf
+    index = int(np.argmin(d))                # the first of equal distances
+    if not math.isfinite(d.flat[index]):
+        return None
+    return int(gx.flat[index]), int(gy.flat[index])
 
 
 def check_request(grid: Grid, start: Tuple[float, float], goal: Tuple[float, float], tolerance: float = 0.0,
@@ -76,14 +98,14 @@ def check_request(grid: Grid, start: Tuple[float, float], goal: Tuple[float, flo
     (sx, sy), (gx, gy) = start, goal
     start_cell = _cell(grid, sx, sy)
     if start_cell is None or not grid.in_bounds(start_cell):
-        return Endpoints(START_OUTSIDE_MAP, f'start ({sx:.2f}, {sy:.2f}) is outside the map')
+        return Endpoints(START_OUTSIDE_MAP, f'start {_xy(sx, sy)} is outside the map')
     if not grid.is_free(start_cell):
         return Endpoints(START_OCCUPIED, f'start cell {list(start_cell)} is an obstacle')
     goal_cell = goal_within_tolerance(grid, gx, gy, max(float(tolerance), 0.0))
     if goal_cell is None:
         under = _cell(grid, gx, gy)
         if under is None or not grid.in_bounds(under):
-            return Endpoints(GOAL_OUTSIDE_MAP, f'goal ({gx:.2f}, {gy:.2f}) is outside the map')
+            return Endpoints(GOAL_OUTSIDE_MAP, f'goal {_xy(gx, gy)} is outside the map')
         return Endpoints(GOAL_OCCUPIED, f'goal cell {list(under)} is an obstacle and no free cell lies '
-                         f'within the tolerance of {tolerance:g} m')
+                         f'within the tolerance of {tolerance:.3g} m')
     return Endpoints(None, '', start_cell, goal_cell)
