@@ -117,3 +117,11 @@ cpg_gait:
     turn_outer_max: 1.0             # outer limbs' amplitude factor at a full turn
     turn_inner_min: -0.2            # inner limbs' factor at a full turn while crawling (< 0 steps backwards)
     turn_inner_min_spin: -0.7       # inner limbs' factor at a full turn on the spot (the lateral sweep does the rest)
+
+# --- recorder -------------------------------------------------------------
+recorder:
+  ros__parameters:
+    output: ""                      # bag directory to create; "" = bag_<date> in the current directory
+    topics: []                      # [] = every topic, also those that appear while recording
+    exclude: []                     # topics never recorded
+    discovery_period: 1.0           # s between looks for new topics (steady clock)

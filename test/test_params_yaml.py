@@ -13,7 +13,7 @@ from aco_crawl.planning.aco import AcoParams
 from aco_crawl.ros_common import parameter_fields
 
 PARAMS = yaml.safe_load((config_dir() / 'params.yaml').read_text())
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'recorder')
 #: Parameters every rclpy node declares by itself.
 BUILT_IN = {'use_sim_time', 'start_type_description_service'}
 
@@ -60,7 +60,7 @@ def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, r
     import importlib
     module = importlib.import_module(f'aco_crawl.nodes.{name}')
     factory = {'grid_publisher': 'GridPublisher', 'aco_planner': 'AcoPlanner', 'simulator': 'Simulator',
-               'cpg_gait': 'CpgGait'}[name]
+               'cpg_gait': 'CpgGait', 'recorder': 'Recorder'}[name]
     node = getattr(module, factory)()
     try:
         declared = {n: p.value for n, p in node._parameters.items() if n not in BUILT_IN}

@@ -1,0 +1,109 @@
+"""The recorder as a real process on a private domain: what a client publishes is in the bag after a signal."""
+import os
+import signal
+
+import pytest
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import OccupancyGrid
+
+from aco_crawl.bag import BagError, bag_info, read_bag, receive_times, repair
+from aco_crawl.orchestrate import RosClient
+from aco_crawl.process import NodeProcess, ros_env
+from aco_crawl.topics import LATCHED_QOS, STREAM_QOS
+
+pytestmark = pytest.mark.timeout(60)
+STREAM = 30
+
+
+def domain() -> int:
+    return int(os.environ['ROS_DOMAIN_ID'])
+
+
+def recorder(tmp_path, **params) -> NodeProcess:
+    return NodeProcess('recorder', {'discovery_period': 0.2, **params}, env=ros_env(domain()),
+                       run_dir=tmp_path).start()
+
+
+def latched_map() -> OccupancyGrid:
+    grid = OccupancyGrid()
+    grid.header.frame_id = 'map'
+    grid.info.width, grid.info.height, grid.info.resolution = 3, 2, 0.5
+    grid.data = [0, 100, 0, -1, 0, 100]
+    return grid
+
+
+def record(tmp_path, sig, **params):
+    """Publish /map (latched, before the recorder starts) and STREAM /twist_stream once the recorder matched it.
+
+    Return (exit code, log, bag path).
+    """
+    bag = tmp_path / 'run1'
+    with RosClient('recorder_test_client', domain()) as client:
+        map_pub = client.publisher(OccupancyGrid, '/map', LATCHED_QOS)
+        map_pub.publish(latched_map())
+        stream = client.publisher(Twist, '/twist_stream', STREAM_QOS)
+        node = recorder(tmp_path, output=str(bag), **params)
+        assert client.wait_for_subscribers(stream, 20.0), node.log_text()
+        for i in range(STREAM):
+            msg = Twist()
+            msg.linear.x = float(i)
+            stream.publish(msg)
+            client.spin_once(0.01)
+        client.spin_until(lambda: False, 0.5)            # delivered before the signal
+        os.killpg(node.proc.pid, sig)
+        code = node.wait(10.0)
+    return code, node.log_text(), bag
+
+
+def test_sigint_closes_a_bag_with_every_message_and_the_latched_map(tmp_path):
+    code, log, bag = record(tmp_path, signal.SIGINT, exclude=['/rosout'])
+    assert code == 0, log
+    assert 'Traceback' not in log
+    info = bag_info(bag)
+    assert info['storage'] == 'mcap'
+    assert info['topics']['/twist_stream'] == {**info['topics']['/twist_stream'], 'type': 'geometry_msgs/msg/Twist',
+                                               'count': STREAM}
+    assert info['topics']['/map']['count'] == 1
+    assert info['topics']['/map']['qos'][0]['durability'] == 'transient_local'
+    assert '/rosout' not in info['topics']
+    twists = [m.message.linear.x for m in read_bag(bag, ['/twist_stream'])]
+    assert twists == [float(i) for i in range(STREAM)]
+    (grid,) = [m.message for m in read_bag(bag, ['map'])]
+    assert list(grid.data) == list(latched_map().data) and grid.info.width == 3
+    times = receive_times(bag, '/twist_stream')
+    assert len(times) == STREAM and all(abs(t - r) < 5e9 for t, r in times)    # node clock = system clock here
+    assert f'/twist_stream {STREAM}' in log                                      # counts logged on shutdown
+
+
+def test_sigterm_closes_the_bag_and_topics_limits_what_is_recorded(tmp_path):
+    code, log, bag = record(tmp_path, signal.SIGTERM, topics=['twist_stream'])
+    assert code == 0, log
+    info = bag_info(bag)
+    assert set(info['topics']) == {'/twist_stream'}
+    assert info['topics']['/twist_stream']['count'] == STREAM
+
+
+def test_a_killed_recorder_leaves_what_it_flushed_and_repair_makes_it_readable(tmp_path):
+    bag = tmp_path / 'killed'
+    with RosClient('recorder_test_client', domain()) as client:
+        stream = client.publisher(Twist, '/twist_stream', STREAM_QOS)
+        node = recorder(tmp_path, output=str(bag), topics=['/twist_stream'])
+        assert client.wait_for_subscribers(stream, 20.0), node.log_text()
+        for _ in range(STREAM):
+            stream.publish(Twist())
+            client.spin_once(0.01)
+        client.spin_until(lambda: False, 2.0)            # more than bag.FLUSH_PERIOD_S: flushed
+        os.killpg(node.proc.pid, signal.SIGKILL)
+        assert node.wait(10.0) == -signal.SIGKILL
+    with pytest.raises(BagError, match='repair'):
+        bag_info(bag)
+    assert repair(bag) == STREAM
+    assert bag_info(bag)['topics']['/twist_stream']['count'] == STREAM
+
+
+def test_an_existing_output_is_one_line_and_exit_2(tmp_path):
+    (tmp_path / 'taken').mkdir()
+    node = recorder(tmp_path, output=str(tmp_path / 'taken'))
+    assert node.wait(30.0) == 2
+    lines = [line for line in node.log_text().splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith('recorder: error: output') and 'exists' in lines[0], lines
