@@ -12,6 +12,7 @@ NODES = {
     'aco_planner': 'aco_crawl.nodes.aco_planner:main',
     'cpg_gait': 'aco_crawl.nodes.cpg_gait:main',
     'simulator': 'aco_crawl.nodes.simulator:main',
+    'steering': 'aco_crawl.nodes.steering:main',
     'recorder': 'aco_crawl.nodes.recorder:main',
 }
 

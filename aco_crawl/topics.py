@@ -40,6 +40,8 @@ COLLISIONS = 'collisions'                # geometry_msgs/PointStamped
 COLLISION_COUNT = 'collision_count'      # std_msgs/UInt32
 DIAGNOSTICS = 'diagnostics'              # diagnostic_msgs/DiagnosticArray (the simulator's ground truth)
 CLOCK = '/clock'                         # rosgraph_msgs/Clock
+GOAL_POSE = 'goal_pose'                  # geometry_msgs/PoseStamped (RViz "2D Goal Pose"), to steering
+STEERING_STATE = 'steering_state'        # std_msgs/String, the path follower's state (locomotion.steering.State)
 
 
 def load_topic(limb: str) -> str:
@@ -53,5 +55,6 @@ QOS: Dict[str, QoSProfile] = {
     CLICKED_POINT: EVENT_QOS, COLLISIONS: EVENT_QOS,
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
+    GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
 }

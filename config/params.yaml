@@ -125,3 +125,27 @@ recorder:
     topics: []                      # [] = every topic, also those that appear while recording
     exclude: []                     # topics never recorded
     discovery_period: 1.0           # s between looks for new topics (steady clock)
+
+# --- steering -------------------------------------------------------------
+steering:
+  ros__parameters:
+    goal_x: .nan                    # m, map frame; NaN = no goal until one comes on goal_pose (RViz "2D Goal Pose")
+    goal_y: .nan
+    replan_every_cells: 5           # thesis 4.3: "recomputation ... for instance after every 5 steps"; 0 = never
+    control_rate: 10.0              # Hz of the node clock (simulated under use_sim_time)
+    plan_timeout_s: 10.0            # wall s for a /plan answer (the planner's own bound is 5 s)
+    spin_fallback: true             # no path within the heading limit: plan with any first move (the gait turns on the spot)
+    corner_rule: strict             # as aco_planner's
+    max_turn_deg: 90.0              # as aco_planner's
+    lethal_threshold: 65
+    forward_speed: 0.1              # m/s, cpg_gait speed_full: the full crawl (~0.1 m/s measured)
+    max_turn: 0.5                   # rad/s, cpg_gait turn_full: ~30 deg/s on the spot (measured)
+    heading_gain: 2.0               # rad/s per rad of heading error while crawling
+    turn_min: 0.2                   # rad/s: 30 % of the full turn while crawling gives only ~4 deg/s (measured)
+    deadband_deg: 3.0
+    spin_deg: 35.0                  # heading error above which it turns on the spot
+    resume_deg: 12.0                # ... until the error is below this
+    lookahead: 0.6                  # cells ahead on the current segment (the carrot never rounds a corner)
+    corner_cells: 0.2               # cells from a segment's end at which the next segment is taken
+    goal_margin: 0.15               # cells inside the goal cell for REACHED
+    off_route_cells: 0.8            # cells from the rest of the path for off route (thesis Fig. 4.9)

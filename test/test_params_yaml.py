@@ -13,12 +13,14 @@ from aco_crawl.planning.aco import AcoParams
 from aco_crawl.ros_common import parameter_fields
 
 PARAMS = yaml.safe_load((config_dir() / 'params.yaml').read_text())
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'recorder')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder')
 #: Parameters every rclpy node declares by itself.
 BUILT_IN = {'use_sim_time', 'start_type_description_service'}
 
 
 def same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True            # NaN = none (steering's goal_x, goal_y)
     if isinstance(a, float) or isinstance(b, float):
         return not isinstance(a, bool) and not isinstance(b, bool) and math.isclose(a, b, rel_tol=1e-9)
     return a == b and type(a) is type(b)
@@ -60,7 +62,8 @@ def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, r
     import importlib
     module = importlib.import_module(f'aco_crawl.nodes.{name}')
     factory = {'grid_publisher': 'GridPublisher', 'aco_planner': 'AcoPlanner', 'simulator': 'Simulator',
-               'cpg_gait': 'CpgGait', 'recorder': 'Recorder'}[name]
+               'cpg_gait': 'CpgGait', 'steering': 'Steering',
+               'recorder': 'Recorder'}[name]
     node = getattr(module, factory)()
     try:
         declared = {n: p.value for n, p in node._parameters.items() if n not in BUILT_IN}

@@ -1,0 +1,254 @@
+"""steering: follows the aco_planner's path on /odom and drives the crawl on /cmd_vel, replanning (thesis ch. 4).
+
+A goal comes from the ``goal_x``/``goal_y`` parameters or on ``goal_pose``
+(geometry_msgs/PoseStamped, RViz's "2D Goal Pose"; the map's frame only). The
+node asks ``plan`` (nav_msgs/srv/GetPlan, asynchronously, with a timeout) from
+the robot's cell and its real heading (the start pose's yaw), follows the path
+at ``control_rate`` Hz of its clock (simulated time under ``use_sim_time``) with
+``locomotion.steering.PathFollower``, publishes geometry_msgs/Twist on /cmd_vel
+and its state, latched, on ``steering_state`` (std_msgs/String).
+
+Replanning: a new /map that blocks the rest of the path stops the robot and
+plans again from its cell (REPLANNING, thesis §4.2); leaving the route (thesis
+Fig. 4.9) does the same; every ``replan_every_cells`` cells it plans again and
+keeps its path unless the new one is shorter (thesis §4.3, stable replanning).
+No path: TRAPPED, stopped, until the next /map (thesis Fig. 4.8). /cmd_vel is
+zero on REACHED, TRAPPED and when the node stops.
+"""
+import math
+import signal
+import time
+from dataclasses import replace
+from typing import Optional
+
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from nav_msgs.srv import GetPlan
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from aco_crawl.locomotion.steering import MOVING, PathFollower, State, SteeringParams
+from aco_crawl.nodes.conversions import msg_to_grid, quaternion_to_yaw, yaw_to_quaternion
+from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
+from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
+from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_STATE
+
+
+class Steering(Node):
+    def __init__(self):
+        super().__init__('steering')
+        try:
+            params = replace(SteeringParams(), **declare_fields(self, SteeringParams))
+            params.validate()
+            rules = MoveRules(declare(self, 'corner_rule', 'strict', 'diagonal moves past obstacles: '
+                                      f'{" or ".join(CORNER_RULES)} (as the planner\'s)'),
+                              declare(self, 'max_turn_deg', 90.0, 'largest turn per step (deg, as the planner\'s)',
+                                      lo=0.0, hi=180.0))
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        self.params, self.rules = params, rules
+        self.replan_every = declare(self, 'replan_every_cells', 5, 'plan again every this many cells and keep '
+                                    'the path unless the new one is shorter (thesis §4.3: 5; 0 = never)',
+                                    lo=0, hi=10000)
+        goal = (declare(self, 'goal_x', math.nan, 'goal x (m, map frame); NaN = none (goal_pose sets one)'),
+                declare(self, 'goal_y', math.nan, 'goal y (m, map frame); NaN = none'))
+        rate = declare(self, 'control_rate', 10.0, 'path-following rate (Hz of the node clock)', lo=0.5, hi=200.0)
+        self.plan_timeout = declare(self, 'plan_timeout_s', 10.0, 'wall seconds to wait for a /plan answer',
+                                    lo=0.1, hi=600.0)
+        self.spin_fallback = declare(self, 'spin_fallback', True, 'when no path obeys the heading limit from '
+                                     'the robot\'s yaw, plan again with any first move (the gait turns on the spot)')
+        self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD,
+                              'OccupancyGrid value from which a cell is an obstacle', lo=1, hi=100)
+
+        self.follower: Optional[PathFollower] = None
+        self.goal_xy = goal if all(math.isfinite(v) for v in goal) else None
+        self.pose = None                  # (x, y, yaw) from /odom
+        self.want_plan: Optional[str] = None     # why a plan is to be asked for ('' when none is)
+        self.in_flight = None             # (future, sent at wall s, with heading, why)
+        self.published_state = None
+        self.cmd_pub = self.create_publisher(Twist, CMD_VEL, QOS[CMD_VEL])
+        self.state_pub = self.create_publisher(String, STEERING_STATE, QOS[STEERING_STATE])
+        self.plan_client = self.create_client(GetPlan, PLAN)
+        self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
+        self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
+        self.create_subscription(PoseStamped, GOAL_POSE, self.on_goal_pose, QOS[GOAL_POSE])
+        self.create_timer(1.0 / rate, self.on_control)
+        self.publish_state(State.IDLE)
+        self.get_logger().info('steering: goal ' + (f'({goal[0]:g}, {goal[1]:g})' if self.goal_xy else
+                                                    'from goal_pose') + f', replan every {self.replan_every} cells')
+
+    # -- inputs -------------------------------------------------------------------------
+    def on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            grid = msg_to_grid(msg, self.lethal)
+        except MapError as error:
+            self.get_logger().error(f'ignoring a malformed /map: {error}')
+            return
+        if self.follower is None:
+            self.follower = PathFollower(grid, self.rules, self.params, self.replan_every)
+            if self.goal_xy is not None:
+                self.set_goal(*self.goal_xy)
+            return
+        follower = self.follower
+        follower.set_grid(grid)
+        if follower.state in MOVING and follower.needs_replan(grid):
+            self.get_logger().info('the new /map blocks the path: stopping to replan')
+            self.replan('blocked')
+        elif follower.state is State.TRAPPED:
+            self.get_logger().info('a new /map: trying again')
+            self.replan('map changed')
+
+    def on_odom(self, msg: Odometry) -> None:
+        p = msg.pose.pose
+        self.pose = (p.position.x, p.position.y, quaternion_to_yaw(p.orientation) or 0.0)
+
+    def on_goal_pose(self, msg: PoseStamped) -> None:
+        frame = self.follower.grid.frame_id if self.follower is not None else 'map'
+        if msg.header.frame_id not in ('', frame):
+            self.get_logger().warning(f'refusing a goal in frame {msg.header.frame_id!r}: goals are in {frame!r}')
+            return
+        x, y = msg.pose.position.x, msg.pose.position.y
+        if not (math.isfinite(x) and math.isfinite(y)):
+            self.get_logger().warning('refusing a goal that is not finite')
+            return
+        self.goal_xy = (x, y)
+        if self.follower is not None:
+            self.set_goal(x, y)
+
+    def set_goal(self, x: float, y: float) -> None:
+        grid = self.follower.grid
+        cell = grid.world_to_cell(x, y)
+        if cell is None:
+            self.get_logger().warning(f'refusing goal ({x:g}, {y:g}): outside the map')
+            return
+        self.follower.set_goal(cell)
+        self.get_logger().info(f'goal ({x:g}, {y:g}), cell {list(cell)}')
+        self.want_plan = 'goal'
+        self.in_flight = None             # an answer to an older goal is ignored
+
+    def replan(self, why: str) -> None:
+        self.follower.replanning()
+        self.want_plan = why
+        self.in_flight = None
+
+    # -- planning -----------------------------------------------------------------------
+    def request_plan(self, why: str, with_heading: bool = True) -> None:
+        grid = self.follower.grid
+        req = GetPlan.Request()
+        req.start.header.frame_id = req.goal.header.frame_id = grid.frame_id
+        x, y, yaw = self.pose
+        req.start.pose.position.x, req.start.pose.position.y = float(x), float(y)
+        if with_heading:
+            req.start.pose.orientation = yaw_to_quaternion(yaw)
+        else:
+            req.start.pose.orientation.w = 0.0           # all-zero: any first move
+        req.goal.pose.position.x, req.goal.pose.position.y = grid.cell_center(self.follower.goal)
+        req.goal.pose.orientation.w = 1.0
+        future = self.plan_client.call_async(req)
+        self.in_flight = (future, time.monotonic(), with_heading, why)
+        future.add_done_callback(lambda f, ticket=self.in_flight: self.on_plan(ticket))
+
+    def on_plan(self, ticket) -> None:
+        if ticket is not self.in_flight:          # superseded (a new goal or a new block)
+            return
+        future, _, with_heading, why = ticket
+        self.in_flight = None
+        response = future.result()
+        points = [(p.pose.position.x, p.pose.position.y) for p in response.plan.poses] if response else []
+        self.handle_plan(points, with_heading, why)
+
+    def handle_plan(self, points, with_heading: bool, why: str) -> None:
+        follower = self.follower
+        if not points and with_heading and self.spin_fallback and why != 'periodic':
+            self.get_logger().info('no path within the heading limit: planning with a turn on the spot')
+            self.request_plan(why, with_heading=False)
+            return
+        if why == 'periodic':
+            if follower.accept(points):
+                self.get_logger().info(f'replanned every {self.replan_every} cells: a shorter path of '
+                                       f'{len(points) - 1} moves')
+            return
+        if not points:
+            follower.no_path()
+            self.get_logger().warning('no path to the goal: TRAPPED until the map changes')
+            return
+        follower.set_path(points)
+        self.get_logger().info(f'following a path of {len(points) - 1} moves ({why})')
+
+    def check_plan_timeout(self) -> None:
+        future, sent, with_heading, why = self.in_flight
+        if time.monotonic() - sent > self.plan_timeout:
+            self.plan_client.remove_pending_request(future)
+            self.in_flight = None
+            self.get_logger().warning(f'no answer from /plan within {self.plan_timeout:g} s')
+            self.handle_plan([], False, why)
+
+    # -- control ------------------------------------------------------------------------
+    def on_control(self) -> None:
+        follower = self.follower
+        with publishing_guard(self):
+            if follower is None or self.pose is None:
+                return
+            if self.in_flight is not None:
+                self.check_plan_timeout()
+            if self.want_plan and self.in_flight is None and self.plan_client.service_is_ready():
+                why, self.want_plan = self.want_plan, None
+                self.request_plan(why)
+            cmd = follower.update(self.pose)
+            if follower.state in MOVING:
+                if follower.off_route():
+                    self.get_logger().info(f'off route in cell {list(follower.robot_cell())}: replanning')
+                    self.replan('off route')
+                    cmd = follower.update(self.pose)
+                elif follower.replan_due() and self.in_flight is None and not self.want_plan:
+                    follower.cells_since_plan = 0
+                    self.request_plan('periodic')
+            self.publish_cmd(cmd.forward, cmd.turn)
+            self.publish_state(follower.state)
+
+    def publish_cmd(self, forward: float, turn: float) -> None:
+        msg = Twist()
+        msg.linear.x, msg.angular.z = float(forward), float(turn)
+        self.cmd_pub.publish(msg)
+
+    def publish_state(self, state: State) -> None:
+        if state is self.published_state:
+            return
+        if state is State.REACHED:
+            self.get_logger().info('goal reached')
+        self.published_state = state
+        self.state_pub.publish(String(data=state.value))
+
+    def stop(self) -> None:
+        """Publish a zero /cmd_vel (the gait stops crawling)."""
+        for _ in range(3):
+            self.publish_cmd(0.0, 0.0)
+
+
+def _stopping_node() -> Steering:
+    """Build the node and make SIGINT/SIGTERM publish a zero /cmd_vel before the node shuts down.
+
+    rclpy's own handler shuts the context down first, after which nothing can be
+    published; this one stops the robot while it still can, then ends the spin.
+    """
+    node = Steering()
+
+    def on_signal(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        try:
+            node.stop()
+        except Exception:        # the context may be going already: nothing left to stop
+            pass
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    return node
+
+
+def main(args=None):
+    run_node(_stopping_node, args, 'steering')
+
+
+if __name__ == '__main__':
+    main()

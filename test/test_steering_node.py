@@ -1,0 +1,125 @@
+"""steering closes the loop over DDS: grid_publisher, aco_planner, simulator, cpg_gait and steering as processes.
+
+The board is config/boards/corner4x3.txt (1 m cells: the crawling iCub is 0.92 m long
+and 0.57 m wide, so 0.5 m cells would put its hands in the next cell's walls): S at
+(0, 1), G at (2, 2), the obstacle at (1, 2) forces one 90 degree turn in the middle
+row. The simulator runs in lockstep as fast as it can, starting on S.
+"""
+import math
+import os
+import time
+
+import pytest
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from std_msgs.msg import String, UInt32
+
+from aco_crawl.orchestrate import Session
+from aco_crawl.planning.grid import load_map
+from aco_crawl.paths import board_path
+from aco_crawl.topics import CLICKED_POINT, COLLISION_COUNT, ODOM, STEERING_STATE
+
+pytestmark = pytest.mark.timeout(120)
+BOARD = 'corner4x3'
+GRID = load_map(board_path(BOARD))
+GOAL = GRID.cell_center(GRID.goal)
+#: Wall seconds a run may take from the simulator's start to REACHED (about 40 simulated s at 4x).
+REACH_TIMEOUT = 45.0
+
+
+class Stack:
+    """The five nodes on the corner board, the client watching steering_state, /odom and /collision_count."""
+
+    def __init__(self, session: Session):
+        self.session = session
+        client = session.client
+        self.states = []
+        self.odom = []
+        client.subscribe(String, STEERING_STATE, callback=lambda m: self.states.append((m.data, self.sim_t())))
+        client.subscribe(Odometry, ODOM, callback=self.odom.append)
+        self.collisions = client.subscribe(UInt32, COLLISION_COUNT)
+        self.clicks = client.publisher(PointStamped, CLICKED_POINT)
+        session.add_node('grid_publisher', {'map': BOARD})
+        session.add_node('aco_planner', {'seed': 1})
+        session.add_node('steering', {'goal_x': GOAL[0], 'goal_y': GOAL[1], 'use_sim_time': True})
+        session.add_node('cpg_gait', {})
+        session.add_node('simulator', {'lockstep': True, 'real_time_factor': 0.0, 'lockstep_timeout': 0.0,
+                                       'default_board': BOARD, 'wait_for_subscribers': 3,
+                                       'diagnostics_period': 0.0})
+        for name in ('grid_publisher', 'aco_planner', 'steering', 'cpg_gait', 'simulator'):
+            session.start_node(name)
+        self.wall0 = time.monotonic()
+
+    def sim_t(self) -> float:
+        if not self.odom:
+            return 0.0
+        stamp = self.odom[-1].header.stamp
+        return stamp.sec + stamp.nanosec * 1e-9
+
+    def names(self):
+        return [state for state, _ in self.states]
+
+    def wait_for_state(self, state: str, timeout: float, after: int = 0) -> bool:
+        session = self.session
+        return session.client.spin_until(lambda: state in self.names()[after:] or session.nodes.dead(), timeout) \
+            and not session.nodes.dead()
+
+    def click(self, xy) -> None:
+        msg = PointStamped()
+        msg.header.frame_id = 'map'
+        msg.point.x, msg.point.y = xy
+        assert self.session.client.wait_for_subscribers(self.clicks, 10.0)
+        self.clicks.publish(msg)
+
+    def trunk(self):
+        p = self.odom[-1].pose.pose.position
+        return p.x, p.y
+
+    def collision_count(self) -> int:
+        self.session.client.spin_until(lambda: self.collisions, 5.0)
+        return self.collisions[-1].data if self.collisions else -1
+
+    def logs(self) -> str:
+        return '\n'.join(f'--- {n}: ' + node.log_text()[-1500:] for n, node in self.session.nodes.nodes.items())
+
+
+@pytest.fixture
+def stack(tmp_path):
+    with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
+        yield Stack(session)
+        codes = session.nodes.stop()
+    assert all(code == 0 for code in codes.values()), codes
+
+
+def test_the_icub_crawls_the_planned_path_to_the_goal_cell_without_a_collision(stack):
+    assert stack.wait_for_state('FOLLOWING', 40.0), stack.logs()
+    assert stack.wait_for_state('REACHED', REACH_TIMEOUT), (stack.names(), stack.logs())
+    reached_at = dict(stack.states)['REACHED']
+    print(f'REACHED at {reached_at:.1f} simulated s, {time.monotonic() - stack.wall0:.1f} wall s; '
+          f'states {stack.names()}')
+    assert GRID.cell_at(*stack.trunk()) == GRID.goal
+    assert stack.collision_count() == 0, stack.session.nodes.nodes['simulator'].log_text()[-2000:]
+    assert 'TRAPPED' not in stack.names() and 'REPLANNING' not in stack.names()
+    assert 'TURNING' in stack.names()                     # the 90 degree corner is turned on the spot
+
+
+def test_a_goal_blocked_on_the_way_stops_the_robot_trapped_and_freeing_it_replans_to_the_goal(stack):
+    assert stack.wait_for_state('FOLLOWING', 40.0), stack.logs()
+    stack.session.client.spin_until(lambda: stack.sim_t() > 3.0, 20.0)
+    stack.click(GOAL)                                     # G becomes an obstacle: the path is blocked
+    mark = len(stack.states)
+    assert stack.wait_for_state('REPLANNING', 15.0, mark), (stack.names(), stack.logs())
+    assert stack.wait_for_state('TRAPPED', 20.0, mark), (stack.names(), stack.logs())
+    # Trapped is stopped: the trunk stays put over 3 simulated s (the crawl dies out first).
+    stack.session.client.spin_until(lambda: False, 2.0)
+    x0, y0, t0 = *stack.trunk(), stack.sim_t()
+    stack.session.client.spin_until(lambda: stack.sim_t() > t0 + 3.0, 20.0)
+    assert math.dist((x0, y0), stack.trunk()) < 0.05
+    mark = len(stack.states)
+    stack.click(GOAL)                                     # free again: the next /map retries
+    assert stack.wait_for_state('FOLLOWING', 20.0, mark), (stack.names(), stack.logs())
+    assert stack.wait_for_state('REACHED', REACH_TIMEOUT, mark), (stack.names(), stack.logs())
+    print(f'states {stack.names()}, REACHED at {stack.states[-1][1]:.1f} simulated s, '
+          f'{time.monotonic() - stack.wall0:.1f} wall s')
+    assert GRID.cell_at(*stack.trunk()) == GRID.goal
+    assert stack.collision_count() == 0
