@@ -3,7 +3,8 @@
 A scenario is a YAML file::
 
     # config/scenarios/board8_block.yaml
-    map: board8            # optional: the board it was written for (name or path)
+    map: board8            # optional: the board it was written for (name or path);
+                           #   a grid publisher refuses the scenario on another map
     events:
       - time: 4.0          # seconds after the grid publisher started (node clock,
         add: [[3, 4]]      #   simulated time under use_sim_time)
@@ -98,6 +99,18 @@ def parse_scenario(data, source: str = 'scenario') -> Scenario:
     events.sort(key=lambda e: e.time_s)
     name = data.get('map')
     return Scenario(tuple(events), None if name is None else str(name))
+
+
+def scenario_path(name: str) -> Path:
+    """Return a scenario file: a path, or a name in config/scenarios (``board8_block`` or ``board8_block.yaml``)."""
+    if Path(name).is_file():
+        return Path(name)
+    from aco_crawl.paths import config_dir
+    folder = config_dir() / 'scenarios'
+    for candidate in (folder / name, folder / f'{name}.yaml'):
+        if candidate.is_file():
+            return candidate
+    return Path(name)
 
 
 def load_scenario(path) -> Scenario:
