@@ -61,6 +61,7 @@ simulator:
     start_at_map_start: true
     default_board: board8           # config/boards/board8.txt until /map arrives; 'none' = empty floor
     lethal_threshold: 65
+    max_map_cells: 40000            # a larger /map is refused: 2000x2000 cells took minutes and GBs to build (issue 10)
     friction: 0.8                   # lateral friction; PyBullet's default 0.5 lets the hands slip (measured)
     load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (DESIGN.md, measured)
     load_spike_cap: 400.0           # N, raw contact force clipped before the filter (about 1.2x body weight)

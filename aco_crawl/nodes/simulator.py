@@ -3,10 +3,13 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
+from typing import Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -21,6 +24,27 @@ from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
                               ODOM, QOS, load_topic)
 
+#: Warnings about refused joint commands: the first of each kind, then one per this many.
+WARN_EVERY = 200
+
+
+def command_problem(names: Sequence[str], positions: Sequence[float]) -> Optional[tuple]:
+    """Return (kind, one-line reason) if a /joint_commands message cannot be applied, else None.
+
+    Kinds: 'length' (names and positions differ in number), 'unknown' (joint names
+    the iCub does not have, named in the reason), 'nonfinite' (a NaN or infinite
+    position: never integrated).
+    """
+    if len(positions) != len(names):
+        return 'length', f'{len(names)} names but {len(positions)} positions'
+    unknown = sorted(set(names) - set(icub.JOINTS))
+    if unknown:
+        return 'unknown', f'unknown joint names {", ".join(map(repr, unknown))}'
+    bad = [name for name, q in zip(names, positions) if not math.isfinite(q)]
+    if bad:
+        return 'nonfinite', f'non-finite positions for {", ".join(bad[:3])}{" ..." if len(bad) > 3 else ""}'
+    return None
+
 
 class Simulator(Node):
     """The PyBullet world of the crawling iCub behind ROS topics.
@@ -34,6 +58,12 @@ class Simulator(Node):
     DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has
     fallen or joint targets were clipped). ``rough_floor_m`` > 0 replaces the
     ground plane with a heightfield of random bumps (``floor_seed``).
+
+    Refused with one line, the node staying up: joint commands with unknown names
+    or non-finite positions (never integrated; a warning on the first, then one per
+    WARN_EVERY of each kind) and a /map of more than ``max_map_cells`` cells. At start
+    (exit 2): a ``record_gif`` whose folder does not exist. The pacing timer runs
+    on steady time, so ``use_sim_time:=true`` works: the node publishes /clock itself.
     """
 
     def __init__(self):
@@ -61,8 +91,14 @@ class Simulator(Node):
                        "('none' = an empty floor)", read_only=True)
         self.lethal = d('lethal_threshold', LETHAL_THRESHOLD, 'OccupancyGrid value from which a cell holds a box',
                         lo=1, hi=100)
-        self.gif_path = d('record_gif', '', 'write the run to this GIF when the node stops (\'\' = no)',
-                          read_only=True)
+        self.gif_path = d('record_gif', '', 'write the run to this GIF when the node stops (\'\' = no; its '
+                          'folder must exist)', read_only=True)
+        if self.gif_path and not os.access(Path(self.gif_path).resolve().parent, os.W_OK):
+            raise ConfigError(f'record_gif: folder {str(Path(self.gif_path).resolve().parent)!r} does not exist '
+                              'or is not writable')
+        self.max_map_cells = d('max_map_cells', 40000, 'largest /map (width x height cells) the world is built '
+                               'for; a larger one is refused (building takes minutes and gigabytes)', lo=1,
+                               hi=10**8)
         self.gif_fps = d('record_fps', 8.0, 'frames per simulated second in the GIF', lo=0.5, hi=30.0,
                          read_only=True)
         self.gif_size = (d('record_width', 320, 'GIF width (px)', lo=64, hi=1920, read_only=True),
@@ -126,7 +162,10 @@ class Simulator(Node):
             period = 0.02 if self.lockstep else 0.0005
         else:
             period = min(0.01, self.steps_per_state * self.time_step / self.rtf / 2)
-        self.create_timer(period, self.tick)
+        # The pacer runs on wall (steady) time: this node makes the simulated time, so a timer on the
+        # node's clock under use_sim_time would wait for a /clock that only it publishes.
+        self.create_timer(period, self.tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        self._refused = {}
         self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg) on {self.floor}, '
                                f'step {self.time_step:.5f} s, '
                                f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}, ground truth '
@@ -157,6 +196,11 @@ class Simulator(Node):
     # ----------------------------------------------------------- callbacks
     def on_map(self, msg: OccupancyGrid) -> None:
         from aco_crawl.planning.grid import MapError
+        cells = msg.info.width * msg.info.height
+        if cells > self.max_map_cells:
+            self.get_logger().error(f'ignoring /map: {msg.info.width}x{msg.info.height} = {cells} cells, more '
+                                    f'than max_map_cells {self.max_map_cells}')
+            return
         try:
             grid = msg_to_grid(msg, lethal_threshold=self.lethal)
         except MapError as error:
@@ -167,8 +211,12 @@ class Simulator(Node):
                                f'{len(self.world.boxes)} boxes')
 
     def on_command(self, msg: JointState) -> None:
-        if len(msg.position) != len(msg.name):
-            self.get_logger().warning('ignoring a joint command whose name and position differ in length')
+        problem = command_problem(msg.name, msg.position)
+        if problem is not None:
+            kind, reason = problem
+            count = self._refused[kind] = self._refused.get(kind, 0) + 1
+            if count % WARN_EVERY == 1:
+                self.get_logger().warning(f'ignoring a joint command: {reason} ({count} such so far)')
             return
         try:
             self.world.set_targets(msg.position, msg.name)
@@ -270,7 +318,7 @@ class Simulator(Node):
 
 
 def main(args=None) -> None:
-    run_node(Simulator, args)
+    run_node(Simulator, args, 'simulator')
 
 
 if __name__ == '__main__':
