@@ -78,6 +78,7 @@ simulator:
 # --- cpg_gait -------------------------------------------------------------
 cpg_gait:
   ros__parameters:
+    cmd_vel_timeout: 1.0            # s of the node clock: no /cmd_vel for this long stops the gait (ROS controllers: 0.5; CrawlRun re-sends every 0.5 wall s); 0 = never
     sync_inputs: true               # exact-time sync of /joint_states with /odom and /load/* (DDS orders no topics)
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
     arm_amplitude: 0.15             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, README "The crawl")

@@ -16,6 +16,9 @@ from aco_crawl.nodes.conversions import quaternion_to_yaw, stamp_seconds
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, load_topic
 
+#: Default cmd_vel_timeout (s). ROS velocity controllers use 0.5 s; 1.0 s is twice the 0.5 wall-s period at
+#: which orchestrate.CrawlRun re-publishes its constant /cmd_vel (the gait runs on wall time there).
+CMD_VEL_TIMEOUT = 1.0
 #: Fields of /cpg_state, per cell (LA, RA, LL, RL): a Float64MultiArray [cell][field].
 STATE_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
 
@@ -26,7 +29,9 @@ class CpgGait(Node):
     Every parameter is read at start-up except ``gait``, the manager layer's
     switch (thesis §3.1): ``ros2 param set /cpg_gait gait walk`` changes the
     network's couplings while it crawls (an unknown gait is refused with the
-    reason).
+    reason). No motion before the first /cmd_vel (the CPG starts with a zero
+    command); ``cmd_vel_timeout`` seconds after the newest /cmd_vel the gait stops
+    (also when its publisher went away), and the next /cmd_vel starts it again.
     """
 
     def __init__(self):
@@ -40,16 +45,24 @@ class CpgGait(Node):
             raise ConfigError(f'gait must be one of {", ".join(GAITS)}, not {params.gait!r}')
         feedback = LoadFeedback(**declare_fields(self, LoadFeedback))
         turning = TurningSchema(**declare_fields(self, TurningSchema))
+        self.cmd_vel_timeout = declare(self, 'cmd_vel_timeout', CMD_VEL_TIMEOUT, 'stop the gait when no /cmd_vel '
+                                       'came for this many seconds of the node clock (simulated under '
+                                       'use_sim_time), as ROS velocity controllers do; 0 = never', lo=0.0, hi=3600.0)
         self.sync_inputs = declare(self, 'sync_inputs', True, 'step on a /joint_states only together with '
                                    'the /odom and /load/* of the same stamp (exact-time sync: deterministic '
                                    'lockstep runs)')
         self.gait = CrawlGait(params, feedback, turning)
+        # No motion before the first /cmd_vel: CrawlGait starts its oscillators with m = -0.01, too weak
+        # to stop them against the couplings (they crept at ~0.045 m/s); a zero command is the Hopf stop.
+        self.gait.set_command(0.0, 0.0)
         self.loads = {name: 0.0 for name in icub.LIMB_LOAD}
         self.heading = None
         # stamp (sec, nanosec) of the newest message of each input; a state waits for all of them
         self.stamps = {name: None for name in ('odom', *icub.LIMB_LOAD)}
         self.pending = None               # a /joint_states waiting for its /odom and /load/*
         self.last_time = None
+        self.last_cmd_vel = None          # node-clock time of the newest /cmd_vel; None: none yet (no motion)
+        self.timed_out = False
         self.pub_cmd = self.create_publisher(JointState, JOINT_COMMANDS, QOS[JOINT_COMMANDS])
         self.pub_state = self.create_publisher(Float64MultiArray, CPG_STATE, QOS[CPG_STATE])
         self.create_subscription(Twist, CMD_VEL, self.on_cmd_vel, QOS[CMD_VEL])
@@ -87,7 +100,22 @@ class CpgGait(Node):
         if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):
             self.get_logger().warning('ignoring a /cmd_vel that is not finite')
             return
+        self.last_cmd_vel = self.get_clock().now()
+        if self.timed_out:
+            self.timed_out = False
+            self.get_logger().info('/cmd_vel again: the gait resumes')
         self.gait.set_command(msg.linear.x, msg.angular.z)
+
+    def check_cmd_vel_timeout(self) -> None:
+        """Stop the gait (a zero command: the Hopf stop) when the newest /cmd_vel is older than the timeout."""
+        if self.timed_out or self.last_cmd_vel is None or self.cmd_vel_timeout <= 0.0:
+            return
+        age = (self.get_clock().now() - self.last_cmd_vel).nanoseconds * 1e-9
+        if age > self.cmd_vel_timeout:
+            self.timed_out = True
+            self.gait.set_command(0.0, 0.0)
+            self.get_logger().warning(f'no /cmd_vel for {age:.2f} s (cmd_vel_timeout {self.cmd_vel_timeout:g} s): '
+                                      'the gait stops')
 
     def on_odom(self, msg: Odometry) -> None:
         self.heading = quaternion_to_yaw(msg.pose.pose.orientation)
@@ -115,6 +143,7 @@ class CpgGait(Node):
 
     def step(self, msg: JointState) -> None:
         """One control step per simulator state: advance the CPG by the simulated time since the last."""
+        self.check_cmd_vel_timeout()
         if self.heading is not None:
             self.gait.set_heading(self.heading)
         now = stamp_seconds(msg.header.stamp)
