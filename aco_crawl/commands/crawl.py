@@ -17,9 +17,15 @@ cap and that share), clipped_share (joint targets clipped to the limits),
 stride_hz, duty_factor, power_w, cost_of_transport, feet_down_share and
 ground_truth_s (the simulated seconds it covers). Exit status 0 unless the
 run failed or the robot fell.
+
+The nodes run on a private ROS domain (30..89 from the process id, discovery
+on loopback) unless ``--domain N`` says which: a simulator already running on
+the shell's ROS_DOMAIN_ID is never driven by mistake. The domain is said on
+stderr. ``--gui`` without a display is bad input (exit 2).
 """
 import json
 import math
+import os
 import sys
 
 from aco_crawl.locomotion.cpg import GAITS
@@ -34,6 +40,8 @@ def add_arguments(parser) -> None:
     parser.add_argument('--gait', choices=tuple(GAITS), default=None,
                         help='coupling of the CPG network (default: the cpg_gait parameter, trot)')
     parser.add_argument('--gui', action='store_true', help="open PyBullet's viewer and run in real time")
+    parser.add_argument('--domain', type=int, default=None, metavar='N',
+                        help='ROS domain of the nodes (default: a private one, 30..89 from the process id)')
     parser.add_argument('--json', action='store_true', help='print one JSON object only')
 
 
@@ -46,14 +54,22 @@ def _check(args) -> None:
         raise InputError('--seconds must be between 0.5 and 3600')
     if abs(args.forward) > 5.0 or abs(args.turn) > 10.0:
         raise InputError('--forward must be within ±5 m/s and --turn within ±10 rad/s')
+    if args.domain is not None and not 0 <= args.domain <= 232:
+        raise InputError('--domain must be a ROS domain id between 0 and 232')
+    if args.gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+        raise InputError('--gui needs a display (DISPLAY is not set); run without --gui')
 
 
 def run(args) -> int:
     from aco_crawl.orchestrate import CrawlRun, RunFailed
+    from aco_crawl.process import default_domain_id
     _check(args)
     extra = {'gait': args.gait} if args.gait else {}
+    domain = args.domain if args.domain is not None else default_domain_id()
+    print(f'aco-crawl crawl: ROS domain {domain} '
+          f'({"--domain" if args.domain is not None else "private; --domain N to choose"})', file=sys.stderr)
     try:
-        with CrawlRun(gui=args.gui, gait_params=extra) as crawl:
+        with CrawlRun(gui=args.gui, gait_params=extra, domain_id=domain) as crawl:
             result = crawl.run(args.seconds, args.forward, args.turn)
     except RunFailed as error:
         print(f'aco-crawl crawl: error: {error}', file=sys.stderr)
