@@ -249,3 +249,13 @@ def test_every_command_stays_inside_the_joint_limits_with_the_margin(gait_name):
             q = gait.step(0.025, rng.choice([0.0, 60.0, 200.0], size=4))
             bad = (q < lo) | (q > hi)
             assert not bad.any(), (gait_name, forward, turn, [icub.JOINTS[i] for i in np.flatnonzero(bad)])
+
+
+def test_gait_holds_still_before_the_first_command():
+    gait = CrawlGait(GaitParams())
+    assert np.all(gait.network.m < 0)
+    for _ in range(80):                                # 2 s: the oscillators' small start dies out
+        settled = gait.step(0.025)
+    for _ in range(120):                               # 3 s more with no command
+        q = gait.step(0.025)
+    assert np.abs(q - settled).max() < 0.002

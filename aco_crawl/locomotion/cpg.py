@@ -371,6 +371,7 @@ class CrawlGait:
         self.heading_correction = 0.0
         self.targets = self.discrete.y.copy()
         self._goals = self.discrete.g.copy()
+        self._update_goals()            # no command yet: the rhythmic units stopped (m < 0), no creep
 
     @property
     def drive(self) -> float:
