@@ -5,7 +5,10 @@ through cell centres, and publishes it on /planned_path (latched). Every ACO
 setting is a parameter (``ros2 param set`` works while the node runs). On
 failure the answer is an empty path and the reason is logged in Nav2's planner
 vocabulary: START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED, GOAL_OCCUPIED,
-NO_VALID_PATH, TIMEOUT (and NO_MAP before the first /map).
+NO_VALID_PATH, TIMEOUT (and NO_MAP before the first /map). Every request that
+reaches the colony also publishes its convergence on /planner_convergence
+(latched std_msgs/Float64MultiArray: the generation-best objective per
+generation, NaN where no ant arrived), found or not.
 """
 import math
 from dataclasses import fields, replace
@@ -16,13 +19,14 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from aco_crawl.nodes.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
 from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan, warm_up
 from aco_crawl.planning.endpoints import check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
-from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, QOS
+from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
@@ -52,6 +56,8 @@ class AcoPlanner(Node):
 
         self.grid: Optional[Grid] = None
         self.path_pub = self.create_publisher(Path, PLANNED_PATH, QOS[PLANNED_PATH])
+        self.convergence_pub = self.create_publisher(Float64MultiArray, PLANNER_CONVERGENCE,
+                                                     QOS[PLANNER_CONVERGENCE])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
         self.create_service(GetPlan, PLAN, self.on_plan)
@@ -159,6 +165,7 @@ class AcoPlanner(Node):
         yaw = quaternion_to_yaw(start.pose.orientation) if self.use_start_heading else None
         heading = None if yaw is None else math.degrees(yaw - grid.origin[2])
         result = plan(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed)
+        self.publish_convergence(result.history_best)
         if not result.found:
             self.get_logger().error(f'planning failed: {result.reason.upper()}: {result.message}')
             return response
@@ -167,6 +174,13 @@ class AcoPlanner(Node):
         self.get_logger().info(f'{list(ends.start)} -> {list(ends.goal)}: {result.message}, '
                                f'{result.elapsed_s * 1e3:.1f} ms')
         return response
+
+    def publish_convergence(self, history_best) -> None:
+        """Publish the colony's generation-best objective per generation of one request (NaN: no ant arrived)."""
+        msg = Float64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label='generation', size=len(history_best), stride=len(history_best))]
+        msg.data = [float(value) for value in history_best]
+        self.convergence_pub.publish(msg)
 
 
 def main(args=None):
