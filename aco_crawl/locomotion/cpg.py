@@ -41,7 +41,7 @@ No ROS and no PyBullet here.
 """
 import math
 from dataclasses import dataclass, field
-from typing import Dict, Optional, Sequence
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -63,6 +63,17 @@ GAIT_PHASES: Dict[str, Sequence[float]] = {
     'pace': (0.0, 0.5, 0.0, 0.5),
     'bound': (0.0, 0.0, 0.5, 0.5),
     'walk': (0.0, 0.5, 0.75, 0.25),
+}
+
+#: Per-gait timing, the manager layer's lever (thesis §3.1): multipliers of the tuned (trot)
+#: ω_stance and ω_swing, and of both amplitudes. A pace stands on one lateral pair at a time,
+#: a support line beside the trunk: it keeps two limbs down only with a long stance and a
+#: quick, short swing (duty factor 0.83 instead of 0.61; bench_crawl: 2+ down 81 % -> 94 %).
+GAIT_TIMING: Dict[str, Tuple[float, float, float]] = {
+    'trot': (1.0, 1.0, 1.0),
+    'walk': (1.0, 1.0, 1.0),
+    'bound': (1.0, 1.0, 1.0),
+    'pace': (1.5 / 3.1, 7.5 / 4.9, 0.78),
 }
 
 
@@ -345,6 +356,7 @@ class CrawlGait:
         self.network = RhythmicNetwork(prm.gait, alpha=prm.alpha, omega_stance=prm.omega_stance,
                                        omega_swing=prm.omega_swing, f=prm.f, coupling=prm.coupling,
                                        feedback=feedback)
+        self._apply_timing()
         idx = {name: k for k, name in enumerate(icub.JOINTS)}
         self._rhythmic = np.array([idx[icub.RHYTHMIC_JOINT[limb]] for limb in icub.LIMBS])
         self._sign = np.array([icub.STANCE_SIGN[limb] for limb in icub.LIMBS], float)
@@ -394,9 +406,17 @@ class CrawlGait:
         return 0.0 if abs(d) < 0.05 else d
 
     def set_gait(self, gait: str) -> None:
-        """Switch gait, the manager layer's job (thesis §3.1): new couplings, same oscillator state."""
+        """Switch gait, the manager layer's job (thesis §3.1): new couplings and timing, same oscillators."""
         self.network.set_gait(gait, self.params.coupling)
         self.params.gait = gait
+        self._apply_timing()
+        self._update_goals()
+
+    def _apply_timing(self) -> None:
+        """Set the network's stance and swing frequencies for the gait (:data:`GAIT_TIMING`)."""
+        stance, swing, _ = GAIT_TIMING[self.params.gait]
+        self.network.omega_stance = self.params.omega_stance * stance
+        self.network.omega_swing = self.params.omega_swing * swing
 
     def set_command(self, forward: float, turn: float) -> None:
         self.forward, self.turn = float(forward), float(turn)
@@ -434,7 +454,8 @@ class CrawlGait:
         self.discrete.set_goals(goals)
         self._goals = goals
         drive = self.drive
-        base = np.array([prm.arm_amplitude, prm.arm_amplitude, prm.leg_amplitude, prm.leg_amplitude])
+        base = GAIT_TIMING[prm.gait][2] * np.array([prm.arm_amplitude, prm.arm_amplitude,
+                                                    prm.leg_amplitude, prm.leg_amplitude])
         # Holding the heading steers like a turn, with the amplitude factors: > 0 turns left.
         hold = self.heading_correction
         factor = np.array([tr.left_factor - hold, tr.right_factor + hold,
