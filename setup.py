@@ -36,6 +36,8 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [f'{name} = {target}' for name, target in NODES.items()]
-        + ['aco-crawl = aco_crawl.cli:main'],
+        + ['aco-crawl = aco_crawl.cli:main',
+           # `ros2 run aco_crawl orchestrate ...`: the same as `aco-crawl demo ...`
+           'orchestrate = aco_crawl.commands.demo:main'],
     },
 )

@@ -23,11 +23,25 @@ the experiment it runs::
 - ``CrawlRun``: a ``Session`` that crawls the iCub under a constant /cmd_vel
   and summarises the odometry and the simulator's ground truth from
   /diagnostics (``analysis.crawl_metrics``).
+- ``CrossingRun``: a ``Session`` that makes the iCub cross a board (thesis ch. 4):
+  grid_publisher, aco_planner, simulator, cpg_gait, steering and the recorder,
+  ``wait_for_outcome`` (an ``Outcome``: reached, trapped, collided, timed out,
+  node died) with progress callbacks, ``shutdown`` (the recorder last) and
+  ``summary`` (what ``aco-crawl demo`` writes to summary.json)::
+
+    with CrossingRun(run_dir='out/board8') as run:
+        run.start('board8')                      # S to G of the board, 1 m cells
+        outcome = run.wait_for_outcome(300.0, on_progress=print)
+        run.shutdown()
+        summary = run.summary()
 """
+import math
 import os
 import time
+from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple, Union
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -324,3 +338,358 @@ class CrawlRun(Session):
         """Whether the simulator was started to publish its ground truth on /diagnostics."""
         params = self.sim_params
         return bool(params.get('ground_truth', True)) and float(params.get('diagnostics_period', 1.0)) > 0.0
+
+
+# --- the crossing of thesis ch. 4 ------------------------------------------------------
+#: The trunk's way is summed over displacements of at least this (m): the sway of a crawl step is not way.
+TRAJECTORY_STEP_M = 0.05
+
+
+class Outcome(str, Enum):
+    """How a crossing ended (:meth:`CrossingRun.wait_for_outcome`)."""
+
+    REACHED = 'REACHED'          # steering reached the goal cell, no collision
+    TRAPPED = 'TRAPPED'          # steering found no path and stayed TRAPPED for ``trapped_s`` simulated s
+    COLLIDED = 'COLLIDED'        # the goal reached after a collision (or any collision with stop_on_collision)
+    TIMED_OUT = 'TIMED_OUT'      # none of these within the wall-clock timeout
+    NODE_DIED = 'NODE_DIED'      # a node process ended (CrossingRun.dead_node names it)
+
+
+@dataclass(frozen=True)
+class Progress:
+    """What a crossing's progress callback gets: once per ``progress_period_s`` and on every state change."""
+
+    sim_s: float                 # simulated s of the newest /odom
+    cell: Optional[Tuple[int, int]]   # the trunk's cell (None before the first /odom)
+    state: str                   # the steering state ('' before the first)
+    replans: int                 # stops to replan so far (REPLANNING entries)
+    collisions: int              # the simulator's /collision_count
+    wall_s: float                # wall s since start()
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """A board and its resolved endpoints: start and goal in metres (map frame) at cell centres."""
+
+    path: Path
+    grid: Any                    # planning.grid.Grid at the run's cell size
+    start_xy: Tuple[float, float]
+    goal_xy: Tuple[float, float]
+    scenario: str = ''
+
+    @property
+    def start_cell(self) -> Tuple[int, int]:
+        return self.grid.cell_at(*self.start_xy)
+
+    @property
+    def goal_cell(self) -> Tuple[int, int]:
+        return self.grid.cell_at(*self.goal_xy)
+
+
+class BoardError(ValueError):
+    """A board, endpoint or scenario that cannot make a crossing; the message is one line."""
+
+
+def resolve_crossing(board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
+                     goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None,
+                     cell: float = 1.0) -> Crossing:
+    """Load ``board`` as grid_publisher will (a path or a name in config/boards) and check the endpoints.
+
+    S and G of a text board are the default start and goal; ``cell`` is the cell size
+    (m) of a text board (a map_server YAML brings its own). Endpoints in metres, map
+    frame; each must lie on a free cell and they must differ. BoardError otherwise.
+    """
+    from dataclasses import replace as replace_fields
+
+    from aco_crawl.nodes.grid_publisher import load_board
+    from aco_crawl.ros_common import ConfigError
+    if not (isinstance(cell, (int, float)) and math.isfinite(cell) and 0.05 <= cell <= 100.0):
+        raise BoardError(f'the cell size must be a number between 0.05 and 100 m, not {cell!r}')
+    try:
+        path, grid, _ = load_board(str(board), float(cell), 'map', scenario or '')
+    except ConfigError as error:
+        raise BoardError(str(error)) from None
+    grid = replace_fields(grid, frame_id='map')
+    ends = {}
+    for name, xy, marker in (('start', start_xy, grid.start), ('goal', goal_xy, grid.goal)):
+        if xy is None:
+            if marker is None:
+                raise BoardError(f'{path.name} has no {"S" if name == "start" else "G"}: give a {name}')
+            xy = grid.cell_center(marker)
+        x, y = (float(v) for v in xy)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise BoardError(f'the {name} ({x:g}, {y:g}) is not finite')
+        at = grid.world_to_cell(x, y)
+        if at is None:
+            raise BoardError(f'the {name} ({x:g}, {y:g}) m is outside the {grid.width}x{grid.height} board '
+                             f'of {grid.resolution:g} m cells')
+        if not grid.is_free(at):
+            raise BoardError(f'the {name} cell {list(at)} is an obstacle')
+        ends[name] = grid.cell_center(at)
+    if grid.cell_at(*ends['start']) == grid.cell_at(*ends['goal']):
+        raise BoardError(f'start and goal are the same cell {list(grid.cell_at(*ends["start"]))}')
+    return Crossing(path, grid, ends['start'], ends['goal'], scenario or '')
+
+
+class CrossingRun(Session):
+    """The iCub crosses a board (thesis ch. 4): the six nodes, the outcome, a summary.
+
+    ::
+
+        with CrossingRun(run_dir='out/board8') as run:
+            run.start('board8', seed=0)                 # S to G; the bag in out/board8/bag
+            outcome = run.wait_for_outcome(300.0, on_progress=print)
+            run.shutdown()                              # the recorder last: the bag is complete
+            summary = run.summary()
+
+    ``start`` runs grid_publisher (the board, the scenario), aco_planner (the seed),
+    the simulator (lockstep, as fast as it can unless ``gui``, on the same board,
+    starting on the start cell), cpg_gait, steering (the goal) and the recorder
+    (``<run_dir>/bag``), each a process with config/params.yaml and a log
+    ``<run_dir>/<node>.log``, and waits until each one is up. The simulator holds
+    its first step until the gait, steering, the recorder and this client all
+    listen to /odom, so the bag has the whole crossing.
+    """
+
+    client_name = 'crossing_orchestrator'
+    #: Start order; shutdown goes the other way round, so the recorder stops last.
+    NODE_ORDER = ('recorder', 'grid_publisher', 'aco_planner', 'cpg_gait', 'steering', 'simulator')
+
+    def __init__(self, domain_id: Optional[int] = None, run_dir: Union[str, Path, None] = None,
+                 params_file: Optional[str] = 'default', trapped_s: float = 5.0, stop_on_collision: bool = False):
+        super().__init__(domain_id, run_dir, params_file)
+        #: Simulated s in TRAPPED (no new /map opening a path) before the run ends TRAPPED.
+        self.trapped_s = trapped_s
+        self.stop_on_collision = stop_on_collision
+        self.crossing: Optional[Crossing] = None
+        self.outcome: Optional[Outcome] = None
+        self.dead_node: Optional[str] = None
+        self.error: Optional[str] = None
+        self.exit_codes: Dict[str, Optional[int]] = {}
+        self.record = False
+        self._wall0 = self._wall_end = self._startup_s = None
+
+    @property
+    def bag_path(self) -> Path:
+        return self.run_dir / 'bag'
+
+    # -- start ----------------------------------------------------------------------------
+    def start(self, board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
+              goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None, seed: int = 0,
+              gui: bool = False, record: bool = True, cell: float = 1.0, start_heading: float = 0.0,
+              timeout_s: float = 90.0) -> Crossing:
+        """Start every node of the crossing and wait (``timeout_s`` wall s at most) until each is up.
+
+        BoardError for a board or endpoint that does not fit (nothing started);
+        RunFailed naming the node that died or did not come up in time.
+        """
+        crossing = resolve_crossing(board, start_xy, goal_xy, scenario, cell)
+        if record and self.bag_path.exists():
+            raise BoardError(f'{self.bag_path} exists already (a bag is never overwritten)')
+        self.crossing, self.record = crossing, record
+        self._wall0 = time.monotonic()
+        self._watch()
+        board_file = str(crossing.path)
+        text_board = crossing.path.suffix.lower() not in ('.yaml', '.yml')
+        subscribers = 3 + int(record)              # cpg_gait, steering, this client (+ the recorder)
+        params = {
+            'recorder': {'output': str(self.bag_path), 'use_sim_time': True},
+            # Under simulated time the scenario's event times count from the crossing's t = 0.
+            'grid_publisher': {'map': board_file, 'resolution': float(crossing.grid.resolution),
+                               'use_sim_time': True, **({'scenario': crossing.scenario} if crossing.scenario else {})},
+            'aco_planner': {'seed': int(seed)},
+            'cpg_gait': {},
+            'steering': {'goal_x': crossing.goal_xy[0], 'goal_y': crossing.goal_xy[1], 'use_sim_time': True},
+            # The simulator's default board is read at 1 m cells: another cell size waits for /map.
+            'simulator': {'lockstep': True, 'real_time_factor': 1.0 if gui else 0.0, 'lockstep_timeout': 0.0,
+                          'gui': bool(gui), 'wait_for_subscribers': subscribers,
+                          'default_board': board_file if text_board and crossing.grid.resolution == 1.0 else 'none',
+                          'start_at_map_start': False, 'start_x': crossing.start_xy[0],
+                          'start_y': crossing.start_xy[1], 'start_heading': float(start_heading)},
+        }
+        names = [name for name in self.NODE_ORDER if record or name != 'recorder']
+        for name in names:
+            self.add_node(name, params[name])
+        for name in names:
+            self.start_node(name)
+        self._wait_until_up(names, timeout_s)
+        self._startup_s = time.monotonic() - self._wall0
+        return crossing
+
+    def _watch(self) -> None:
+        """Subscribe the client to what decides and describes the outcome."""
+        from nav_msgs.msg import Odometry, Path as PathMsg
+        from nav_msgs.srv import GetPlan
+        from std_msgs.msg import String, UInt32
+
+        from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
+        client = self.client
+        self.states: List[Tuple[str, float]] = []       # (state, simulated s)
+        self.plans: List[int] = []                       # cells of every /planned_path
+        self.sim_s = 0.0
+        self.trunk: Optional[Tuple[float, float]] = None
+        self.trajectory_m = 0.0
+        self._counted: Optional[Tuple[float, float]] = None
+        self.collisions = 0
+
+        def on_odom(msg):
+            from aco_crawl.nodes.conversions import stamp_seconds
+            p = msg.pose.pose.position
+            self.trunk, self.sim_s = (p.x, p.y), stamp_seconds(msg.header.stamp)
+            # The trunk sways with every crawl step: count the way in steps of TRAJECTORY_STEP_M.
+            step = math.dist(self.trunk, self._counted) if self._counted is not None else math.inf
+            if self._counted is None or step >= TRAJECTORY_STEP_M:
+                self.trajectory_m += step if self._counted is not None else 0.0
+                self._counted = self.trunk
+
+        def on_state(msg):
+            self.states.append((msg.data, self.sim_s))
+
+        def on_path(msg):
+            self.plans.append(len(msg.poses))
+
+        def on_collisions(msg):
+            self.collisions = max(self.collisions, int(msg.data))
+        client.subscribe(Odometry, ODOM, callback=on_odom)
+        client.subscribe(String, STEERING_STATE, callback=on_state)
+        client.subscribe(PathMsg, PLANNED_PATH, callback=on_path)
+        client.subscribe(UInt32, COLLISION_COUNT, callback=on_collisions)
+        self._plan_client = client.node.create_client(GetPlan, 'plan')
+
+    def _node_is_up(self, name: str) -> bool:
+        """Whether node ``name`` offers what the crossing needs of it (seen in the ROS graph)."""
+        node = self.client.node
+
+        def publishes(topic):
+            return any(i.node_name == name for i in node.get_publishers_info_by_topic('/' + topic))
+
+        def subscribes(topic):
+            return any(i.node_name == name for i in node.get_subscriptions_info_by_topic('/' + topic))
+        if name == 'recorder':
+            return name in node.get_node_names() and self.bag_path.is_dir()
+        if name == 'grid_publisher':
+            return publishes('map')
+        if name == 'aco_planner':
+            return self._plan_client.service_is_ready()
+        if name == 'cpg_gait':
+            return subscribes('cmd_vel')
+        if name == 'steering':
+            return publishes('steering_state') and bool(self.states)
+        return publishes('odom')                          # the simulator: its world is built
+
+    def _wait_until_up(self, names: List[str], timeout_s: float) -> None:
+        waiting = list(names)
+        deadline = time.monotonic() + timeout_s
+        while waiting:
+            dead = [n for n in names if not self.nodes.nodes[n].alive]
+            if dead:
+                self._end(Outcome.NODE_DIED, dead[0])
+                raise RunFailed(f'{dead[0]} died while starting: {self.error}')
+            waiting = [n for n in waiting if not self._node_is_up(n)]
+            if waiting and time.monotonic() > deadline:
+                self._end(Outcome.TIMED_OUT)
+                raise RunFailed(f'not up within {timeout_s:g} s: {", ".join(waiting)}')
+            self.client.spin_once(0.05)
+
+    # -- the outcome ----------------------------------------------------------------------
+    @property
+    def state(self) -> str:
+        return self.states[-1][0] if self.states else ''
+
+    @property
+    def replans(self) -> int:
+        """Stops to replan (REPLANNING entries: a blocked path, off route)."""
+        return sum(1 for state, _ in self.states if state == 'REPLANNING')
+
+    def progress(self) -> Progress:
+        crossing = self.crossing
+        cell = crossing.grid.cell_at(*self.trunk) if self.trunk is not None and crossing else None
+        return Progress(self.sim_s, cell, self.state, self.replans, self.collisions,
+                        time.monotonic() - self._wall0 if self._wall0 is not None else 0.0)
+
+    def _end(self, outcome: Outcome, dead: Optional[str] = None) -> Outcome:
+        self.outcome, self._wall_end = outcome, time.monotonic()
+        if dead is not None:
+            node = self.nodes.nodes[dead]
+            line = node.error_line()
+            self.dead_node = dead
+            self.error = f'exited ({node.returncode})' + (f': {line}' if line else '')
+        return outcome
+
+    def _decide(self) -> Optional[Outcome]:
+        dead = self.nodes.dead()
+        if dead:
+            return self._end(Outcome.NODE_DIED, dead[0].name)
+        if self.collisions and self.stop_on_collision:
+            return self._end(Outcome.COLLIDED)
+        state = self.state
+        if state == 'REACHED':
+            return self._end(Outcome.COLLIDED if self.collisions else Outcome.REACHED)
+        if state == 'TRAPPED' and self.sim_s - self.states[-1][1] >= self.trapped_s:
+            return self._end(Outcome.TRAPPED)
+        return None
+
+    def wait_for_outcome(self, timeout_s: float, on_progress: Optional[Callable[[Progress], None]] = None,
+                         progress_period_s: float = 1.0) -> Outcome:
+        """Spin until the crossing ends (REACHED, TRAPPED, COLLIDED, NODE_DIED) or ``timeout_s`` wall s pass.
+
+        ``on_progress`` gets a :class:`Progress` every ``progress_period_s`` wall s and on
+        every steering state change, and once more at the end.
+        """
+        if self.outcome is not None:
+            return self.outcome
+        deadline = time.monotonic() + timeout_s
+        told, told_state = -math.inf, None
+        outcome = None
+        while outcome is None:
+            self.client.spin_once(0.05)
+            outcome = self._decide()
+            if outcome is None and time.monotonic() > deadline:
+                outcome = self._end(Outcome.TIMED_OUT)
+            if on_progress is not None and (outcome is not None or self.state != told_state
+                                            or time.monotonic() - told >= progress_period_s):
+                told, told_state = time.monotonic(), self.state
+                on_progress(self.progress())
+        return outcome
+
+    # -- the end --------------------------------------------------------------------------
+    def shutdown(self, timeout: float = 10.0) -> Dict[str, Optional[int]]:
+        """Stop every node (SIGINT, SIGKILL after ``timeout`` s), the recorder last; return the exit codes."""
+        if self._wall_end is None and self._wall0 is not None:
+            self._wall_end = time.monotonic()
+        codes = self.nodes.stop(timeout)
+        self.exit_codes.update({name: code for name, code in codes.items() if name not in self.exit_codes})
+        return codes
+
+    def __exit__(self, *exc) -> None:
+        self.shutdown()
+        super().__exit__(*exc)
+
+    def summary(self) -> Dict[str, Any]:
+        """Return what summary.json holds: outcome, collisions, replans, times, the path, the bag."""
+        crossing = self.crossing
+        end = self._wall_end if self._wall_end is not None else time.monotonic()
+        outcome = self.outcome.value if self.outcome is not None else None
+        result = {
+            'reached_goal': any(state == 'REACHED' for state, _ in self.states),
+            'outcome': outcome,
+            'collisions': self.collisions,
+            'replans': self.replans,
+            'sim_s': round(self.sim_s, 3),
+            'wall_s': round(end - self._wall0, 2) if self._wall0 is not None else 0.0,
+            'startup_s': round(self._startup_s, 2) if self._startup_s is not None else None,
+            'planned_cells': self.plans[0] if self.plans else 0,
+            'plans': len(self.plans),
+            'trajectory_length_m': round(self.trajectory_m, 3),
+            'bag': str(self.bag_path) if self.record else None,
+        }
+        if crossing is not None:
+            result.update(board=str(crossing.path), cell_m=crossing.grid.resolution,
+                          start_cell=list(crossing.start_cell), goal_cell=list(crossing.goal_cell),
+                          final_cell=list(crossing.grid.cell_at(*self.trunk)) if self.trunk else None,
+                          scenario=crossing.scenario or None)
+        result['states'] = [state for state, _ in self.states]
+        if self.dead_node is not None:
+            result.update(dead_node=self.dead_node, error=self.error)
+        result['exit_codes'] = dict(self.exit_codes)
+        return result

@@ -9,7 +9,7 @@ import pytest
 from aco_crawl.process import ros_env
 
 REPO = Path(__file__).resolve().parent.parent
-NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder')
+NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder', 'orchestrate')
 COLCON = Path(sys.executable).parent / 'colcon'
 
 

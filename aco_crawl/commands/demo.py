@@ -1,0 +1,188 @@
+"""The iCub crosses a board: plan with the ants, crawl the path, replan, record (thesis ch. 4).
+
+Starts grid_publisher, aco_planner, simulator (lockstep, as fast as it can;
+real time with --gui), cpg_gait, steering and the recorder as processes on a
+private ROS domain (aco_crawl.orchestrate.CrossingRun) and waits until the
+robot reaches the goal cell, is trapped, or time runs out. S and G of a text
+board are the default start and goal; cells are X,Y with X the column and Y
+the row from the bottom (as in aco-crawl plan). The cell size defaults to 1 m:
+the crawling iCub is 0.92 m long and 0.57 m wide, so in smaller cells its hands
+and knees would reach into the next cells' boxes.
+
+A progress line goes to stderr once per second and on every steering state
+change (simulated time, cell, state, replans, collisions). DIR (default a new
+folder under ./out/) gets the bag (DIR/bag, rosbag2 MCAP), summary.json and one
+log per node. --json prints summary.json as the last line of stdout.
+
+Exit status: 0 the goal reached without a collision; 2 bad input; 3 trapped
+(no path for 5 simulated s); 4 timed out (--timeout, or a node not up within
+90 s); 5 a node died (named on stderr); 6 collided (the goal reached after
+touching a box or the wall; a run that ends otherwise keeps its own status,
+and summary.json counts the collisions).
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+#: Exit statuses by outcome (orchestrate.Outcome's values); 2 is bad input (commands.BAD_INPUT).
+EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6}
+DEFAULT_BOARD = 'board8'
+DEFAULT_TIMEOUT_S = 300.0
+#: Wall seconds for every node to come up.
+STARTUP_TIMEOUT_S = 90.0
+
+
+def _cell(text: str):
+    parts = text.split(',')
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return int(parts[0]), int(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'expected X,Y with integer X and Y, not {text!r}') from None
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f'must be a positive finite number, not {text!r}')
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f'must be between 0 and 2^31 - 1, not {value}')
+    return value
+
+
+def add_arguments(parser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument('--board', default=DEFAULT_BOARD, metavar='FILE',
+                        help='text board or map_server YAML, or a name in config/boards (default board8)')
+    parser.add_argument('--start', type=_cell, metavar='X,Y', help='start cell (default: the board\'s S)')
+    parser.add_argument('--goal', type=_cell, metavar='X,Y', help='goal cell (default: the board\'s G)')
+    parser.add_argument('--scenario', metavar='FILE', default=None,
+                        help='scenario YAML with timed obstacle events (a path or a name in config/scenarios)')
+    parser.add_argument('--seed', type=_seed, default=0, metavar='N', help='the planner\'s random seed (default 0)')
+    parser.add_argument('--cell', type=_positive, default=1.0, metavar='M',
+                        help='cell size of a text board in m (default 1.0: the crawling iCub is 0.92 m long '
+                             'and 0.57 m wide)')
+    parser.add_argument('--gui', action='store_true', help="open PyBullet's viewer and run in real time")
+    parser.add_argument('--out', metavar='DIR', default=None,
+                        help='folder for the bag, summary.json and the node logs (default: a new one under ./out/)')
+    parser.add_argument('--json', action='store_true', help='print summary.json as the last line')
+    parser.add_argument('--timeout', type=_positive, default=DEFAULT_TIMEOUT_S, metavar='S',
+                        help=f'wall seconds for the crossing (default {DEFAULT_TIMEOUT_S:g})')
+
+
+def _out_dir(args) -> Path:
+    from aco_crawl.commands import InputError
+    if args.out is None:
+        stem = Path(args.board).stem or 'board'
+        base = Path('out') / f'demo_{stem}_{time.strftime("%Y%m%d-%H%M%S")}'
+        out, n = base, 1
+        while out.exists():
+            n += 1
+            out = base.with_name(f'{base.name}_{n}')
+        return out
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f'--out {args.out}: not a folder')
+    if (out / 'bag').exists() or (out / 'summary.json').exists():
+        raise InputError(f'--out {args.out} holds a run already (bag or summary.json): choose a new folder')
+    return out
+
+
+def _progress_line(p) -> str:
+    cell = f'[{p.cell[0]}, {p.cell[1]}]' if p.cell is not None else '-'
+    return (f't={p.sim_s:7.1f} s  cell {cell:8s}  {p.state or "-":10s}  replans {p.replans}  '
+            f'collisions {p.collisions}  ({p.wall_s:.0f} s wall)')
+
+
+def _crossing(args):
+    """Return the crossing the arguments describe (orchestrate.Crossing); InputError with one line if none."""
+    from aco_crawl.commands import InputError
+    from aco_crawl.nodes.grid_publisher import load_board
+    from aco_crawl.orchestrate import BoardError, resolve_crossing
+    from aco_crawl.ros_common import ConfigError
+    try:
+        grid = load_board(args.board, args.cell, 'map', args.scenario or '')[1]
+    except ConfigError as error:
+        raise InputError(str(error)) from None
+    ends = []
+    for name, cell in (('start', args.start), ('goal', args.goal)):
+        if cell is not None and not grid.in_bounds(cell):
+            raise InputError(f'--{name} {cell[0]},{cell[1]} is outside the {grid.width}x{grid.height} board')
+        ends.append(grid.cell_center(cell) if cell is not None else None)
+    try:
+        return resolve_crossing(args.board, ends[0], ends[1], args.scenario, args.cell)
+    except BoardError as error:
+        raise InputError(str(error)) from None
+
+
+def run(args) -> int:
+    from aco_crawl.commands import InputError
+    from aco_crawl.orchestrate import CrossingRun, Outcome, RunFailed
+    if args.gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+        raise InputError('--gui needs a display (DISPLAY is not set); run without --gui')
+    crossing = _crossing(args)                   # bad input is found before any node starts
+    out = _out_dir(args)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def tell(progress) -> None:
+        print(_progress_line(progress), file=sys.stderr, flush=True)
+
+    print(f'aco-crawl demo: {crossing.path.name}, {crossing.grid.width}x{crossing.grid.height} cells of '
+          f'{crossing.grid.resolution:g} m, start {list(crossing.start_cell)}, goal {list(crossing.goal_cell)}'
+          f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}',
+          file=sys.stderr, flush=True)
+    run_ = CrossingRun(run_dir=out)
+    with run_:
+        try:
+            run_.start(crossing.path, crossing.start_xy, crossing.goal_xy, crossing.scenario or None, args.seed,
+                       args.gui, cell=args.cell, timeout_s=STARTUP_TIMEOUT_S)
+            print(f'aco-crawl demo: every node up in {time.monotonic() - run_._wall0:.1f} s (ROS domain '
+                  f'{run_.domain_id})', file=sys.stderr, flush=True)
+            outcome = run_.wait_for_outcome(args.timeout, on_progress=tell)
+        except RunFailed as error:
+            outcome = run_.outcome or Outcome.NODE_DIED
+            if outcome is not Outcome.NODE_DIED:         # a dead node is named below
+                print(f'aco-crawl demo: {error}', file=sys.stderr)
+        run_.shutdown()
+    summary = run_.summary()
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    if outcome is Outcome.NODE_DIED:
+        print(f'aco-crawl demo: {run_.dead_node} died: {run_.error}', file=sys.stderr)
+    print(f'aco-crawl demo: {outcome.value}: {summary["collisions"]} collisions, {summary["replans"]} replans, '
+          f'{summary["sim_s"]:.1f} simulated s in {summary["wall_s"]:.1f} wall s, '
+          f'{summary["trajectory_length_m"]:.2f} m crawled; bag, summary.json and logs in {out}',
+          file=sys.stderr, flush=True)
+    if args.json:
+        print(json.dumps(summary))
+    return EXIT_STATUS[outcome.value]
+
+
+def main(argv=None) -> int:
+    """``ros2 run aco_crawl orchestrate [--board FILE] ...``: the same as ``aco-crawl demo``."""
+    from aco_crawl import cli
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:                                          # ros2 run may append --ros-args ...: not ours
+        argv = argv[:argv.index('--ros-args')]
+    except ValueError:
+        pass
+    return cli.main(['demo', *argv])
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,45 @@
+"""aco-crawl demo end to end on config/boards/corner4x3.txt: six node processes, the outcome, the run folder.
+
+The corner board has 1 m cells (the crawling iCub is 0.92 m long): S at (0, 1),
+G at (2, 2), one 90 degree turn; about 26 simulated s, 20 wall s.
+"""
+import json
+
+import pytest
+
+from aco_crawl import cli
+from aco_crawl.bag import bag_info
+from aco_crawl.paths import board_path
+
+pytestmark = pytest.mark.timeout(120)
+BOARD = str(board_path('corner4x3'))
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder')
+
+
+def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills_the_run_folder(tmp_path, capsys):
+    out = tmp_path / 'run'
+    status = cli.main(['demo', '--board', BOARD, '--out', str(out), '--json',
+                       '--timeout', '60'])
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
+    assert status == 0, (summary, captured.err[-3000:])
+    assert summary['outcome'] == 'REACHED' and summary['reached_goal']
+    assert summary['collisions'] == 0
+    assert summary['final_cell'] == summary['goal_cell'] == [2, 2]
+    assert summary['planned_cells'] == 4 and summary['trajectory_length_m'] > 2.0
+    assert json.loads((out / 'summary.json').read_text()) == summary
+    info = bag_info(out / 'bag')
+    for topic in ('/odom', '/cmd_vel', '/map', '/steering_state'):
+        assert info['topics'][topic]['count'] > 0, topic
+    assert all(code == 0 for code in summary['exit_codes'].values()), summary['exit_codes']
+    for node in NODES:
+        assert (out / f'{node}.log').stat().st_size > 0, node
+    assert 'REACHED' in captured.err                     # the progress lines
+
+
+def test_demo_with_the_start_on_an_obstacle_is_bad_input_in_one_line(tmp_path, capsys):
+    status = cli.main(['demo', '--board', BOARD, '--start', '1,2', '--out', str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err == 'aco-crawl demo: error: the start cell [1, 2] is an obstacle\n'
+    assert not any(tmp_path.iterdir())                   # nothing started, nothing written
