@@ -12,6 +12,7 @@ COMMANDS = {
     'plan': 'aco_crawl.commands.plan',
     'crawl': 'aco_crawl.commands.crawl',
     'study': 'aco_crawl.commands.study',
+    'analyze': 'aco_crawl.commands.analyze',
     'demo': 'aco_crawl.commands.demo',
 }
 
