@@ -92,10 +92,13 @@ def test_an_unnormalised_quaternion_gives_its_yaw(q):
 
 
 @pytest.mark.timeout(30)
+# One generation of 1e8 ants takes about 44 s: an answer within a few seconds of a 0.5 s limit
+# shows the limit holds inside the generation (the bound is loose: CI machines are noisy).
 def test_the_time_limit_holds_inside_a_generation():
+    plan(BOARD, BOARD.start, BOARD.goal, AcoParams(ants=2, generations=1), seed=1)    # compiled first
     t0 = time.perf_counter()
     result = plan(BOARD, BOARD.start, BOARD.goal, AcoParams(ants=100_000_000, time_limit_s=0.5), seed=1)
-    assert time.perf_counter() - t0 < 1.5
+    assert time.perf_counter() - t0 < 6.0
     assert result.found and 'time limit reached' in result.message     # the partial generation's ants count
 
 
@@ -110,7 +113,7 @@ def test_the_time_limit_holds_inside_a_generation_without_numba():
                          capture_output=True, text=True, timeout=50)
     assert out.returncode == 0, out.stderr
     elapsed, found = out.stdout.split()
-    assert float(elapsed) < 1.5 and found == 'True'
+    assert float(elapsed) < 6.0 and found == 'True'
 
 
 # --- the node -----------------------------------------------------------------------
