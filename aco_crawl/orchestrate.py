@@ -446,7 +446,9 @@ class CrossingRun(Session):
     the simulator (lockstep, as fast as it can unless ``gui``, on the same board,
     starting on the start cell), cpg_gait, steering (the goal) and the recorder
     (``<run_dir>/bag``), each a process with config/params.yaml and a log
-    ``<run_dir>/<node>.log``, and waits until each one is up. The simulator holds
+    ``<run_dir>/<node>.log``, and waits until each one is up (the simulator is started
+    last, once aco_planner subscribes to /map: steering's first /plan comes with the
+    first simulated steps). The simulator holds
     its first step until the gait, steering, the recorder and this client all
     listen to /odom, so the bag has the whole crossing.
     """
@@ -510,9 +512,14 @@ class CrossingRun(Session):
         names = [name for name in self.NODE_ORDER if record or name != 'recorder']
         for name in names:
             self.add_node(name, params[name])
-        for name in names:
+        # The simulator last, once the planner listens to /map: steering asks for its first path
+        # at the first simulated steps, and an aco_planner without the map would answer NO_MAP.
+        deadline = time.monotonic() + timeout_s
+        for name in names[:-1]:
             self.start_node(name)
-        self._wait_until_up(names, timeout_s)
+        self._wait_until_up(names[:-1], deadline)
+        self.start_node(names[-1])
+        self._wait_until_up(names, deadline)
         self._startup_s = time.monotonic() - self._wall0
         return crossing
 
@@ -570,16 +577,15 @@ class CrossingRun(Session):
         if name == 'grid_publisher':
             return publishes('map')
         if name == 'aco_planner':
-            return self._plan_client.service_is_ready()
+            return self._plan_client.service_is_ready() and subscribes('map')
         if name == 'cpg_gait':
             return subscribes('cmd_vel')
         if name == 'steering':
             return publishes('steering_state') and bool(self.states)
         return publishes('odom')                          # the simulator: its world is built
 
-    def _wait_until_up(self, names: List[str], timeout_s: float) -> None:
+    def _wait_until_up(self, names: List[str], deadline: float) -> None:
         waiting = list(names)
-        deadline = time.monotonic() + timeout_s
         while waiting:
             dead = [n for n in names if not self.nodes.nodes[n].alive]
             if dead:
@@ -588,7 +594,7 @@ class CrossingRun(Session):
             waiting = [n for n in waiting if not self._node_is_up(n)]
             if waiting and time.monotonic() > deadline:
                 self._end(Outcome.TIMED_OUT)
-                raise RunFailed(f'not up within {timeout_s:g} s: {", ".join(waiting)}')
+                raise RunFailed(f'not up within {time.monotonic() - self._wall0:.0f} s: {", ".join(waiting)}')
             self.client.spin_once(0.05)
 
     # -- the outcome ----------------------------------------------------------------------
