@@ -25,11 +25,13 @@ test: venv
 	$(BIN)/python -m pytest -q test
 
 # The planner on the thesis's 8x8 board and on environment 3, then the iCub
-# crawling for 10 simulated seconds (simulator and cpg_gait nodes over DDS).
+# crossing board8 from S to G, headless (all six nodes over DDS; about a minute).
+# The demo's exit status is make's: 0 only when the goal was reached without a
+# collision. The bag, summary.json and the node logs go to a new folder in out/.
 demo: venv
 	$(BIN)/aco-crawl plan config/boards/board8.txt
 	$(BIN)/aco-crawl plan config/boards/env3.txt
-	$(BIN)/aco-crawl crawl --seconds 10
+	$(BIN)/aco-crawl demo --board config/boards/board8.txt
 
 bench: venv
 	$(BIN)/python bench/bench_planner.py
