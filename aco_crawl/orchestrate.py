@@ -604,7 +604,7 @@ class CrossingRun(Session):
 
     @property
     def replans(self) -> int:
-        """Stops to replan (REPLANNING entries: a blocked path, off route)."""
+        """Return the stops to replan so far (REPLANNING entries: a blocked path, off route)."""
         return sum(1 for state, _ in self.states if state == 'REPLANNING')
 
     def progress(self) -> Progress:
