@@ -2,10 +2,14 @@
 
 Topic names and QoS profiles live in aco_crawl.topics.
 """
+import os
+import re
+import signal
 import sys
+import tempfile
 from contextlib import contextmanager
 from dataclasses import fields
-from typing import Any, Callable, Dict, Iterator, Optional, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -112,14 +116,113 @@ def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S) -> None:
         executor.shutdown()
 
 
-def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None) -> None:
+def params_files(args: Sequence[str]) -> List[str]:
+    """Return the ``--params-file`` paths of a command line's ``--ros-args`` sections (rcl's syntax)."""
+    files, in_ros_args = [], False
+    args = list(args)
+    for i, arg in enumerate(args):
+        if arg == '--ros-args':
+            in_ros_args = True
+        elif arg == '--':
+            in_ros_args = False
+        elif in_ros_args and arg == '--params-file' and i + 1 < len(args):
+            files.append(args[i + 1])
+    return files
+
+
+def params_file_problem(path: str) -> Optional[str]:
+    """Return why rcl cannot read the params file ``path`` (one line; relative paths name the cwd), else None."""
+    where = '' if os.path.isabs(path) else f' (relative to {os.getcwd()})'
+    if not os.path.exists(path):
+        return f'params file {path!r} not found{where}'
+    if not os.path.isfile(path):
+        return f'params file {path!r} is not a file{where}'
+    try:
+        with open(path, 'rb'):
+            pass
+    except OSError as error:
+        return f'params file {path!r} cannot be read: {error.strerror}'
+    return None
+
+
+def _rcl_reason(error: Exception) -> str:
+    """Return rcl's reason of a failed init on one line, without its source locations."""
+    text = ' '.join(str(error).split())
+    text = re.sub(r',? at /\S+:\d+', '', text)
+    return text.replace('failed to initialize rcl: ', '')
+
+
+@contextmanager
+def _stderr_held():
+    """Hold what C code writes to stderr (file descriptor 2) inside the block; yield a function returning it.
+
+    rcl logs its own "[ERROR] [rcl]: Failed to parse global arguments" before
+    rclpy raises: held, it is dropped when the error is reported in one line.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            def text() -> str:
+                held.seek(0)
+                return held.read().decode(errors='replace')
+            yield text
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _init(args) -> None:
+    """rclpy.init, with a bad command line (a params file rcl cannot read or parse, a bad -p) as a ConfigError."""
+    argv = sys.argv if args is None else args
+    for path in params_files(argv):
+        problem = params_file_problem(path)
+        if problem:
+            raise ConfigError(problem)
+    with _stderr_held() as held:
+        try:
+            rclpy.init(args=args)
+            error = None
+        except RCLError as failure:
+            error = failure
+        logged = held()
+    if error is not None:
+        raise ConfigError(_rcl_reason(error))
+    if logged:                                  # anything rcl said on a good start is passed on
+        sys.stderr.write(logged)
+        sys.stderr.flush()
+
+
+def _interrupt(signum, frame):
+    """SIGTERM handled as SIGINT: KeyboardInterrupt in the main thread, whatever it is doing."""
+    raise KeyboardInterrupt
+
+
+def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
+             interrupt_on_sigterm: bool = False) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
-    A ConfigError or a rejected parameter ends the process with one line on
-    stderr and exit status 2, never a traceback. A signal that arrives while the
-    node is still starting up also ends it cleanly.
+    A ConfigError, a rejected parameter or a command line rcl refuses (a params
+    file that is missing, unreadable or malformed, a bad ``-p``) ends the process
+    with one line on stderr and exit status 2, never a traceback. A signal that
+    arrives while the node is still starting up also ends it cleanly.
+
+    SIGTERM shuts the context down, which ends the spin but not a callback or a
+    constructor busy in C code; with ``interrupt_on_sigterm`` it also raises
+    KeyboardInterrupt in the main thread, as SIGINT does, so a long build ends at once.
     """
-    rclpy.init(args=args)
+    label = name or getattr(factory, '__name__', 'node')
+    if interrupt_on_sigterm:
+        signal.signal(signal.SIGTERM, _interrupt)     # rclpy's handler, installed at init, calls it too
+    try:
+        _init(args)
+    except ConfigError as error:
+        print(f'{label}: error: {error}', file=sys.stderr)
+        sys.exit(2)
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return
     node = None
     status = 0
     try:
@@ -128,8 +231,8 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, rclpy.exceptions.ParameterException) as error:
-        name = node.get_name() if node is not None else (name or getattr(factory, '__name__', 'node'))
-        print(f'{name}: error: {error}', file=sys.stderr)
+        label = node.get_name() if node is not None else label
+        print(f'{label}: error: {error}', file=sys.stderr)
         status = 2
     except Exception:
         # SIGINT/SIGTERM shut the context down while the node was being built or was

@@ -4,7 +4,6 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
@@ -16,6 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
+from aco_crawl.locomotion.joint_commands import command_problem
 from aco_crawl.nodes.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
 from aco_crawl.nodes.diagnostics import ground_truth_array
 from aco_crawl.planning.grid import LETHAL_THRESHOLD
@@ -26,24 +26,9 @@ from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, J
 
 #: Warnings about refused joint commands: the first of each kind, then one per this many.
 WARN_EVERY = 200
-
-
-def command_problem(names: Sequence[str], positions: Sequence[float]) -> Optional[tuple]:
-    """Return (kind, one-line reason) if a /joint_commands message cannot be applied, else None.
-
-    Kinds: 'length' (names and positions differ in number), 'unknown' (joint names
-    the iCub does not have, named in the reason), 'nonfinite' (a NaN or infinite
-    position: never integrated).
-    """
-    if len(positions) != len(names):
-        return 'length', f'{len(names)} names but {len(positions)} positions'
-    unknown = sorted(set(names) - set(icub.JOINTS))
-    if unknown:
-        return 'unknown', f'unknown joint names {", ".join(map(repr, unknown))}'
-    bad = [name for name, q in zip(names, positions) if not math.isfinite(q)]
-    if bad:
-        return 'nonfinite', f'non-finite positions for {", ".join(bad[:3])}{" ..." if len(bad) > 3 else ""}'
-    return None
+#: Cells from which building a /map's world is logged before it starts: a board tile takes about 0.2 ms
+#: and an obstacle box 0.4 ms, so 200x200 cells (max_map_cells' default) of obstacles take about 20 s.
+BIG_BUILD_CELLS = 10000
 
 
 class Simulator(Node):
@@ -206,6 +191,9 @@ class Simulator(Node):
         except MapError as error:
             self.get_logger().error(f'ignoring /map: {error}')
             return
+        if cells > BIG_BUILD_CELLS:
+            self.get_logger().info(f'building the world of /map: {grid.width}x{grid.height} cells, '
+                                   f'{int(grid.occupied.sum())} obstacle boxes (SIGINT/SIGTERM end the build)')
         self.world.set_map(grid)
         self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution} m, '
                                f'{len(self.world.boxes)} boxes')
@@ -318,7 +306,9 @@ class Simulator(Node):
 
 
 def main(args=None) -> None:
-    run_node(Simulator, args, 'simulator')
+    # Building a world is long C-bound work in the constructor or in on_map: SIGTERM interrupts it as
+    # SIGINT does, instead of waiting for it to end.
+    run_node(Simulator, args, 'simulator', interrupt_on_sigterm=True)
 
 
 if __name__ == '__main__':
