@@ -37,6 +37,9 @@ OCCUPIED, FREE = 100, 0      # OccupancyGrid values this package writes
 # nav2/map_server convention, map_server's default occupied_thresh 0.65 times 100.
 LETHAL_THRESHOLD = 65
 TEXT_FREE, TEXT_OBSTACLE, TEXT_START, TEXT_GOAL = '.', '#', 'S', 'G'
+#: Cell index of a point so far away that its index overflows a float (1e308 m at 0.05 m cells):
+#: outside any map.
+FAR_CELL = 2 ** 62
 
 
 class MapError(ValueError):
@@ -114,7 +117,7 @@ class Grid:
         c, s = math.cos(yaw), math.sin(yaw)
         dx, dy = x - ox, y - oy
         lx, ly = c * dx + s * dy, -s * dx + c * dy
-        return math.floor(lx / self.resolution), math.floor(ly / self.resolution)
+        return _index(lx / self.resolution), _index(ly / self.resolution)
 
     def world_to_cell(self, x: float, y: float) -> Optional[Cell]:
         """Return the cell under a map-frame point, or None outside the map."""
@@ -131,6 +134,13 @@ class Grid:
             if cell is not None:
                 rows[cell[1]][cell[0]] = mark
         return '\n'.join(''.join(row) for row in reversed(rows)) + '\n'
+
+
+def _index(v: float) -> int:
+    """Return the cell index of a coordinate in cells; FAR_CELL (signed) when it overflowed to infinity."""
+    if math.isfinite(v):
+        return math.floor(v)
+    return -FAR_CELL if v < 0 else FAR_CELL
 
 
 # ---------------------------------------------------------------------------
@@ -196,7 +206,10 @@ def _read_pgm(path: Path) -> np.ndarray:
     if magic not in (b'P5', b'P2') or width <= 0 or height <= 0 or not 0 < maxval < 65536:
         raise MapError(f'{path}: not a PGM image (P2/P5) of positive size')
     if magic == b'P2':
-        values = np.array(data[pos:].split(), dtype=np.int64)
+        try:
+            values = np.array(data[pos:].split(), dtype=np.int64)
+        except (ValueError, OverflowError):
+            raise MapError(f'{path}: a plain PGM pixel is not an integer') from None
     else:
         dtype = np.dtype('>u2') if maxval > 255 else np.dtype(np.uint8)
         body = data[pos + 1:]
@@ -208,8 +221,12 @@ def _read_pgm(path: Path) -> np.ndarray:
 
 def _read_image(path: Path) -> np.ndarray:
     """Return an image as grey levels in [0, 1], top row first (PGM natively, others with Pillow)."""
-    if not path.is_file():
-        raise MapError(f'{path}: image file not found')
+    try:
+        found = path.is_file()
+    except OSError as error:            # a name too long, say
+        raise MapError(f'{str(path)[:200]}: cannot read the image ({error.strerror})') from None
+    if not found:
+        raise MapError(f'{str(path)[:200]}: image file not found')
     if path.suffix.lower() in ('.pgm', '.pnm'):
         return _read_pgm(path)
     try:
@@ -219,8 +236,9 @@ def _read_image(path: Path) -> np.ndarray:
     try:
         with Image.open(path) as image:
             return np.asarray(image.convert('L'), dtype=np.float64) / 255.0
-    except OSError as error:
-        raise MapError(f'{path}: cannot read image: {error}') from None
+    except Exception as error:          # Pillow on a damaged file: OSError, ValueError, SyntaxError, ...
+        first = (str(error).splitlines() or [''])[0]
+        raise MapError(f'{path}: cannot read image: {first}') from None
 
 
 def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
@@ -228,6 +246,8 @@ def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
     import yaml
     try:
         meta = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise MapError(f'{path}: cannot read the map ({error.__class__.__name__})') from None
     except yaml.YAMLError as error:
         raise MapError(f'{path}: not valid YAML ({str(error).splitlines()[0]})') from None
     if not isinstance(meta, dict) or 'image' not in meta or 'resolution' not in meta:
@@ -238,7 +258,7 @@ def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
         negate = bool(int(meta.get('negate', 0)))
         occupied_thresh = float(meta.get('occupied_thresh', 0.65))
         free_thresh = float(meta.get('free_thresh', 0.196))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise MapError(f'{path}: resolution, origin, negate and thresholds must be numbers') from None
     if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
         raise MapError(f'{path}: origin must be [x, y, yaw]')
@@ -252,6 +272,9 @@ def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
     except MapError as error:
         raise MapError(f'{path}: {error}') from None
     start, goal = (_cell_entry(meta.get(key), path, key) for key in ('start', 'goal'))
+    for key, cell in (('start', start), ('goal', goal)):
+        if cell is not None and not grid.in_bounds(cell):
+            raise MapError(f'{path}: {key} {list(cell)} is outside the {grid.width}x{grid.height} map')
     return replace(grid, start=start, goal=goal)
 
 
@@ -260,7 +283,7 @@ def _cell_entry(value, path: Path, key: str) -> Optional[Cell]:
         return None
     try:
         x, y = (int(v) for v in value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise MapError(f'{path}: {key} must be a cell [x, y]') from None
     return (x, y)
 

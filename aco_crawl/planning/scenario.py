@@ -76,11 +76,22 @@ def _cells(value, where: str) -> Tuple[Cell, ...]:
     return tuple(cells)
 
 
+def _seconds(value) -> Optional[float]:
+    """Return an event time in seconds, or None if it is not a finite number >= 0 (a bool is not a number)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        seconds = float(value)
+    except OverflowError:               # an integer too large for a float
+        return None
+    return seconds if math.isfinite(seconds) and seconds >= 0 else None
+
+
 def parse_scenario(data, source: str = 'scenario') -> Scenario:
     """Return a Scenario from YAML data already loaded; raise MapError with one line if malformed."""
     if not isinstance(data, dict) or not isinstance(data.get('events', []), list):
         raise MapError(f'{source}: a scenario is a mapping with a list "events"')
-    unknown = sorted(set(data) - {'map', 'events', 'description'})
+    unknown = sorted(set(data) - {'map', 'events', 'description'}, key=repr)     # YAML keys need not be strings
     if unknown:
         raise MapError(f'{source}: unknown key {unknown[0]!r} (use map, events, description)')
     events: List[ObstacleEvent] = []
@@ -88,14 +99,16 @@ def parse_scenario(data, source: str = 'scenario') -> Scenario:
         where = f'{source}: event {index + 1}'
         if not isinstance(item, dict):
             raise MapError(f'{where}: expected a mapping with time and add/remove/toggle')
-        extra = sorted(set(item) - {'time', *ACTIONS})
+        extra = sorted(set(item) - {'time', *ACTIONS}, key=repr)
         if extra:
             raise MapError(f'{where}: unknown key {extra[0]!r} (use time, {", ".join(ACTIONS)})')
         time_s = item.get('time')
-        if isinstance(time_s, bool) or not isinstance(time_s, (int, float)) or not math.isfinite(time_s) \
-                or time_s < 0:
-            raise MapError(f'{where}: time must be a number of seconds >= 0, not {time_s!r}')
-        events.append(ObstacleEvent(float(time_s), *(_cells(item.get(a), where) for a in ACTIONS)))
+        seconds = _seconds(time_s)
+        if seconds is None:
+            text = repr(time_s)
+            raise MapError(f'{where}: time must be a number of seconds >= 0, not '
+                           f'{text if len(text) < 40 else text[:36] + " ..."}')
+        events.append(ObstacleEvent(seconds, *(_cells(item.get(a), where) for a in ACTIONS)))
     events.sort(key=lambda e: e.time_s)
     name = data.get('map')
     return Scenario(tuple(events), None if name is None else str(name))

@@ -1,0 +1,512 @@
+"""Property-based fuzzing (hypothesis) of every interface that takes outside input (issue 10).
+
+Each interface, fed arbitrary input, returns its result or raises its documented
+refusal, never anything else, and each case ends within CASE_BOUND_S:
+
+* the text-map parser and ``load_map`` on arbitrary text and bytes: a Grid or MapError;
+* the map_server loader (YAML beside a PGM or PNG): a Grid or MapError;
+* the scenario parser on arbitrary YAML data: a Scenario or MapError, and a scenario
+  that passes ``check`` applies to its map without an error;
+* a nav_msgs/srv/GetPlan request as aco_planner handles it, without ROS: the
+  pure checks (``endpoints.nonfinite_pose``, ``check_request``, ``quaternion_to_yaw``)
+  over any floats, frames and tolerance, and the node's own ``_plan`` on a stub
+  node: a legal path, or an empty one with one ``planning failed: <CODE>`` line;
+* a /joint_commands message as the simulator handles it: refused by
+  ``joint_commands.command_problem`` with its kind, or applied by ``World.set_targets``
+  with finite targets inside the joint limits.
+
+A few hundred cases per interface here (FUZZ: derandomized, so CI sees the same
+cases every run); ``bench/bench_fuzz.py`` runs the same checks over 10,000 each.
+The check functions (``check_*``) hold the properties; the tests only draw cases.
+"""
+import math
+import shutil
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from aco_crawl.locomotion import icub
+from aco_crawl.locomotion.joint_commands import KINDS, command_problem
+from aco_crawl.paths import board_path
+from aco_crawl.planning.endpoints import (GOAL_OCCUPIED, GOAL_OUTSIDE_MAP, START_OCCUPIED, START_OUTSIDE_MAP,
+                                          check_request, nonfinite_pose)
+from aco_crawl.planning.grid import Grid, MapError, MoveRules, load_map, parse_text_map
+from aco_crawl.planning.scenario import Scenario, load_scenario, parse_scenario
+
+pytestmark = pytest.mark.timeout(300)
+
+#: Longest time one generated case may take (a hang is a case over it; the deadline fails it).
+CASE_BOUND_S = 2.0
+#: The suite's settings: a few hundred derandomized cases per interface, no example database.
+FUZZ = settings(max_examples=200, deadline=CASE_BOUND_S * 1000, derandomize=True, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.filter_too_much])
+CODES = {None, START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED, GOAL_OCCUPIED}
+
+# --- what arbitrary input is made of ----------------------------------------------------
+WEIRD_FLOATS = (math.nan, math.inf, -math.inf, 0.0, -0.0, 1e300, -1e300, 1.7e308, -1.7e308, 5e-324, 1e-300)
+WEIRD_INTS = (0, -1, 2**31, 2**63, 2**64 + 1, 10**400, -10**400)
+#: Any float: the whole range with NaN and the infinities, the special values often.
+any_float = st.floats() | st.sampled_from(WEIRD_FLOATS)
+#: Any scalar YAML can load.
+scalar = (st.none() | st.booleans() | st.integers() | st.sampled_from(WEIRD_INTS) | any_float
+          | st.text(max_size=12))
+#: Any YAML document's data: scalars, lists and mappings (keys of mixed types, as YAML allows), nested.
+yamlish = st.recursive(scalar, lambda inner: st.lists(inner, max_size=4)
+                       | st.dictionaries(st.text(max_size=8) | st.integers() | st.booleans() | st.none(), inner,
+                                         max_size=4), max_leaves=12)
+number = st.integers(-3, 30) | st.floats(-3, 30) | any_float | scalar
+
+
+def _cells(width: int = 12):
+    cell = st.lists(st.integers(-2, width), min_size=2, max_size=2)
+    return st.lists(cell | st.lists(st.integers(-2, width), max_size=3) | yamlish, max_size=4) | yamlish
+
+
+# --- 1. text maps -----------------------------------------------------------------------
+@st.composite
+def text_maps(draw) -> str:
+    """A text map: mostly rows of . # S G (rectangular or not, comments, blank lines), else any text."""
+    if draw(st.integers(0, 4)) == 0:
+        return draw(st.text(max_size=300))
+    width = draw(st.integers(1, 12))
+    row = st.text(alphabet='..##SG', min_size=width, max_size=width)
+    odd_row = st.text(alphabet='.#SGx ;\t', max_size=14)
+    rows = draw(st.lists(row | odd_row if draw(st.booleans()) else row, min_size=0, max_size=12))
+    if draw(st.booleans()):
+        rows.insert(draw(st.integers(0, len(rows))), draw(st.sampled_from(['; a comment', '', '   ', ';'])))
+    end = draw(st.sampled_from(['\n', '\r\n', '', '\n\n']))
+    return draw(st.sampled_from(['\n', '\r\n'])).join(rows) + end
+
+
+def _same_grid(a: Grid, b: Grid) -> bool:
+    return (np.array_equal(a.occupied, b.occupied) and a.start == b.start and a.goal == b.goal
+            and a.resolution == b.resolution and a.origin == b.origin)
+
+
+def check_grid(grid: Grid) -> None:
+    """A loaded Grid is well formed: a non-empty mask, a positive finite cell size, start and goal free cells."""
+    assert grid.occupied.ndim == 2 and grid.occupied.size > 0
+    assert math.isfinite(grid.resolution) and grid.resolution > 0
+    assert len(grid.origin) == 3 and all(math.isfinite(v) for v in grid.origin)
+    for cell in (grid.start, grid.goal):
+        assert cell is None or grid.in_bounds(cell), f'marker {cell} outside the {grid.width}x{grid.height} map'
+
+
+def check_text_map(text: str) -> str:
+    """parse_text_map: a well-formed Grid that its own text parses back to, or MapError with one line."""
+    try:
+        grid = parse_text_map(text)
+    except MapError as error:
+        assert '\n' not in str(error)
+        return 'MapError'
+    check_grid(grid)
+    for cell in (grid.start, grid.goal):
+        assert cell is None or grid.is_free(cell)
+    assert _same_grid(parse_text_map(grid.to_text()), grid)
+    return 'Grid'
+
+
+def check_map_file(data: bytes, suffix: str, folder: Path) -> str:
+    """load_map on a file of arbitrary bytes: a Grid or MapError."""
+    path = folder / f'map{suffix}'
+    path.write_bytes(data)
+    try:
+        check_grid(load_map(path))
+    except MapError as error:
+        assert '\n' not in str(error)
+        return 'MapError'
+    return 'Grid'
+
+
+# --- 2. map_server YAML + image ---------------------------------------------------------
+@st.composite
+def pgm_images(draw) -> bytes:
+    """A PGM image: a header of mostly plausible tokens and a body of about the right size; or any bytes."""
+    if draw(st.integers(0, 5)) == 0:
+        return draw(st.binary(max_size=200))
+    magic = draw(st.sampled_from([b'P5', b'P5', b'P2', b'P2', b'P6', b'P', b'', b'P5x']))
+    width, height = draw(st.integers(-2, 12)), draw(st.integers(-2, 12))
+    maxval = draw(st.sampled_from([255, 255, 1, 0, 256, 65535, 65536, -1]) | st.integers(-5, 70000))
+    sep = st.sampled_from([b' ', b'\n', b'\t', b'\n# a comment\n', b'#', b'\r\n'])
+    tokens = [magic, str(width).encode(), str(height).encode(), str(maxval).encode()]
+    if draw(st.integers(0, 9)) == 0:
+        tokens[draw(st.integers(0, 3))] = draw(st.binary(max_size=4))
+    header = b''.join(t + draw(sep) for t in tokens)
+    if draw(st.integers(0, 9)) == 0:
+        header = header[:draw(st.integers(0, len(header)))]
+    pixels = max(width, 0) * max(height, 0)
+    if magic == b'P2':
+        values = draw(st.lists(st.integers(-5, 70000) | st.sampled_from([255, 0]), min_size=max(pixels - 2, 0),
+                               max_size=pixels + 2))
+        body = b' '.join(str(v).encode() for v in values)
+        if draw(st.integers(0, 9)) == 0:
+            body += b' ' + draw(st.sampled_from([b'abc', b'1e400', b'9' * 30, b'-', b'0x10', b'\xff']))
+    else:
+        size = pixels * (2 if maxval > 255 else 1)
+        body = draw(st.binary(min_size=max(size - 2, 0), max_size=size + 2))
+    return header + body
+
+
+map_metadata = st.fixed_dictionaries(
+    {'image': st.sampled_from(['map.pgm'] * 6 + ['map.png', 'missing.pgm', '', '.', 'x' * 300]) | scalar,
+     'resolution': st.sampled_from([0.05, 1.0]) | number},
+    optional={'origin': st.lists(number, max_size=4) | yamlish, 'negate': st.sampled_from([0, 1]) | scalar,
+              'occupied_thresh': number, 'free_thresh': number, 'mode': st.sampled_from(['trinary', 'scale']),
+              'start': _cells() | st.lists(st.integers(-2, 12), min_size=2, max_size=2),
+              'goal': st.lists(st.integers(-2, 12), min_size=2, max_size=2) | _cells()})
+
+
+@st.composite
+def map_server_files(draw):
+    """(YAML text, image bytes): mostly metadata YAML dumps, sometimes any data or any text."""
+    pick = draw(st.integers(0, 9))
+    if pick == 0:
+        text = draw(st.text(max_size=200))
+    elif pick == 1:
+        text = yaml.safe_dump(draw(yamlish))
+    else:
+        text = yaml.safe_dump(draw(map_metadata))
+    return text, draw(pgm_images())
+
+
+def check_map_server(text: str, image: bytes, folder: Path) -> str:
+    """load_map on a map_server YAML (any text) beside an image (any bytes, map.pgm and map.png): Grid or MapError."""
+    (folder / 'map.yaml').write_text(text)
+    (folder / 'map.pgm').write_bytes(image)
+    (folder / 'map.png').write_bytes(image)
+    try:
+        check_grid(load_map(folder / 'map.yaml'))
+    except MapError as error:
+        assert '\n' not in str(error)
+        return 'MapError'
+    return 'Grid'
+
+
+# --- 3. scenarios -----------------------------------------------------------------------
+event = st.fixed_dictionaries({'time': number}, optional={'add': _cells(), 'remove': _cells(),
+                                                          'toggle': _cells(), 'at': scalar})
+scenario_data = (st.fixed_dictionaries({'events': st.lists(event | yamlish, max_size=5) | yamlish},
+                                       optional={'map': scalar, 'description': scalar, 'extra': scalar})
+                 | yamlish)
+BOARD = load_map(board_path('board8'))          # 8x8, 1 m cells
+
+
+def check_scenario(data) -> str:
+    """parse_scenario: a Scenario of ordered events at finite times >= 0, or MapError; checked ones apply."""
+    try:
+        scenario = parse_scenario(data)
+    except MapError as error:
+        assert '\n' not in str(error)
+        return 'MapError'
+    assert isinstance(scenario, Scenario)
+    times = [e.time_s for e in scenario.events]
+    assert times == sorted(times) and all(math.isfinite(t) and t >= 0 for t in times)
+    for e in scenario.events:
+        assert all(isinstance(v, int) for cell in e.cells() for v in cell)
+    try:
+        scenario.check(BOARD)
+    except MapError:
+        return 'Scenario (not for board8)'
+    grid = BOARD
+    for e in scenario.events:
+        grid = e.apply(grid)
+    return 'Scenario'
+
+
+def check_scenario_file(text: str, folder: Path) -> str:
+    path = folder / 'scenario.yaml'
+    path.write_text(text)
+    try:
+        load_scenario(path)
+    except MapError as error:
+        assert '\n' not in str(error)
+        return 'MapError'
+    return 'Scenario'
+
+
+# --- 4. GetPlan requests ------------------------------------------------------------------
+#: Maps the requests are checked on: the board, the board with small cells turned and moved, one cell, all walls.
+PLAN_GRIDS = (BOARD, replace(BOARD, resolution=0.05, origin=(-3.0, 2.0, 0.7)),
+              Grid(np.zeros((1, 1), bool)), Grid(np.ones((3, 3), bool), frame_id='world'))
+frames = st.sampled_from(['map', 'map', 'map', '', 'odom', 'world', 'Map', 'map ', '/map']) | st.text(max_size=10)
+tolerances = st.sampled_from([0.0, 0.5, 1.0, 1e9, math.inf, math.nan, -1.0]) | st.floats(0, 3) | any_float
+
+
+@st.composite
+def points(draw, grid: Grid):
+    """A map-frame point: on the map (any cell, any place in it) or any pair of floats."""
+    if draw(st.booleans()):
+        return draw(any_float | st.floats(-2, 10)), draw(any_float | st.floats(-2, 10))
+    lx = draw(st.floats(-0.2, 1.2)) * grid.width * grid.resolution
+    ly = draw(st.floats(-0.2, 1.2)) * grid.height * grid.resolution
+    ox, oy, yaw = grid.origin
+    return ox + math.cos(yaw) * lx - math.sin(yaw) * ly, oy + math.sin(yaw) * lx + math.cos(yaw) * ly
+
+
+@st.composite
+def plan_requests(draw):
+    """(grid, start, goal, tolerance, start frame, goal frame, start quaternion)."""
+    grid = draw(st.sampled_from(PLAN_GRIDS))
+    quaternion = draw(st.tuples(*[any_float | st.floats(-1, 1)] * 4) | st.just((0.0, 0.0, 0.0, 0.0)))
+    return (grid, draw(points(grid)), draw(points(grid)), draw(tolerances), draw(frames), draw(frames), quaternion)
+
+
+def check_plan_request(grid: Grid, start, goal, tolerance: float, start_frame: str, goal_frame: str) -> str:
+    """check_request: both free cells (the goal within the tolerance), or a Nav2 code with a short message."""
+    ends = check_request(grid, start, goal, tolerance, start_frame, goal_frame)
+    assert ends.code in CODES
+    if ends.code is not None:
+        assert '\n' not in ends.message and len(ends.message) < 200, ends.message
+        return ends.code
+    assert start_frame in ('', grid.frame_id) and goal_frame in ('', grid.frame_id)
+    assert grid.is_free(ends.start) and grid.is_free(ends.goal)
+    assert ends.start == grid.cell_at(*start)
+    if ends.goal != grid.cell_at(*goal):
+        assert math.dist(grid.cell_center(ends.goal), goal) <= tolerance
+        return 'cells (goal moved within the tolerance)'
+    return 'cells'
+
+
+def check_pose(name: str, position, orientation) -> str:
+    refusal = nonfinite_pose(name, position, orientation)
+    finite = all(math.isfinite(v) for v in (*position, *orientation))
+    assert (refusal is None) == finite
+    if refusal is not None:
+        assert refusal.code == f'{name.upper()}_OUTSIDE_MAP' and len(refusal.message) < 100
+        return refusal.code
+    return 'finite'
+
+
+class _Log:
+    """A stand-in for the node's logger: keeps what it was told."""
+
+    def __init__(self):
+        self.lines = []
+
+    def error(self, text):
+        self.lines.append(('error', text))
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+    warning = info
+
+
+class PlannerStub:
+    """What AcoPlanner._plan uses of its node, without ROS: the map, small ACO settings, a clock, a log.
+
+    Any other attribute is the node's own method bound to the stub, and any ``*_pub``
+    a publisher that drops its messages, so the stub follows the node as it grows.
+    """
+
+    def __init__(self, grid: Grid):
+        from rclpy.clock import Clock
+
+        from aco_crawl.planning.aco import AcoParams
+        self.grid, self.rules, self.use_start_heading, self.seed = grid, MoveRules(), True, 0
+        self.params = AcoParams(ants=8, generations=4, time_limit_s=1.0)
+        self.log = _Log()
+        self._clock = Clock()
+
+    def get_clock(self):
+        return self._clock
+
+    def get_logger(self):
+        return self.log
+
+    def __getattr__(self, name):
+        if name.endswith('_pub'):
+            return SimpleNamespace(publish=lambda msg: None)
+        from aco_crawl.nodes.aco_planner import AcoPlanner
+        return getattr(AcoPlanner, name).__get__(self)
+
+
+def plan_request_msg(start, goal, tolerance, start_frame, goal_frame, quaternion, z=0.0):
+    from nav_msgs.srv import GetPlan
+    request = GetPlan.Request()
+    request.start.header.frame_id, request.goal.header.frame_id = start_frame, goal_frame
+    request.start.pose.position.x, request.start.pose.position.y = start
+    request.goal.pose.position.x, request.goal.pose.position.y = goal
+    request.start.pose.position.z = request.goal.pose.position.z = z
+    q = request.start.pose.orientation
+    q.x, q.y, q.z, q.w = quaternion
+    request.tolerance = tolerance
+    return request
+
+
+def check_node_plan(grid: Grid, start, goal, tolerance, start_frame, goal_frame, quaternion) -> str:
+    """AcoPlanner._plan (what the /plan service runs) on a stub node: no exception; a legal path or one refusal."""
+    from nav_msgs.srv import GetPlan
+
+    from aco_crawl.nodes.aco_planner import AcoPlanner
+    node = PlannerStub(grid)
+    log = node.log
+    response = AcoPlanner._plan(node, plan_request_msg(start, goal, tolerance, start_frame, goal_frame, quaternion),
+                                GetPlan.Response())
+    errors = [text for level, text in log.lines if level == 'error']
+    if response.plan.poses:
+        assert not errors
+        cells = [grid.cell_at(p.pose.position.x, p.pose.position.y) for p in response.plan.poses]
+        assert MoveRules().path_problem(grid, cells) is None
+        return 'path'
+    assert len(errors) == 1 and errors[0].startswith('planning failed: '), log.lines
+    code = errors[0].split()[2].rstrip(':')
+    assert code in CODES - {None} | {'NO_VALID_PATH', 'TIMEOUT'}, errors[0]
+    return code
+
+
+def check_quaternion(quaternion) -> str:
+    from geometry_msgs.msg import Quaternion
+
+    from aco_crawl.nodes.conversions import quaternion_to_yaw
+    yaw = quaternion_to_yaw(Quaternion(x=quaternion[0], y=quaternion[1], z=quaternion[2], w=quaternion[3]))
+    assert yaw is None or (math.isfinite(yaw) and -math.pi <= yaw <= math.pi)
+    return 'no heading' if yaw is None else 'yaw'
+
+
+# --- 5. joint commands -------------------------------------------------------------------
+JOINTS = list(icub.JOINTS)
+
+
+@st.composite
+def joint_commands(draw):
+    """(names, positions) of a JointState: known and unknown names, duplicates, any floats, lengths that differ."""
+    names = draw(st.lists(st.sampled_from(JOINTS) | st.text(max_size=12), max_size=len(JOINTS) + 3)
+                 | st.just(JOINTS))
+    values = any_float | st.floats(-3.5, 3.5)
+    size = len(names) if draw(st.integers(0, 5)) else draw(st.integers(0, len(names) + 3))
+    return names, draw(st.lists(values, min_size=size, max_size=size))
+
+
+def check_joint_command(names, positions, world=None) -> str:
+    """command_problem refuses with its kind, or the command is one World.set_targets applies to finite targets."""
+    problem = command_problem(names, positions)
+    if problem is not None:
+        kind, reason = problem
+        assert kind in KINDS and '\n' not in reason and len(reason) < 400
+        return f'refused ({kind})'
+    assert len(names) == len(positions) and set(names) <= set(JOINTS)
+    assert all(math.isfinite(q) for q in positions)
+    if world is not None:
+        world.set_targets(positions, names)
+        limits = world.limits
+        assert np.all(np.isfinite(world.targets))
+        assert np.all(world.targets >= limits[:, 0]) and np.all(world.targets <= limits[:, 1])
+    return 'applied'
+
+
+# --- the tests ----------------------------------------------------------------------------
+@pytest.fixture(scope='module')
+def folder():
+    path = Path(tempfile.mkdtemp(prefix='aco_crawl_fuzz_'))
+    yield path
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture(scope='module')
+def world():
+    from aco_crawl.sim.world import World
+    w = World()
+    yield w
+    w.close()
+
+
+def _bounded(check, *args):
+    t0 = time.monotonic()
+    check(*args)
+    assert time.monotonic() - t0 < CASE_BOUND_S
+
+
+@FUZZ
+@given(text_maps())
+def test_the_text_map_parser_returns_a_grid_or_a_map_error(text):
+    _bounded(check_text_map, text)
+
+
+@FUZZ
+@given(st.binary(max_size=300) | text_maps().map(lambda t: t.encode('utf-8', 'surrogatepass')),
+       st.sampled_from(['.txt', '', '.map']))
+def test_load_map_of_any_bytes_returns_a_grid_or_a_map_error(folder, data, suffix):
+    _bounded(check_map_file, data, suffix, folder)
+
+
+@FUZZ
+@given(map_server_files())
+def test_the_map_server_loader_returns_a_grid_or_a_map_error(folder, files):
+    _bounded(check_map_server, *files, folder)
+
+
+@FUZZ
+@given(scenario_data)
+def test_the_scenario_parser_returns_a_scenario_or_a_map_error(data):
+    _bounded(check_scenario, data)
+
+
+@FUZZ
+@given(st.text(max_size=200) | scenario_data.map(yaml.safe_dump))
+def test_a_scenario_file_of_any_text_loads_or_is_a_map_error(folder, text):
+    _bounded(check_scenario_file, text, folder)
+
+
+@FUZZ
+@given(plan_requests())
+def test_any_plan_request_gets_its_cells_or_a_nav2_code(case):
+    grid, start, goal, tolerance, start_frame, goal_frame, _ = case
+    _bounded(check_plan_request, grid, start, goal, tolerance, start_frame, goal_frame)
+
+
+@FUZZ
+@given(st.sampled_from(['start', 'goal']), st.tuples(*[any_float] * 3), st.tuples(*[any_float] * 4))
+def test_a_pose_with_any_floats_is_refused_exactly_when_not_finite(name, position, orientation):
+    check_pose(name, position, orientation)
+    check_quaternion(orientation)
+
+
+@FUZZ
+@given(plan_requests())
+def test_the_planner_node_answers_any_request_with_a_path_or_one_refusal(case):
+    _bounded(check_node_plan, *case)
+
+
+@FUZZ
+@given(joint_commands())
+def test_a_joint_command_is_refused_with_its_kind_or_applied_within_the_limits(world, command):
+    _bounded(check_joint_command, *command, world)
+
+
+# --- what the fuzzing found (kept as plain regression tests) -----------------------------
+def test_a_point_whose_cell_index_overflows_is_outside_the_map():
+    small = replace(BOARD, resolution=0.05)
+    assert small.world_to_cell(1.7e308, 0.5) is None
+    assert check_request(small, (1.7e308, 0.5), (1.0, 1.0)).code == START_OUTSIDE_MAP
+
+
+@pytest.mark.parametrize('data', [{1: 'a', 'events': []}, {'events': [{'time': 1, 2: 'x'}]},
+                                  {'events': [{'time': 10**400}]}])
+def test_a_scenario_with_mixed_keys_or_a_huge_time_is_a_map_error(data):
+    with pytest.raises(MapError):
+        parse_scenario(data)
+
+
+@pytest.mark.parametrize('meta', ['negate: .inf', 'start: [.inf, 0]', 'start: [9, 9]'])
+def test_map_server_metadata_that_cannot_be_a_cell_or_a_flag_is_a_map_error(folder, meta):
+    (folder / 'map.pgm').write_bytes(b'P2 2 2 255\n0 255 255 0\n')
+    (folder / 'map.yaml').write_text(f'image: map.pgm\nresolution: 1.0\n{meta}\n')
+    with pytest.raises(MapError):
+        load_map(folder / 'map.yaml')
+
+
+@pytest.mark.parametrize('body', [b'0 255 abc 0', b'0 255 1e400 0', b'0 255 ' + b'9' * 30 + b' 0'])
+def test_a_plain_pgm_with_a_token_that_is_not_a_pixel_is_a_map_error(folder, body):
+    (folder / 'map.pgm').write_bytes(b'P2 2 2 255\n' + body + b'\n')
+    (folder / 'map.yaml').write_text('image: map.pgm\nresolution: 1.0\n')
+    with pytest.raises(MapError):
+        load_map(folder / 'map.yaml')
