@@ -102,6 +102,7 @@ cpg_gait:
     wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
     turn_sweep_arm: 1.4             # shoulder roll per rad of the arm unit at a full turn: hands follow the rotation (slip 0.2 -> 0.06 m/s)
     turn_sweep_leg: 0.7             # hip roll per rad of the leg unit at a full turn (search of 14 turning settings, bench_crawl)
+    turn_sweep_rate: 0.5            # per s: the sweep follows the turn command this fast (an instant reversal rolled the robot over in a crossing)
     heading_gain: 1.0               # heading hold while straight, by amplitude factors (the torso yaw fought the crawl, measured)
     heading_max: 0.15               # largest factor difference for the heading hold
     load_feedback: true             # thesis 3.1 u_i (Righetti & Ijspeert), hand and knee loads; effect in bench_crawl

@@ -259,3 +259,19 @@ def test_gait_holds_still_before_the_first_command():
     for _ in range(120):                               # 3 s more with no command
         q = gait.step(0.025)
     assert np.abs(q - settled).max() < 0.002
+
+
+def test_reversing_a_turn_moves_the_lateral_sweep_at_a_bounded_rate():
+    gait = CrawlGait(GaitParams())
+    gait.set_command(0.1, gait.params.turn_full)          # full left turn, then full right at once
+    for _ in range(400):
+        gait.step(0.025)
+    assert gait.sweep == pytest.approx(1.0)
+    gait.set_command(0.1, -gait.params.turn_full)
+    sweeps = []
+    for _ in range(400):
+        gait.step(0.025)
+        sweeps.append(gait.sweep)
+    rate = gait.params.turn_sweep_rate
+    assert max(abs(b - a) for a, b in zip([1.0] + sweeps, sweeps)) <= rate * 0.025 + 1e-9
+    assert sweeps[int(1.9 / rate / 0.025)] > -1.0 and sweeps[-1] == pytest.approx(-1.0)   # 2 / rate s

@@ -322,6 +322,8 @@ class GaitParams:
     turn_sweep_leg: float = field(default=0.7, metadata={  # hip roll per rad of the leg's unit, full turn
         'help': 'hip roll swept per rad of the leg unit at a full turn: the knees follow the rotation',
         'min': 0.0, 'max': 4.0})
+    turn_sweep_rate: float = field(default=0.5, metadata={  # per s: a full reversal takes 4 s
+        'help': 'fastest change of the lateral sweep (full turn = 1) per second', 'min': 0.01, 'max': 100.0})
     wrist_levelling: float = field(default=1.0, metadata={  # share of icub.WRIST_LEVELLING applied
         'help': 'wrist levelling: 1 keeps the palms level while the arms sweep, 0 holds the wrists still',
         'min': 0.0, 'max': 1.5})
@@ -383,6 +385,7 @@ class CrawlGait:
         self.heading_correction = 0.0
         self.targets = self.discrete.y.copy()
         self._goals = self.discrete.g.copy()
+        self.sweep = 0.0                # the turn's lateral sweep, −1..1, following turn_direction
         self._update_goals()            # no command yet: the rhythmic units stopped (m < 0), no creep
 
     @property
@@ -476,6 +479,8 @@ class CrawlGait:
             y = self.discrete.step(h)
             self.network.step(h, y[self._rhythmic], loads)
             self.t += h
+            rate = h * self.params.turn_sweep_rate
+            self.sweep += max(-rate, min(rate, self.turn_direction - self.sweep))
             onsets = self.timer.update(self.t, self.network.z)
             if onsets.any() and self.turn_direction != 0.0:
                 for _ in range(int(onsets.sum())):
@@ -501,10 +506,11 @@ class CrawlGait:
         # the turning centre) then moves sideways more than fore and aft, a knee less. Each limb's
         # roll joint sweeps with its rhythmic unit, so the stance limbs follow the rotation instead
         # of sliding: hands towards the outside of the turn, knees towards its inside.
-        turn = self.turn_direction
-        if turn != 0.0:
+        # The sweep follows the turn command at a bounded rate (turn_sweep_rate): reversed at once, a
+        # full turn's sweep would throw the roll joints 0.6 rad in one step and roll the robot over.
+        if self.sweep != 0.0:
             gain = np.array([prm.turn_sweep_arm, prm.turn_sweep_arm, -prm.turn_sweep_leg, -prm.turn_sweep_leg])
-            q[self._roll] += gain * self._side * turn * xt
+            q[self._roll] += gain * self._side * self.sweep * xt
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
         for j, shoulder, gain, lo, hi in self._levelling:
