@@ -353,6 +353,7 @@ class Outcome(str, Enum):
     COLLIDED = 'COLLIDED'        # the goal reached after a collision (or any collision with stop_on_collision)
     TIMED_OUT = 'TIMED_OUT'      # none of these within the wall-clock timeout
     NODE_DIED = 'NODE_DIED'      # a node process ended (CrossingRun.dead_node names it)
+    FELL = 'FELL'                # the robot fell (locomotion.fall.has_fallen on /odom): never a success
 
 
 @dataclass(frozen=True)
@@ -539,10 +540,16 @@ class CrossingRun(Session):
         self._counted: Optional[Tuple[float, float]] = None
         self.collisions = 0
 
+        self.fell_at: Optional[float] = None             # simulated s of the first fallen /odom
+
         def on_odom(msg):
-            from aco_crawl.nodes.conversions import stamp_seconds
+            from aco_crawl.locomotion.fall import has_fallen
+            from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
             p = msg.pose.pose.position
             self.trunk, self.sim_s = (p.x, p.y), stamp_seconds(msg.header.stamp)
+            roll, pitch, _ = quaternion_to_rpy(msg.pose.pose.orientation)
+            if self.fell_at is None and has_fallen(roll, pitch, p.z):
+                self.fell_at = self.sim_s
             # The trunk sways with every crawl step: count the way in steps of TRAJECTORY_STEP_M.
             step = math.dist(self.trunk, self._counted) if self._counted is not None else math.inf
             if self._counted is None or step >= TRAJECTORY_STEP_M:
@@ -626,6 +633,8 @@ class CrossingRun(Session):
         dead = self.nodes.dead()
         if dead:
             return self._end(Outcome.NODE_DIED, dead[0].name)
+        if self.fell_at is not None:
+            return self._end(Outcome.FELL)
         if self.collisions and self.stop_on_collision:
             return self._end(Outcome.COLLIDED)
         state = self.state
@@ -637,7 +646,7 @@ class CrossingRun(Session):
 
     def wait_for_outcome(self, timeout_s: float, on_progress: Optional[Callable[[Progress], None]] = None,
                          progress_period_s: float = 1.0) -> Outcome:
-        """Spin until the crossing ends (REACHED, TRAPPED, COLLIDED, NODE_DIED) or ``timeout_s`` wall s pass.
+        """Spin until the crossing ends (REACHED, TRAPPED, COLLIDED, FELL, NODE_DIED) or ``timeout_s`` wall s pass.
 
         ``on_progress`` gets a :class:`Progress` every ``progress_period_s`` wall s and on
         every steering state change, and once more at the end.

@@ -18,7 +18,7 @@ Exit status: 0 the goal reached without a collision; 2 bad input; 3 trapped
 (no path for 5 simulated s); 4 timed out (--timeout, or a node not up within
 90 s); 5 a node died (named on stderr); 6 collided (the goal reached after
 touching a box or the wall; a run that ends otherwise keeps its own status,
-and summary.json counts the collisions).
+and summary.json counts the collisions); 7 the robot fell (never a success).
 """
 import argparse
 import json
@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 #: Exit statuses by outcome (orchestrate.Outcome's values); 2 is bad input (commands.BAD_INPUT).
-EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6}
+EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6, 'FELL': 7}
 DEFAULT_BOARD = 'board8'
 DEFAULT_TIMEOUT_S = 300.0
 #: Wall seconds for every node to come up.
