@@ -28,3 +28,22 @@ def test_waiting_for_a_silent_topic_returns_none_within_its_bound(client):
     start = time.monotonic()
     assert client.wait_for_message('no_such_topic', timeout=0.5) is None
     assert time.monotonic() - start < 5.0
+
+
+def test_a_crossing_whose_robot_falls_ends_fell_never_as_a_success(tmp_path):
+    from nav_msgs.msg import Odometry
+
+    from aco_crawl.orchestrate import CrossingRun, Outcome
+    with CrossingRun(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as run:
+        run._watch()                                   # what start() subscribes to, without the nodes
+        pub = run.client.publisher(Odometry, 'odom')
+        odom = Odometry()
+        odom.pose.pose.orientation.w = 1.0
+        odom.pose.pose.position.z = 0.30               # on hands and knees
+        assert run.client.spin_until(lambda: (pub.publish(odom), run.sim_s >= 0.0 and run.trunk)[1], 5.0)
+        assert run._decide() is None
+        odom.header.stamp.sec = 3
+        odom.pose.pose.position.z = 0.08               # collapsed on the floor
+        assert run.client.spin_until(lambda: (pub.publish(odom), run.fell_at is not None)[1], 5.0)
+        assert run._decide() is Outcome.FELL
+        assert run.summary()['outcome'] == 'FELL' and not run.summary()['reached_goal']
