@@ -65,25 +65,68 @@ yamlish = st.recursive(scalar, lambda inner: st.lists(inner, max_size=4)
 number = st.integers(-3, 30) | st.floats(-3, 30) | any_float | scalar
 
 
+def mostly(good, bad, odds: int = 3):
+    """Draw from ``good`` ``odds`` times in ``odds + 1``, else from ``bad``: most cases get past the first check."""
+    return st.integers(0, odds).flatmap(lambda i: bad if i == odds else good)
+
+
 def _cells(width: int = 12):
-    cell = st.lists(st.integers(-2, width), min_size=2, max_size=2)
-    return st.lists(cell | st.lists(st.integers(-2, width), max_size=3) | yamlish, max_size=4) | yamlish
+    cell = st.lists(st.integers(-1, width), min_size=2, max_size=2)
+    odd = st.lists(cell | st.lists(st.integers(-2, width), max_size=3) | yamlish, max_size=4) | yamlish
+    return mostly(st.lists(st.lists(st.integers(0, 7), min_size=2, max_size=2), max_size=4), odd)
+
+
+@st.composite
+def alias_bombs(draw, placements) -> str:
+    """YAML text of a few hundred bytes whose aliases nest into up to 9**7 items (a "billion laughs").
+
+    The anchors are defined inside a ``description`` list (a key both loaders allow);
+    the nested value is put where one of ``placements`` says (``TOP`` stands for it).
+    """
+    fan, levels = draw(st.integers(2, 9)), draw(st.integers(1, 7))
+    anchors = [f"&l0 [{', '.join(['x'] * fan)}]"]
+    anchors += [f"&l{k} [{', '.join([f'*l{k - 1}'] * fan)}]" for k in range(1, levels + 1)]
+    body = draw(st.sampled_from(placements)).replace('TOP', f'*l{levels}')
+    return f"description: [{', '.join(anchors)}]\n{body}\n"
+
+
+SCENARIO_BOMBS = ('events: TOP', 'events: [TOP]', 'events: [{time: TOP}]', 'events: [{time: 1, add: TOP}]',
+                  'events: [{time: 1, toggle: [TOP]}]', 'map: TOP\nevents: []', 'events: [{time: 1, TOP: 1}]')
+MAP_BOMBS = tuple(f'image: map.pgm\nresolution: 1.0\n{key}: TOP' for key in
+                  ('origin', 'negate', 'start', 'goal', 'occupied_thresh', 'free_thresh')) + (
+    'image: TOP\nresolution: 1.0', 'image: map.pgm\nresolution: TOP', 'image: [TOP]\nresolution: 1.0')
 
 
 # --- 1. text maps -----------------------------------------------------------------------
 @st.composite
 def text_maps(draw) -> str:
-    """A text map: mostly rows of . # S G (rectangular or not, comments, blank lines), else any text."""
-    if draw(st.integers(0, 4)) == 0:
+    """A text map: mostly a board of . and # with an S and a G, then maybe damaged; else any text."""
+    if draw(st.integers(0, 5)) == 5:
         return draw(st.text(max_size=300))
-    width = draw(st.integers(1, 12))
-    row = st.text(alphabet='..##SG', min_size=width, max_size=width)
-    odd_row = st.text(alphabet='.#SGx ;\t', max_size=14)
-    rows = draw(st.lists(row | odd_row if draw(st.booleans()) else row, min_size=0, max_size=12))
-    if draw(st.booleans()):
-        rows.insert(draw(st.integers(0, len(rows))), draw(st.sampled_from(['; a comment', '', '   ', ';'])))
+    width, height = draw(st.integers(1, 12)), draw(st.integers(1, 12))
+    rows = [list(draw(st.text(alphabet='...#', min_size=width, max_size=width))) for _ in range(height)]
+    for mark in 'SG':
+        if draw(st.integers(0, 3)) < 3:
+            rows[draw(st.integers(0, height - 1))][draw(st.integers(0, width - 1))] = mark
+    rows = [''.join(row) for row in rows]
+    for _ in range(draw(st.integers(0, 2))):       # damage: none, once or twice
+        i = draw(st.integers(0, len(rows)))
+        damage = draw(st.sampled_from(['comment', 'blank', 'trailing', 'odd row', 'odd char', 'marker']))
+        if damage == 'comment':
+            rows.insert(i, draw(st.sampled_from(['; a comment', ';', '  ; indented'])))
+        elif damage == 'blank':
+            rows.insert(i, draw(st.sampled_from(['', '   ', '\t'])))
+        elif damage == 'trailing':
+            rows[i % len(rows)] += draw(st.sampled_from([' ', '\t', '  ']))
+        elif damage == 'odd row':
+            rows.insert(i, draw(st.text(alphabet='.#SGx ;\t', max_size=14)))
+        else:
+            row = rows[i % len(rows)]
+            j = draw(st.integers(0, len(row)))
+            rows[i % len(rows)] = row[:j] + draw(st.sampled_from('SG') if damage == 'marker' else st.characters()) \
+                + row[j + 1:]
     end = draw(st.sampled_from(['\n', '\r\n', '', '\n\n']))
-    return draw(st.sampled_from(['\n', '\r\n'])).join(rows) + end
+    return draw(st.sampled_from(['\n', '\n', '\r\n'])).join(rows) + end
 
 
 def _same_grid(a: Grid, b: Grid) -> bool:
@@ -130,47 +173,57 @@ def check_map_file(data: bytes, suffix: str, folder: Path) -> str:
 @st.composite
 def pgm_images(draw) -> bytes:
     """A PGM image: a header of mostly plausible tokens and a body of about the right size; or any bytes."""
-    if draw(st.integers(0, 5)) == 0:
+    if draw(st.integers(0, 9)) == 9:
         return draw(st.binary(max_size=200))
-    magic = draw(st.sampled_from([b'P5', b'P5', b'P2', b'P2', b'P6', b'P', b'', b'P5x']))
-    width, height = draw(st.integers(-2, 12)), draw(st.integers(-2, 12))
-    maxval = draw(st.sampled_from([255, 255, 1, 0, 256, 65535, 65536, -1]) | st.integers(-5, 70000))
-    sep = st.sampled_from([b' ', b'\n', b'\t', b'\n# a comment\n', b'#', b'\r\n'])
+    damaged = draw(st.integers(0, 2)) == 2
+    magic = draw(st.sampled_from([b'P6', b'P', b'', b'P5x']) if damaged and draw(st.booleans())
+                 else st.sampled_from([b'P5', b'P2']))
+    width, height = (draw(st.integers(-2, 12) if damaged else st.integers(1, 12)) for _ in range(2))
+    maxval = draw(mostly(st.sampled_from([255, 255, 1, 65535]),
+                         st.sampled_from([0, 256, 65536, -1]) | st.integers(-5, 70000)))
+    sep = mostly(st.sampled_from([b' ', b'\n']), st.sampled_from([b'\t', b'\n# a comment\n', b'#', b'\r\n']))
     tokens = [magic, str(width).encode(), str(height).encode(), str(maxval).encode()]
-    if draw(st.integers(0, 9)) == 0:
+    if damaged and draw(st.integers(0, 3)) == 3:
         tokens[draw(st.integers(0, 3))] = draw(st.binary(max_size=4))
     header = b''.join(t + draw(sep) for t in tokens)
-    if draw(st.integers(0, 9)) == 0:
+    if damaged and draw(st.integers(0, 3)) == 3:
         header = header[:draw(st.integers(0, len(header)))]
     pixels = max(width, 0) * max(height, 0)
+    slack = 2 if damaged else 0
     if magic == b'P2':
-        values = draw(st.lists(st.integers(-5, 70000) | st.sampled_from([255, 0]), min_size=max(pixels - 2, 0),
-                               max_size=pixels + 2))
+        level = st.integers(0, maxval) if maxval > 0 else st.just(0)
+        values = draw(st.lists(st.integers(-5, 70000) if damaged else level, min_size=max(pixels - slack, 0),
+                               max_size=pixels + slack))
         body = b' '.join(str(v).encode() for v in values)
-        if draw(st.integers(0, 9)) == 0:
+        if damaged and draw(st.integers(0, 3)) == 3:
             body += b' ' + draw(st.sampled_from([b'abc', b'1e400', b'9' * 30, b'-', b'0x10', b'\xff']))
     else:
         size = pixels * (2 if maxval > 255 else 1)
-        body = draw(st.binary(min_size=max(size - 2, 0), max_size=size + 2))
+        body = draw(st.binary(min_size=max(size - slack, 0), max_size=size + slack))
     return header + body
 
 
+cell_entry = mostly(st.lists(st.integers(0, 1), min_size=2, max_size=2),
+                    st.lists(st.integers(-2, 12), min_size=2, max_size=2) | _cells())
 map_metadata = st.fixed_dictionaries(
-    {'image': st.sampled_from(['map.pgm'] * 6 + ['map.png', 'missing.pgm', '', '.', 'x' * 300]) | scalar,
-     'resolution': st.sampled_from([0.05, 1.0]) | number},
-    optional={'origin': st.lists(number, max_size=4) | yamlish, 'negate': st.sampled_from([0, 1]) | scalar,
-              'occupied_thresh': number, 'free_thresh': number, 'mode': st.sampled_from(['trinary', 'scale']),
-              'start': _cells() | st.lists(st.integers(-2, 12), min_size=2, max_size=2),
-              'goal': st.lists(st.integers(-2, 12), min_size=2, max_size=2) | _cells()})
+    {'image': mostly(st.just('map.pgm'), st.sampled_from(['map.png', 'missing.pgm', '', '.', 'x' * 300]) | scalar),
+     'resolution': mostly(st.sampled_from([0.05, 1.0]) | st.floats(1e-3, 10), number)},
+    optional={'origin': mostly(st.lists(st.floats(-10, 10), min_size=3, max_size=3),
+                               st.lists(number, max_size=4) | yamlish),
+              'negate': mostly(st.sampled_from([0, 1]), scalar),
+              'occupied_thresh': mostly(st.floats(0.5, 1), number), 'free_thresh': mostly(st.floats(0, 0.5), number),
+              'mode': st.sampled_from(['trinary', 'scale']), 'start': cell_entry, 'goal': cell_entry})
 
 
 @st.composite
 def map_server_files(draw):
     """(YAML text, image bytes): mostly metadata YAML dumps, sometimes any data or any text."""
     pick = draw(st.integers(0, 9))
-    if pick == 0:
+    if pick == 9:
         text = draw(st.text(max_size=200))
-    elif pick == 1:
+    elif pick == 7:
+        text = draw(alias_bombs(MAP_BOMBS))
+    elif pick == 8:
         text = yaml.safe_dump(draw(yamlish))
     else:
         text = yaml.safe_dump(draw(map_metadata))
@@ -191,11 +244,15 @@ def check_map_server(text: str, image: bytes, folder: Path) -> str:
 
 
 # --- 3. scenarios -----------------------------------------------------------------------
-event = st.fixed_dictionaries({'time': number}, optional={'add': _cells(), 'remove': _cells(),
-                                                          'toggle': _cells(), 'at': scalar})
-scenario_data = (st.fixed_dictionaries({'events': st.lists(event | yamlish, max_size=5) | yamlish},
-                                       optional={'map': scalar, 'description': scalar, 'extra': scalar})
-                 | yamlish)
+event = mostly(st.fixed_dictionaries({'time': st.integers(0, 30) | st.floats(0, 30)},
+                                     optional={'add': _cells(), 'remove': _cells(), 'toggle': _cells()}),
+               st.fixed_dictionaries({'time': number}, optional={'add': _cells(), 'remove': _cells(),
+                                                                 'toggle': _cells(), 'at': scalar}) | yamlish)
+scenario_data = mostly(
+    st.fixed_dictionaries({'events': st.lists(event, max_size=5)},
+                          optional={'map': st.sampled_from(['board8']), 'description': st.text(max_size=20)}),
+    st.fixed_dictionaries({'events': st.lists(event, max_size=5) | yamlish},
+                          optional={'map': scalar, 'description': scalar, 'extra': scalar}) | yamlish)
 BOARD = load_map(board_path('board8'))          # 8x8, 1 m cells
 
 
@@ -236,17 +293,19 @@ def check_scenario_file(text: str, folder: Path) -> str:
 #: Maps the requests are checked on: the board, the board with small cells turned and moved, one cell, all walls.
 PLAN_GRIDS = (BOARD, replace(BOARD, resolution=0.05, origin=(-3.0, 2.0, 0.7)),
               Grid(np.zeros((1, 1), bool)), Grid(np.ones((3, 3), bool), frame_id='world'))
-frames = st.sampled_from(['map', 'map', 'map', '', 'odom', 'world', 'Map', 'map ', '/map']) | st.text(max_size=10)
-tolerances = st.sampled_from([0.0, 0.5, 1.0, 1e9, math.inf, math.nan, -1.0]) | st.floats(0, 3) | any_float
+frames = mostly(st.sampled_from(['map', 'map', 'map', 'world', '']),
+                st.sampled_from(['odom', 'Map', 'map ', '/map']) | st.text(max_size=10), odds=5)
+tolerances = mostly(st.sampled_from([0.0, 0.0, 0.5, 1.0]) | st.floats(0, 3),
+                    st.sampled_from([1e9, math.inf, math.nan, -1.0, 1e300]) | any_float)
 
 
 @st.composite
 def points(draw, grid: Grid):
-    """A map-frame point: on the map (any cell, any place in it) or any pair of floats."""
-    if draw(st.booleans()):
+    """A map-frame point: mostly on the map (any cell, any place in it), else any pair of floats."""
+    if draw(st.integers(0, 3)) == 3:
         return draw(any_float | st.floats(-2, 10)), draw(any_float | st.floats(-2, 10))
-    lx = draw(st.floats(-0.2, 1.2)) * grid.width * grid.resolution
-    ly = draw(st.floats(-0.2, 1.2)) * grid.height * grid.resolution
+    lx = draw(mostly(st.floats(0, 1), st.floats(-0.2, 1.2))) * grid.width * grid.resolution
+    ly = draw(mostly(st.floats(0, 1), st.floats(-0.2, 1.2))) * grid.height * grid.resolution
     ox, oy, yaw = grid.origin
     return ox + math.cos(yaw) * lx - math.sin(yaw) * ly, oy + math.sin(yaw) * lx + math.cos(yaw) * ly
 
@@ -255,8 +314,10 @@ def points(draw, grid: Grid):
 def plan_requests(draw):
     """(grid, start, goal, tolerance, start frame, goal frame, start quaternion)."""
     grid = draw(st.sampled_from(PLAN_GRIDS))
-    quaternion = draw(st.tuples(*[any_float | st.floats(-1, 1)] * 4) | st.just((0.0, 0.0, 0.0, 0.0)))
-    return (grid, draw(points(grid)), draw(points(grid)), draw(tolerances), draw(frames), draw(frames), quaternion)
+    quaternion = draw(mostly(st.tuples(*[st.floats(-1, 1)] * 4) | st.just((0.0, 0.0, 0.0, 0.0)),
+                             st.tuples(*[any_float | st.floats(-1, 1)] * 4)))
+    frame = mostly(st.sampled_from([grid.frame_id, grid.frame_id, '']), frames)
+    return (grid, draw(points(grid)), draw(points(grid)), draw(tolerances), draw(frame), draw(frame), quaternion)
 
 
 def check_plan_request(grid: Grid, start, goal, tolerance: float, start_frame: str, goal_frame: str) -> str:
@@ -379,10 +440,14 @@ JOINTS = list(icub.JOINTS)
 @st.composite
 def joint_commands(draw):
     """(names, positions) of a JointState: known and unknown names, duplicates, any floats, lengths that differ."""
+    if draw(st.integers(0, 2)) < 2:      # a well-formed command: known names, finite positions (beyond the limits)
+        names = draw(st.lists(st.sampled_from(JOINTS), max_size=len(JOINTS) + 3) | st.just(JOINTS))
+        return names, draw(st.lists(st.floats(-1e6, 1e6) | st.floats(-3.5, 3.5), min_size=len(names),
+                                    max_size=len(names)))
     names = draw(st.lists(st.sampled_from(JOINTS) | st.text(max_size=12), max_size=len(JOINTS) + 3)
                  | st.just(JOINTS))
     values = any_float | st.floats(-3.5, 3.5)
-    size = len(names) if draw(st.integers(0, 5)) else draw(st.integers(0, len(names) + 3))
+    size = len(names) if draw(st.integers(0, 5)) < 5 else draw(st.integers(0, len(names) + 3))
     return names, draw(st.lists(values, min_size=size, max_size=size))
 
 
@@ -451,7 +516,7 @@ def test_the_scenario_parser_returns_a_scenario_or_a_map_error(data):
 
 
 @FUZZ
-@given(st.text(max_size=200) | scenario_data.map(yaml.safe_dump))
+@given(st.text(max_size=200) | scenario_data.map(yaml.safe_dump) | alias_bombs(SCENARIO_BOMBS))
 def test_a_scenario_file_of_any_text_loads_or_is_a_map_error(folder, text):
     _bounded(check_scenario_file, text, folder)
 
@@ -470,9 +535,16 @@ def test_a_pose_with_any_floats_is_refused_exactly_when_not_finite(name, positio
     check_quaternion(orientation)
 
 
+@pytest.fixture(scope='module')
+def warm_planner():
+    """Numba's kernels compiled before the cases are timed (as the node does before it serves /plan)."""
+    from aco_crawl.planning.aco import warm_up
+    warm_up()
+
+
 @FUZZ
 @given(plan_requests())
-def test_the_planner_node_answers_any_request_with_a_path_or_one_refusal(case):
+def test_the_planner_node_answers_any_request_with_a_path_or_one_refusal(warm_planner, case):
     _bounded(check_node_plan, *case)
 
 
@@ -494,6 +566,18 @@ def test_a_point_whose_cell_index_overflows_is_outside_the_map():
 def test_a_scenario_with_mixed_keys_or_a_huge_time_is_a_map_error(data):
     with pytest.raises(MapError):
         parse_scenario(data)
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize('placement', SCENARIO_BOMBS)
+def test_a_scenario_of_nested_aliases_is_refused_at_once(folder, placement):
+    bomb = "description: [&a [x, x, x, x, x, x, x, x, x], " + ', '.join(
+        f"&{b} [{', '.join([f'*{a}'] * 9)}]" for a, b in zip('abcdefg', 'bcdefgh')) + ']'
+    (folder / 'bomb.yaml').write_text(bomb + '\n' + placement.replace('TOP', '*h') + '\n')   # 9**8 items
+    t0 = time.monotonic()
+    with pytest.raises(MapError) as refusal:
+        load_scenario(folder / 'bomb.yaml')
+    assert time.monotonic() - t0 < 1.0 and len(str(refusal.value)) < 300
 
 
 @pytest.mark.parametrize('meta', ['negate: .inf', 'start: [.inf, 0]', 'start: [9, 9]'])

@@ -43,7 +43,10 @@ FAR_CELL = 2 ** 62
 
 
 class MapError(ValueError):
-    """A map that cannot be read or is not well formed; the message is one line."""
+    """A map that cannot be read or is not well formed; the message is one line (line breaks in it escaped)."""
+
+    def __init__(self, message: str = ''):
+        super().__init__(str(message).replace('\r', '\\r').replace('\n', '\\n'))
 
 
 @dataclass(frozen=True)
@@ -252,6 +255,8 @@ def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
         raise MapError(f'{path}: not valid YAML ({str(error).splitlines()[0]})') from None
     if not isinstance(meta, dict) or 'image' not in meta or 'resolution' not in meta:
         raise MapError(f'{path}: a map YAML needs at least "image" and "resolution"')
+    if not isinstance(meta['image'], (str, int, float)) or isinstance(meta['image'], bool):
+        raise MapError(f'{path}: image must be a file name')
     try:
         resolution = float(meta['resolution'])
         origin = [float(v) for v in meta.get('origin', [0.0, 0.0, 0.0])]

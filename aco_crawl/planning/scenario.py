@@ -19,6 +19,7 @@ in time order.
 from __future__ import annotations
 
 import math
+import reprlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional, Tuple
@@ -26,6 +27,15 @@ from typing import List, Optional, Tuple
 from .grid import Cell, Grid, MapError
 
 ACTIONS = ('add', 'remove', 'toggle')
+#: Values quoted in messages are cut short: a YAML file of a few hundred bytes can alias a list
+#: of a billion items (each alias level multiplies), whose full repr would never end.
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxdict, _SHORT.maxstring, _SHORT.maxother = 2, 4, 4, 40, 40
+
+
+def _short(value) -> str:
+    """Return a repr of ``value`` bounded in length whatever its size (reprlib)."""
+    return _SHORT.repr(value)
 
 
 @dataclass(frozen=True)
@@ -71,7 +81,7 @@ def _cells(value, where: str) -> Tuple[Cell, ...]:
     for item in value:
         if (not isinstance(item, (list, tuple)) or len(item) != 2
                 or not all(isinstance(v, int) and not isinstance(v, bool) for v in item)):
-            raise MapError(f'{where}: {item!r} is not a cell [x, y] of two integers')
+            raise MapError(f'{where}: {_short(item)} is not a cell [x, y] of two integers')
         cells.append((item[0], item[1]))
     return tuple(cells)
 
@@ -93,7 +103,7 @@ def parse_scenario(data, source: str = 'scenario') -> Scenario:
         raise MapError(f'{source}: a scenario is a mapping with a list "events"')
     unknown = sorted(set(data) - {'map', 'events', 'description'}, key=repr)     # YAML keys need not be strings
     if unknown:
-        raise MapError(f'{source}: unknown key {unknown[0]!r} (use map, events, description)')
+        raise MapError(f'{source}: unknown key {_short(unknown[0])} (use map, events, description)')
     events: List[ObstacleEvent] = []
     for index, item in enumerate(data.get('events') or []):
         where = f'{source}: event {index + 1}'
@@ -101,16 +111,16 @@ def parse_scenario(data, source: str = 'scenario') -> Scenario:
             raise MapError(f'{where}: expected a mapping with time and add/remove/toggle')
         extra = sorted(set(item) - {'time', *ACTIONS}, key=repr)
         if extra:
-            raise MapError(f'{where}: unknown key {extra[0]!r} (use time, {", ".join(ACTIONS)})')
+            raise MapError(f'{where}: unknown key {_short(extra[0])} (use time, {", ".join(ACTIONS)})')
         time_s = item.get('time')
         seconds = _seconds(time_s)
         if seconds is None:
-            text = repr(time_s)
-            raise MapError(f'{where}: time must be a number of seconds >= 0, not '
-                           f'{text if len(text) < 40 else text[:36] + " ..."}')
+            raise MapError(f'{where}: time must be a number of seconds >= 0, not {_short(time_s)}')
         events.append(ObstacleEvent(seconds, *(_cells(item.get(a), where) for a in ACTIONS)))
     events.sort(key=lambda e: e.time_s)
     name = data.get('map')
+    if name is not None and (isinstance(name, bool) or not isinstance(name, (str, int, float))):
+        raise MapError(f'{source}: map must be a board name or a path, not {_short(name)}')
     return Scenario(tuple(events), None if name is None else str(name))
 
 
