@@ -21,6 +21,14 @@ STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=Re
 #: Sparse events (a clicked point, a collision): reliable, a burst of ten is kept (RViz's default depth).
 EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+#: Commands that must each be served, even in a burst faster than the node (a storm of clicked toggles,
+#: 100 /plan requests at once): reliable and KEEP_ALL, so a burst waits in the reader's queue (the
+#: sender is held back when it is full) instead of losing the oldest as KEEP_LAST 10 did: every lost
+#: toggle left a wrong /map, every lost request a client waiting for ever (bench/bench_load.py).
+QUEUED_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: The /plan service's requests and answers (rclpy's default for services keeps the last 10).
+SERVICE_QOS = QUEUED_QOS
 #: /diagnostics at about 1 Hz: reliable and volatile like diagnostic_updater's publisher (a late
 #: subscriber waits for the next report), so rqt_robot_monitor and diagnostic_aggregator match it.
 DIAGNOSTICS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
@@ -53,7 +61,7 @@ def load_topic(limb: str) -> str:
 #: The QoS of every topic above.
 QOS: Dict[str, QoSProfile] = {
     MAP: LATCHED_QOS, PLANNED_PATH: LATCHED_QOS, COLLISION_COUNT: LATCHED_QOS,
-    CLICKED_POINT: EVENT_QOS, COLLISIONS: EVENT_QOS,
+    CLICKED_POINT: QUEUED_QOS, COLLISIONS: EVENT_QOS,
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS, PLANNER_CONVERGENCE: LATCHED_QOS,

@@ -26,7 +26,7 @@ from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan, warm_up
 from aco_crawl.planning.endpoints import check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
-from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS
+from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
@@ -60,7 +60,7 @@ class AcoPlanner(Node):
                                                      QOS[PLANNER_CONVERGENCE])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
-        self.create_service(GetPlan, PLAN, self.on_plan)
+        self.create_service(GetPlan, PLAN, self.on_plan, qos_profile=SERVICE_QOS)     # every request queued
         switches = ', '.join(f'{name} {getattr(self.params, name)}' for name in THESIS_OVERRIDES)
         self.get_logger().info(f'serving /plan (preset {self.params.preset}, {self.params.ants} ants x '
                                f'{self.params.generations} generations, corner rule {self.rules.corner_rule}, '

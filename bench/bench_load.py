@@ -1,0 +1,258 @@
+"""Load: concurrent /plan requests from several client processes, and a storm of /clicked_point toggles.
+
+1. ``plan_load``: grid_publisher (board8) and aco_planner as processes; N client
+   processes each send M GetPlan requests at once (call_async, all in flight
+   together, the processes starting at the same instant). Every request must be
+   answered with a legal path from its start cell to its goal cell (no lost
+   answer, no crash). Reports the latency percentiles, the planner's own time per
+   request (from its log) and whether the requests were served in parallel: the
+   wall time from the first request to the last answer against the sum of the
+   planner's times (aco_planner spins a single-threaded executor: one request at
+   a time).
+2. ``toggle_load``: grid_publisher gets /clicked_point toggles at a given rate
+   (1,000/s by default) for a few seconds, on random cells; it must stay up and
+   its final /map must equal the initial board with every cell clicked an odd
+   number of times toggled.
+
+    .venv/bin/python bench/bench_load.py [--clients 4] [--requests 25] [--rate 1000] [--seconds 3]
+
+test/test_load.py runs both at a smaller size.
+"""
+import argparse
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', '86')
+
+import numpy as np  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from nav_msgs.srv import GetPlan  # noqa: E402
+
+from aco_crawl.nodes.conversions import msg_to_grid  # noqa: E402
+from aco_crawl.orchestrate import RosClient  # noqa: E402
+from aco_crawl.paths import board_path  # noqa: E402
+from aco_crawl.planning.grid import MoveRules, load_map  # noqa: E402
+from aco_crawl.process import NodeProcess, new_run_dir, ros_env  # noqa: E402
+from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS  # noqa: E402
+
+BOARD_NAME = 'board8'
+BOARD = load_map(board_path(BOARD_NAME))
+#: The client side of a burst: every request and answer queued, as the planner queues them.
+DEEP = SERVICE_QOS
+
+
+def percentile(values: List[float], q: float) -> float:
+    return float(np.percentile(values, q)) if values else float('nan')
+
+
+def plan_request(start, goal) -> GetPlan.Request:
+    req = GetPlan.Request()
+    req.start.header.frame_id = req.goal.header.frame_id = 'map'
+    req.start.pose.position.x, req.start.pose.position.y = BOARD.cell_center(start)
+    req.goal.pose.position.x, req.goal.pose.position.y = BOARD.cell_center(goal)
+    return req                          # an all-zero quaternion: any start heading
+
+
+def request_pairs(seed: int, count: int):
+    """(start, goal) free cells of the board, different, drawn with ``seed``."""
+    free = [(x, y) for x in range(BOARD.width) for y in range(BOARD.height) if BOARD.is_free((x, y))]
+    rng = random.Random(seed)
+    return [tuple(rng.sample(free, 2)) for _ in range(count)]
+
+
+def path_problem(response, start, goal) -> Optional[str]:
+    """Why an answer is not a legal path from ``start`` to ``goal`` (None when it is)."""
+    cells = [BOARD.cell_at(p.pose.position.x, p.pose.position.y) for p in response.plan.poses]
+    if not cells:
+        return 'empty path'
+    if cells[0] != start or cells[-1] != goal:
+        return f'path {cells[0]} -> {cells[-1]}, asked {start} -> {goal}'
+    return MoveRules().path_problem(BOARD, cells)
+
+
+# --- a client process ---------------------------------------------------------------------
+def plan_client(index: int, requests: int, start_at: float, timeout: float) -> dict:
+    """Send ``requests`` GetPlan requests at once at wall time ``start_at``; wait for every answer."""
+    pairs = request_pairs(index, requests)
+    with RosClient(f'load_client_{index}') as ros:
+        client = ros.node.create_client(GetPlan, PLAN, qos_profile=DEEP)
+        if not ros.spin_until(client.service_is_ready, 30.0):
+            return {'index': index, 'error': 'service /plan not available within 30 s'}
+        while time.time() < start_at:
+            ros.spin_once(min(0.05, max(start_at - time.time(), 0.0)))
+        sent, futures = [], []
+        for start, goal in pairs:
+            sent.append(time.time())
+            futures.append(client.call_async(plan_request(start, goal)))
+        answered: Dict[int, float] = {}
+
+        def collect():
+            for i, future in enumerate(futures):
+                if i not in answered and future.done():
+                    answered[i] = time.time()
+            return len(answered) == len(futures)
+        ros.spin_until(collect, timeout)
+        results = []
+        for i, ((start, goal), future) in enumerate(zip(pairs, futures)):
+            if i not in answered:
+                results.append({'lost': True})
+                continue
+            problem = path_problem(future.result(), start, goal)
+            results.append({'lost': False, 'sent': sent[i], 'answered': answered[i], 'problem': problem})
+        return {'index': index, 'results': results}
+
+
+# --- 1. concurrent /plan ----------------------------------------------------------------------
+def planner_times_ms(log_text: str) -> List[float]:
+    """Return the planner's own time (ms) of every request it answered with a path, from its log."""
+    times = []
+    for line in log_text.splitlines():
+        if '[aco_planner]' in line and line.rstrip().endswith(' ms') and '->' in line:
+            times.append(float(line.rsplit(',', 1)[1].split()[0]))
+    return times
+
+
+def plan_load(clients: int = 4, requests: int = 25, run_dir: Optional[Path] = None, timeout: float = 120.0,
+              domain: Optional[int] = None) -> dict:
+    """Run ``clients`` processes x ``requests`` concurrent /plan requests against one planner; return the figures."""
+    run_dir = Path(run_dir or new_run_dir('aco_crawl_load_'))
+    env = ros_env(domain)
+    grid = NodeProcess('grid_publisher', {'map': BOARD_NAME}, env=env, run_dir=run_dir).start()
+    planner = NodeProcess('aco_planner', env=env, run_dir=run_dir).start()
+    procs = []
+    try:
+        with RosClient('load_warm_up', int(env['ROS_DOMAIN_ID'])) as ros:        # the planner has its /map
+            req = plan_request(BOARD.start, BOARD.goal)
+            deadline = time.monotonic() + 60.0
+            while not ros.call(GetPlan, PLAN, req, timeout=60.0).plan.poses:
+                if time.monotonic() > deadline:
+                    raise RuntimeError('the planner got no /map within 60 s')
+                time.sleep(0.2)
+        log_before = len(planner_times_ms(planner.log_text()))
+        start_at = time.time() + 2.5 + 0.5 * clients        # every client discovered the service by then
+        for index in range(clients):
+            procs.append(subprocess.Popen(
+                [sys.executable, __file__, '--plan-client', str(index), '--requests', str(requests),
+                 '--start-at', repr(start_at), '--timeout', repr(timeout)],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        outputs = []
+        for proc in procs:
+            out, err = proc.communicate(timeout=timeout + 60.0)
+            lines = [line for line in out.splitlines() if line.startswith('{')]
+            outputs.append(json.loads(lines[-1]) if lines else {'error': err.strip()[-500:] or 'no output'})
+        alive = planner.alive and grid.alive
+        time.sleep(0.3)
+        service_ms = planner_times_ms(planner.log_text())[log_before:]
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+        codes = {node.name: node.stop() for node in (planner, grid)}
+    results = [r for out in outputs for r in out.get('results', [])]
+    answered = [r for r in results if not r['lost']]
+    latencies = [r['answered'] - r['sent'] for r in answered]
+    span = (max(r['answered'] for r in answered) - min(r['sent'] for r in answered)) if answered else 0.0
+    busy = sum(service_ms) / 1e3
+    return {
+        'requests': clients * requests, 'clients': clients, 'answered': len(answered),
+        'lost': clients * requests - len(answered),
+        'bad_paths': sum(1 for r in answered if r['problem']),
+        'client_errors': [out['error'] for out in outputs if 'error' in out],
+        'planner_alive': alive, 'exit_codes': codes,
+        'latency_ms': {q: percentile(latencies, q) * 1e3 for q in (50, 90, 99, 100)},
+        'service_ms': {'median': percentile(service_ms, 50), 'sum': sum(service_ms)},
+        'span_s': span, 'busy_s': busy,
+        # one request at a time: the span is at least the sum of the service times
+        'parallel': busy > span * 1.05 if span else False,
+    }
+
+
+# --- 2. /clicked_point storm --------------------------------------------------------------------
+def toggle_load(rate: float = 1000.0, seconds: float = 3.0, run_dir: Optional[Path] = None,
+                domain: Optional[int] = None, seed: int = 0) -> dict:
+    """Toggle random cells of board8 at ``rate`` per second for ``seconds``; return the figures and the check."""
+    run_dir = Path(run_dir or new_run_dir('aco_crawl_load_'))
+    env = ros_env(domain)
+    node = NodeProcess('grid_publisher', {'map': BOARD_NAME}, env=env, run_dir=run_dir).start()
+    rng = random.Random(seed)
+    counts = np.zeros((BOARD.height, BOARD.width), dtype=int)
+    try:
+        with RosClient('toggle_client', int(env['ROS_DOMAIN_ID'])) as ros:
+            maps = ros.subscribe(OccupancyGrid, MAP)
+            publisher = ros.publisher(PointStamped, CLICKED_POINT, QOS[CLICKED_POINT])
+            if not ros.spin_until(lambda: maps, 30.0) or not ros.wait_for_subscribers(publisher, 30.0):
+                raise RuntimeError('grid_publisher did not come up')
+            initial = msg_to_grid(maps[0])
+            total = int(rate * seconds)
+            t0 = time.perf_counter()
+            for i in range(total):
+                x, y = rng.randrange(BOARD.width), rng.randrange(BOARD.height)
+                counts[y, x] += 1
+                msg = PointStamped()
+                msg.header.frame_id = 'map'
+                msg.point.x, msg.point.y = BOARD.cell_center((x, y))
+                publisher.publish(msg)
+                lag = t0 + (i + 1) / rate - time.perf_counter()
+                if lag > 0:
+                    time.sleep(lag)
+                if i % 200 == 0:
+                    ros.spin_once(0.0)
+            sent_s = time.perf_counter() - t0
+            expected = initial.occupied ^ (counts % 2 == 1)
+
+            def settled():
+                return maps and np.array_equal(msg_to_grid(maps[-1]).occupied, expected)
+            consistent = ros.spin_until(settled, 30.0)
+            final = msg_to_grid(maps[-1])
+            alive = node.alive
+    finally:
+        code = node.stop()
+    processed = node.log_text().count('[grid_publisher]: cell [')
+    return {'toggles': total, 'sent_s': sent_s, 'rate': total / sent_s, 'processed': processed,
+            'consistent': bool(consistent), 'wrong_cells': int((final.occupied != expected).sum()),
+            'odd_cells': int((counts % 2 == 1).sum()), 'alive': alive, 'exit_code': code}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--clients', type=int, default=4)
+    parser.add_argument('--requests', type=int, default=25, help='requests per client process')
+    parser.add_argument('--rate', type=float, default=1000.0, help='/clicked_point toggles per second')
+    parser.add_argument('--seconds', type=float, default=3.0, help='seconds of toggling')
+    parser.add_argument('--timeout', type=float, default=120.0)
+    parser.add_argument('--plan-client', type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument('--start-at', type=float, default=0.0, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.plan_client is not None:
+        print(json.dumps(plan_client(args.plan_client, args.requests, args.start_at, args.timeout)), flush=True)
+        return 0
+    p = plan_load(args.clients, args.requests, timeout=args.timeout)
+    lat = p['latency_ms']
+    print(f'/plan: {p["requests"]} concurrent requests from {p["clients"]} client processes '
+          f'({args.requests} each, all in flight at once) on {BOARD_NAME}')
+    print(f'  answered {p["answered"]}, lost {p["lost"]}, bad paths {p["bad_paths"]}, planner alive '
+          f'{p["planner_alive"]}, exit codes {p["exit_codes"]}' + (f', client errors {p["client_errors"]}'
+                                                                   if p['client_errors'] else ''))
+    print(f'  latency p50 {lat[50]:.0f} ms, p90 {lat[90]:.0f} ms, p99 {lat[99]:.0f} ms, max {lat[100]:.0f} ms; '
+          f'planner time per request median {p["service_ms"]["median"]:.1f} ms')
+    print(f'  first request to last answer {p["span_s"]:.2f} s, planner busy {p["busy_s"]:.2f} s: served '
+          + ('in parallel' if p['parallel'] else 'one at a time (single-threaded executor), not in parallel'))
+    t = toggle_load(args.rate, args.seconds)
+    print(f'/clicked_point: {t["toggles"]} toggles at {t["rate"]:.0f}/s for {t["sent_s"]:.1f} s; '
+          f'processed {t["processed"]}, grid_publisher alive {t["alive"]} (exit {t["exit_code"]})')
+    print(f'  final /map consistent: {t["consistent"]} ({t["odd_cells"]} cells clicked an odd number of times, '
+          f'{t["wrong_cells"]} cells wrong)')
+    ok = (not p['lost'] and not p['bad_paths'] and p['planner_alive'] and t['consistent'] and t['alive'])
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
