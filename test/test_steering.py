@@ -179,3 +179,17 @@ def test_no_path_is_trapped_and_stopped():
 def test_inconsistent_gains_are_refused():
     with pytest.raises(ValueError):
         PathFollower(open_grid(), params=SteeringParams(spin_deg=10.0, resume_deg=20.0))
+
+
+def test_a_path_through_an_obstacle_of_the_newest_map_is_recognised():
+    from aco_crawl.locomotion.steering import PathFollower
+    from aco_crawl.planning.grid import MoveRules, parse_text_map
+    grid = parse_text_map('....\n....\n....\n')
+    follower = PathFollower(grid, MoveRules())
+    path = [grid.cell_center(c) for c in [(0, 0), (1, 0), (2, 0), (3, 0)]]
+    assert not follower.crosses_obstacles(path)
+    follower.set_grid(grid.toggled((2, 0)))                  # a box dropped on the path
+    assert follower.crosses_obstacles(path)
+    detour = [(0, 0), (1, 1), (2, 1), (3, 1), (3, 0)]
+    assert not follower.crosses_obstacles([grid.cell_center(c) for c in detour])
+    assert follower.crosses_obstacles([grid.cell_center(c) for c in [(0, 0), (1, 1), (2, 1), (3, 0)]])  # clips (2, 0)

@@ -298,6 +298,23 @@ class PathFollower:
                 return True
         return False
 
+    def crosses_obstacles(self, points: Sequence[Point]) -> bool:
+        """Whether a path (cell centres) enters an obstacle cell or breaks a move rule on this grid.
+
+        A planner that had not yet seen the newest map answers with such a path.
+        """
+        cells = [self.grid.cell_at(x, y) for x, y in points]
+        if any(cell is None for cell in cells):
+            return True
+        for a, b in zip(cells, cells[1:]):
+            try:
+                k = direction_of(a, b)
+            except KeyError:
+                return True
+            if not self.rules.step_allowed(self.grid, a, k):
+                return True
+        return False
+
     def off_route(self) -> bool:
         """Whether the robot left the path (it could not steer enough, thesis Fig. 4.9).
 

@@ -33,6 +33,11 @@ from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, Mo
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_STATE
 
+#: Paths in a row that cross an obstacle of the newest map before steering gives up (TRAPPED).
+MAX_STALE_ANSWERS = 20
+#: While TRAPPED, a new plan is asked this often (wall s), beside every /map change.
+TRAPPED_RETRY_S = 2.0
+
 
 class Steering(Node):
     def __init__(self):
@@ -65,6 +70,8 @@ class Steering(Node):
         self.pose = None                  # (x, y, yaw) from /odom
         self.want_plan: Optional[str] = None     # why a plan is to be asked for ('' when none is)
         self.in_flight = None             # (future, sent at wall s, with heading, why)
+        self.stale_answers = 0            # paths in a row that crossed an obstacle of our map
+        self.trapped_asked = time.monotonic()   # wall s of the last plan asked while TRAPPED
         self.published_state = None
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL, QOS[CMD_VEL])
         self.state_pub = self.create_publisher(String, STEERING_STATE, QOS[STEERING_STATE])
@@ -169,9 +176,23 @@ class Steering(Node):
                                        f'{len(points) - 1} moves')
             return
         if not points:
+            if follower.state is not State.TRAPPED:
+                self.get_logger().warning('no path to the goal: TRAPPED until a path opens')
+                self.trapped_asked = time.monotonic()
             follower.no_path()
-            self.get_logger().warning('no path to the goal: TRAPPED until the map changes')
             return
+        if follower.crosses_obstacles(points):
+            # The planner answered from an older /map than ours (the two subscriptions see a new
+            # map at slightly different times): ask again, never follow it into an obstacle.
+            self.stale_answers += 1
+            if self.stale_answers <= MAX_STALE_ANSWERS:
+                self.get_logger().info('the path crosses an obstacle of the newest map: asking again')
+                self.want_plan = why
+                return
+            self.get_logger().warning(f'{MAX_STALE_ANSWERS} paths in a row cross obstacles: TRAPPED')
+            follower.no_path()
+            return
+        self.stale_answers = 0
         follower.set_path(points)
         self.get_logger().info(f'following a path of {len(points) - 1} moves ({why})')
 
@@ -191,6 +212,12 @@ class Steering(Node):
                 return
             if self.in_flight is not None:
                 self.check_plan_timeout()
+            if (follower.state is State.TRAPPED and not self.want_plan and self.in_flight is None
+                    and time.monotonic() - self.trapped_asked > TRAPPED_RETRY_S):
+                # Trapped: ask again now and then (the planner may have answered before it had the
+                # map, NO_MAP); an answer with a path ends it, an empty one keeps it.
+                self.trapped_asked = time.monotonic()
+                self.want_plan = 'trapped'
             if self.want_plan and self.in_flight is None and self.plan_client.service_is_ready():
                 why, self.want_plan = self.want_plan, None
                 self.request_plan(why)
