@@ -10,6 +10,7 @@ the cases ended as (the share of inputs accepted and refused).
     .venv/bin/python bench/bench_fuzz.py [--cases 10000] [--only text_map,plan_node]
 """
 import argparse
+import reprlib
 import shutil
 import sys
 import tempfile
@@ -46,7 +47,7 @@ def interfaces(folder: Path, world):
 
 def fuzz(strategy, check, cases: int) -> dict:
     """Run ``check`` on ``cases`` drawn cases; return counts, outcomes, times and the first crash."""
-    outcomes, times = Counter(), []
+    outcomes, times, slowest = Counter(), [], [0.0, None]
 
     @settings(max_examples=cases, deadline=None, derandomize=True, database=None,
               suppress_health_check=list(HealthCheck))
@@ -57,6 +58,8 @@ def fuzz(strategy, check, cases: int) -> dict:
             outcomes[check(case)] += 1
         finally:
             times.append(time.perf_counter() - t0)
+            if times[-1] > slowest[0]:
+                slowest[:] = [times[-1], case]
 
     t0 = time.perf_counter()
     crash = None
@@ -67,13 +70,14 @@ def fuzz(strategy, check, cases: int) -> dict:
         crash = traceback.format_exc()[-1500:]
     return {'cases': len(times), 'crashes': int(crash is not None), 'crash': crash,
             'hangs': sum(t > fz.CASE_BOUND_S for t in times), 'slowest_ms': max(times, default=0.0) * 1e3,
-            'time_s': time.perf_counter() - t0, 'outcomes': outcomes}
+            'time_s': time.perf_counter() - t0, 'outcomes': outcomes, 'slowest_case': reprlib.repr(slowest[1])}
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--cases', type=int, default=10000, help='generated cases per interface')
     parser.add_argument('--only', default='', help='comma-separated interface names')
+    parser.add_argument('--show-slowest', action='store_true', help="print each interface's slowest case")
     args = parser.parse_args(argv)
     from aco_crawl.planning.aco import warm_up
     from aco_crawl.sim.world import World
@@ -93,6 +97,8 @@ def main(argv=None) -> int:
             shares = ', '.join(f'{k} {v}' for k, v in r['outcomes'].most_common())
             print(f'{name:22} {r["cases"]:6d} {r["crashes"]:7d} {r["hangs"]:5d} {r["slowest_ms"]:7.1f}ms '
                   f'{r["time_s"]:6.1f}s  {shares}', flush=True)
+            if args.show_slowest:
+                print(f'  slowest case: {r["slowest_case"]}', flush=True)
             if r['crash']:
                 print(f'  crash: {r["crash"]}', flush=True)
             total.update({k: r[k] for k in ('cases', 'crashes', 'hangs', 'time_s')})

@@ -99,7 +99,7 @@ def test_the_simulator_exits_0_on_a_sigterm_half_a_second_after_start(tmp_path):
 
 @pytest.mark.timeout(90)
 def test_the_simulator_exits_0_on_a_sigterm_while_building_a_large_map(tmp_path):
-    """A 200x200 /map of obstacles (max_map_cells) takes about 20 s to build; SIGTERM interrupts the build."""
+    """A 200x200 /map of obstacles (max_map_cells) takes about 12 s to build; SIGTERM interrupts the build."""
     from aco_crawl.orchestrate import RosClient
     from aco_crawl.topics import MAP
     client = RosClient('startup_map_client')

@@ -26,8 +26,8 @@ from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, J
 
 #: Warnings about refused joint commands: the first of each kind, then one per this many.
 WARN_EVERY = 200
-#: Cells from which building a /map's world is logged before it starts: a board tile takes about 0.2 ms
-#: and an obstacle box 0.4 ms, so 200x200 cells (max_map_cells' default) of obstacles take about 20 s.
+#: Cells from which building a /map's world is logged before it starts (a tile and a box per cell:
+#: 200x200 cells of obstacles, max_map_cells' default, took 12 s).
 BIG_BUILD_CELLS = 10000
 
 
