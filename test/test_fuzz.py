@@ -100,7 +100,7 @@ MAP_BOMBS = tuple(f'image: map.pgm\nresolution: 1.0\n{key}: TOP' for key in
 # --- 1. text maps -----------------------------------------------------------------------
 @st.composite
 def text_maps(draw) -> str:
-    """A text map: mostly a board of . and # with an S and a G, then maybe damaged; else any text."""
+    """Draw a text map: mostly a board of . and # with an S and a G, then maybe damaged; else any text."""
     if draw(st.integers(0, 5)) == 5:
         return draw(st.text(max_size=300))
     width, height = draw(st.integers(1, 12)), draw(st.integers(1, 12))
@@ -135,7 +135,7 @@ def _same_grid(a: Grid, b: Grid) -> bool:
 
 
 def check_grid(grid: Grid) -> None:
-    """A loaded Grid is well formed: a non-empty mask, a positive finite cell size, start and goal free cells."""
+    """Check a loaded Grid is well formed: a non-empty mask, a positive finite cell size, markers on the map."""
     assert grid.occupied.ndim == 2 and grid.occupied.size > 0
     assert math.isfinite(grid.resolution) and grid.resolution > 0
     assert len(grid.origin) == 3 and all(math.isfinite(v) for v in grid.origin)
@@ -172,7 +172,7 @@ def check_map_file(data: bytes, suffix: str, folder: Path) -> str:
 # --- 2. map_server YAML + image ---------------------------------------------------------
 @st.composite
 def pgm_images(draw) -> bytes:
-    """A PGM image: a header of mostly plausible tokens and a body of about the right size; or any bytes."""
+    """Draw a PGM image: a header of mostly plausible tokens and a body of about the right size; or any bytes."""
     if draw(st.integers(0, 9)) == 9:
         return draw(st.binary(max_size=200))
     damaged = draw(st.integers(0, 2)) == 2
@@ -301,7 +301,7 @@ tolerances = mostly(st.sampled_from([0.0, 0.0, 0.5, 1.0]) | st.floats(0, 3),
 
 @st.composite
 def points(draw, grid: Grid):
-    """A map-frame point: mostly on the map (any cell, any place in it), else any pair of floats."""
+    """Draw a map-frame point: mostly on the map (any cell, any place in it), else any pair of floats."""
     if draw(st.integers(0, 3)) == 3:
         return draw(any_float | st.floats(-2, 10)), draw(any_float | st.floats(-2, 10))
     lx = draw(mostly(st.floats(0, 1), st.floats(-0.2, 1.2))) * grid.width * grid.resolution
