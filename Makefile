@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 77
 
-.PHONY: venv test demo bench clean
+.PHONY: venv test demo bench bench-crossing clean
 
 venv: $(STAMP)
 
@@ -37,6 +37,12 @@ bench: venv
 	$(BIN)/python bench/bench_planner.py
 	$(BIN)/python bench/bench_plan_service.py
 	$(BIN)/python bench/bench_crawl.py
+	$(BIN)/python bench/bench_fuzz.py
+	$(BIN)/python bench/bench_load.py
+
+# Whole crossings (random boards, board8, scenarios, env1-3): tens of minutes.
+bench-crossing: venv
+	$(BIN)/python bench/bench_crossing.py
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
