@@ -96,8 +96,11 @@ def test_an_unclosed_bag_keeps_what_was_flushed_and_repair_makes_it_readable(tmp
     with pytest.raises(BagError, match='repair'):
         list(read_bag(tmp_path / 'killed'))
     assert repair(tmp_path / 'killed') == 31
-    assert [(m.topic, m.timestamp_ns, m.message) for m in read_bag(tmp_path / 'killed', raw=True)] == \
-        [(topic, stamp, serialize_message(msg)) for topic, stamp, msg in messages()]
+    # Compared as messages: rclpy's CDR leaves its alignment padding unset, so two serializations of
+    # one message need not be the same bytes.
+    types = {topic: msg_type for topic, (msg_type, _) in TYPES.items()}
+    assert [(m.topic, m.timestamp_ns, deserialize_message(m.message, types[m.topic]))
+            for m in read_bag(tmp_path / 'killed', raw=True)] == messages()
     assert bag_info(tmp_path / 'killed')['topics']['/map']['qos'][0]['durability'] == 'transient_local'
     assert receive_times(tmp_path / 'killed', '/odom')[0] == (2_000, 2_007)
     assert repair(tmp_path / 'killed') is None                      # a readable bag is left alone
