@@ -22,11 +22,12 @@ and summary.json counts the collisions); 7 the robot fell (never a success).
 """
 import argparse
 import json
-import math
 import os
 import sys
 import time
 from pathlib import Path
+
+from aco_crawl.commands import cell_arg, positive_arg
 
 #: Exit statuses by outcome (orchestrate.Outcome's values); 2 is bad input (commands.BAD_INPUT).
 EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6, 'FELL': 7}
@@ -34,26 +35,6 @@ DEFAULT_BOARD = 'board8'
 DEFAULT_TIMEOUT_S = 300.0
 #: Wall seconds for every node to come up.
 STARTUP_TIMEOUT_S = 90.0
-
-
-def _cell(text: str):
-    parts = text.split(',')
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return int(parts[0]), int(parts[1])
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected X,Y with integer X and Y, not {text!r}') from None
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f'must be a positive finite number, not {text!r}')
-    return value
 
 
 def _seed(text: str) -> int:
@@ -70,19 +51,19 @@ def add_arguments(parser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument('--board', default=DEFAULT_BOARD, metavar='FILE',
                         help='text board or map_server YAML, or a name in config/boards (default board8)')
-    parser.add_argument('--start', type=_cell, metavar='X,Y', help='start cell (default: the board\'s S)')
-    parser.add_argument('--goal', type=_cell, metavar='X,Y', help='goal cell (default: the board\'s G)')
+    parser.add_argument('--start', type=cell_arg, metavar='X,Y', help='start cell (default: the board\'s S)')
+    parser.add_argument('--goal', type=cell_arg, metavar='X,Y', help='goal cell (default: the board\'s G)')
     parser.add_argument('--scenario', metavar='FILE', default=None,
                         help='scenario YAML with timed obstacle events (a path or a name in config/scenarios)')
     parser.add_argument('--seed', type=_seed, default=0, metavar='N', help='the planner\'s random seed (default 0)')
-    parser.add_argument('--cell', type=_positive, default=1.0, metavar='M',
+    parser.add_argument('--cell', type=positive_arg, default=1.0, metavar='M',
                         help='cell size of a text board in m (default 1.0: the crawling iCub is 0.92 m long '
                              'and 0.57 m wide)')
     parser.add_argument('--gui', action='store_true', help="open PyBullet's viewer and run in real time")
     parser.add_argument('--out', metavar='DIR', default=None,
                         help='folder for the bag, summary.json and the node logs (default: a new one under ./out/)')
     parser.add_argument('--json', action='store_true', help='print summary.json as the last line')
-    parser.add_argument('--timeout', type=_positive, default=DEFAULT_TIMEOUT_S, metavar='S',
+    parser.add_argument('--timeout', type=positive_arg, default=DEFAULT_TIMEOUT_S, metavar='S',
                         help=f'wall seconds for the crossing (default {DEFAULT_TIMEOUT_S:g})')
 
 

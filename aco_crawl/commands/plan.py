@@ -6,29 +6,10 @@ Without --json the map is printed with the path drawn as * and a summary line.
 Exit status: 0 path found, 3 no path, 2 bad input.
 """
 import argparse
-import math
+
+from aco_crawl.commands import cell_arg, finite_arg
 
 NO_PATH = 3
-
-
-def _cell(text: str):
-    parts = text.split(',')
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return int(parts[0]), int(parts[1])
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'expected X,Y with integer X and Y, not {text!r}') from None
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f'must be a finite number, not {text!r}')
-    return value
 
 
 def _count(text: str) -> int:
@@ -46,27 +27,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from aco_crawl.planning.grid import CORNER_RULES, DEFAULT_MAX_TURN_DEG
 
     parser.add_argument('map', metavar='MAP', help='text map or map_server YAML')
-    parser.add_argument('--start', type=_cell, metavar='X,Y', help='start cell (default: the S marker)')
-    parser.add_argument('--goal', type=_cell, metavar='X,Y', help='goal cell (default: the G marker)')
+    parser.add_argument('--start', type=cell_arg, metavar='X,Y', help='start cell (default: the S marker)')
+    parser.add_argument('--goal', type=cell_arg, metavar='X,Y', help='goal cell (default: the G marker)')
     parser.add_argument('--seed', type=int, default=0, metavar='N', help='random seed (default 0)')
     parser.add_argument('--ants', type=_count, metavar='N', help='ants per generation (default 100)')
     parser.add_argument('--generations', type=_count, metavar='N', help='generations (default 100)')
-    parser.add_argument('--alpha', type=_number, metavar='A', help='pheromone factor α (default 2)')
-    parser.add_argument('--beta', type=_number, metavar='B', help='heuristic factor β (default 1)')
-    parser.add_argument('--q0', type=_number, metavar='Q', help='greedy-choice probability q0 (default 0.5)')
-    parser.add_argument('--rho', type=_number, metavar='R', help='evaporation factor ρ (default 0.1)')
-    parser.add_argument('--tau0', type=_number, metavar='T', help='initial pheromone τ0 (default 10)')
+    parser.add_argument('--alpha', type=finite_arg, metavar='A', help='pheromone factor α (default 2)')
+    parser.add_argument('--beta', type=finite_arg, metavar='B', help='heuristic factor β (default 1)')
+    parser.add_argument('--q0', type=finite_arg, metavar='Q', help='greedy-choice probability q0 (default 0.5)')
+    parser.add_argument('--rho', type=finite_arg, metavar='R', help='evaporation factor ρ (default 0.1)')
+    parser.add_argument('--tau0', type=finite_arg, metavar='T', help='initial pheromone τ0 (default 10)')
     parser.add_argument('--corner-rule', choices=CORNER_RULES, default=CORNER_RULES[0],
                         help='diagonal past an obstacle: strict refuses if either side is one, '
                              'seed only if both are (default strict)')
-    parser.add_argument('--max-turn', type=_number, default=DEFAULT_MAX_TURN_DEG, metavar='DEG',
+    parser.add_argument('--max-turn', type=finite_arg, default=DEFAULT_MAX_TURN_DEG, metavar='DEG',
                         help=f'largest turn per step in degrees (default {DEFAULT_MAX_TURN_DEG:g}: '
                              'not the 3 squares behind)')
-    parser.add_argument('--start-heading', type=_number, metavar='DEG',
+    parser.add_argument('--start-heading', type=finite_arg, metavar='DEG',
                         help='heading at the start, degrees counter-clockwise from +x (default: any)')
     parser.add_argument('--objective', choices=OBJECTIVES, default=OBJECTIVES[0],
                         help='minimise the number of moves (thesis) or the Euclidean length')
-    parser.add_argument('--time-limit', type=_number, metavar='S', help='planning time limit in seconds')
+    parser.add_argument('--time-limit', type=finite_arg, metavar='S', help='planning time limit in seconds')
     parser.add_argument('--preset', choices=PRESETS, default=PRESETS[0],
                         help="'thesis' switches every improvement over the thesis off")
     parser.add_argument('--json', action='store_true', help='print one JSON object instead of the map')
