@@ -69,6 +69,7 @@ simulator:
     rough_floor_m: 0.0              # m, bumps of a heightfield floor (sim.terrain, 16 m square); 0 = the flat ground plane
     floor_seed: 0                   # random seed of the bumps
     ground_truth: true              # World.truth: contacts, slip, loads, torque caps, clipping, power every physics step
+    push_duration: 0.2              # simulated s a force received on /push acts on the trunk
     diagnostics_period: 1.0         # simulated s between ground-truth reports on /diagnostics (the ROS convention: ~1 Hz); 0 = none
     record_gif: ''
     record_fps: 8.0

@@ -22,7 +22,10 @@ from aco_crawl.planning.grid import LETHAL_THRESHOLD
 from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
-                              ODOM, QOS, load_topic)
+                              ODOM, PUSH, QOS, load_topic)
+
+#: The largest push accepted on /push (N): about twice the robot's weight.
+MAX_PUSH_N = 700.0
 
 #: Warnings about refused joint commands: the first of each kind, then one per this many.
 WARN_EVERY = 200
@@ -104,6 +107,8 @@ class Simulator(Node):
                          read_only=True),
             ground_truth=d('ground_truth', True, 'measure the ground truth every physics step (support, '
                            'slip, floor load, torque caps, clipping, power) for /diagnostics', read_only=True))
+        self.push_duration = d('push_duration', 0.2, 'simulated s a force received on /push acts on the trunk',
+                               lo=0.001, hi=10.0)
         self.diagnostics_period = d('diagnostics_period', 1.0, 'publish the ground truth on /diagnostics every '
                                     'this many simulated seconds (0 = never)', lo=0.0, hi=3600.0,
                                     read_only=True)
@@ -136,6 +141,8 @@ class Simulator(Node):
         self._next_report = self.diagnostics_period if reporting else math.inf
         self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
+        self.create_subscription(WrenchStamped, PUSH, self.on_push, QOS[PUSH])
+        self.push = None                  # a sim.terrain.Push on the trunk, while one acts
         self._collisions_seen = 0
         self.publish_state()
         self.pacer = Pacer(time.monotonic(), lockstep=self.lockstep, lockstep_timeout=self.lockstep_timeout,
@@ -198,6 +205,20 @@ class Simulator(Node):
         self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution} m, '
                                f'{len(self.world.boxes)} boxes')
 
+    def on_push(self, msg: WrenchStamped) -> None:
+        """Push the trunk with ``wrench.force`` (N, map frame) for ``push_duration`` simulated s."""
+        from aco_crawl.sim.terrain import Push
+        f = msg.wrench.force
+        force = (f.x, f.y, f.z)
+        if msg.header.frame_id not in ('', 'map'):
+            self.get_logger().warning(f'ignoring a push in frame {msg.header.frame_id!r}: pushes are in the map frame')
+            return
+        if not all(math.isfinite(v) for v in force) or math.hypot(*force) > MAX_PUSH_N:
+            self.get_logger().warning(f'ignoring a push that is not finite or over {MAX_PUSH_N:g} N')
+            return
+        self.push = Push(self.world.client, self.world.robot, force, self.world.sim_time, self.push_duration)
+        self.get_logger().info(f'push of ({f.x:.3g}, {f.y:.3g}, {f.z:.3g}) N for {self.push_duration:g} s')
+
     def on_command(self, msg: JointState) -> None:
         problem = command_problem(msg.name, msg.position)
         if problem is not None:
@@ -225,6 +246,8 @@ class Simulator(Node):
         if decision is Decision.STEP_UNANSWERED:
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
         for _ in range(self.steps_per_state):
+            if self.push is not None and not self.push.apply(self.world.sim_time):
+                self.push = None if self.world.sim_time >= self.push.start_s else self.push
             self.world.step()
         with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
             self.publish_state()
