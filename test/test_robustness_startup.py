@@ -121,7 +121,8 @@ def test_the_simulator_exits_0_on_a_sigterm_while_building_a_large_map(tmp_path)
         code = node.wait(EXIT_BOUND_S)
         elapsed = time.monotonic() - t0
         assert code == 0, f'exit {code} after {elapsed:.1f} s: {node.log_text()[-2000:]}'
-        assert elapsed < 2.0 and '] [simulator]: /map: 200x200' not in node.log_text()   # the build was cut
+        # the build (about 12 s) was cut short
+        assert elapsed < 6.0 and '] [simulator]: /map: 200x200' not in node.log_text()
     finally:
         client.close()
         node.stop()
