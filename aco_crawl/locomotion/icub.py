@@ -108,9 +108,6 @@ FORCE_LIMITS: Dict[str, float] = {
         ('ankle_pitch', 37.0), ('ankle_roll', 37.0))},
 }
 
-#: Position-gain scale of some joints (1 for the others).
-GAIN_SCALE: Dict[str, float] = {}
-
 #: Joint speed limits (rad/s), enforced by the simulator's motors. Legs: the
 #: URDF's (5.1 hip pitch, 7.64 elsewhere). Torso, arms and neck: the URDF has
 #: 50000 placeholders; 4 rad/s (230°/s) is assumed, below the legs' values.

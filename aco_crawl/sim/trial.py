@@ -11,7 +11,7 @@ start-up.
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 from aco_crawl.analysis.crawl_metrics import STARTUP_S, ground_truth_figures, summarise
 from aco_crawl.locomotion import icub
@@ -97,11 +97,6 @@ def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]
         return result
 
 
-def drift(result: dict) -> float:
-    """Lateral drift as a share of the distance crawled."""
-    return abs(result['lateral_m']) / max(result['distance_m'], 1e-9)
-
-
 def turn_circle_m(seconds: float = 40.0, forward: float = 0.1, turn: Optional[float] = None,
                   degrees: float = 90.0) -> Tuple[Optional[float], float]:
     """Turn ``degrees`` under a constant command; return the seconds it took (None: not done) and the radius.
@@ -128,8 +123,3 @@ def turn_circle_m(seconds: float = 40.0, forward: float = 0.1, turn: Optional[fl
 
     run_trial(Trial(seconds=seconds, forward=forward, turn=turn), on_tick)
     return state['done_s'], state['radius']
-
-
-def summary_line(name: str, result: dict, keys: Sequence[str]) -> str:
-    """One line of ``name`` and the given figures of a result, for progress output."""
-    return f'{name:28s} ' + ' '.join(f'{k}={result.get(k)}' for k in keys)

@@ -173,7 +173,7 @@ class World:
         # given at the reference step and rescaled, so the motors' time constant (and the
         # gait) does not change with the step.
         self.position_gain = position_gain
-        step_gain = position_gain * self.time_step / REFERENCE_STEP
+        self._step_gain = position_gain * self.time_step / REFERENCE_STEP
         self.load_filter_tau = load_filter_tau
         self.load_spike_cap = load_spike_cap
         self.sim_time = 0.0
@@ -208,7 +208,6 @@ class World:
         self._link_names = {i: n for n, i in self._link_index.items()}
         self.forces = [icub.FORCE_LIMITS[j] for j in icub.JOINTS]
         self.max_velocities = [icub.VELOCITY_LIMITS[j] for j in icub.JOINTS]
-        self.gains = [step_gain * icub.GAIN_SCALE.get(j, 1.0) for j in icub.JOINTS]
         self.limits = np.array([p.getJointInfo(self.robot, i, **self._p)[8:10] for i in self.joint_ids])
         self.load_link_ids = {name: self._link_index[link] for name, link in icub.LOAD_LINKS.items()}
         for link in [-1, *range(p.getNumJoints(self.robot, **self._p))]:
@@ -266,10 +265,9 @@ class World:
             for name, q in zip(names, positions):
                 self.commanded[icub.JOINTS.index(name)] = float(q)
         self.targets = np.clip(self.commanded, self.limits[:, 0], self.limits[:, 1])
-        for i, q, force, speed, gain in zip(self.joint_ids, self.targets.tolist(), self.forces,
-                                            self.max_velocities, self.gains):
+        for i, q, force, speed in zip(self.joint_ids, self.targets.tolist(), self.forces, self.max_velocities):
             p.setJointMotorControl2(self.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
-                                    positionGain=gain, maxVelocity=speed, **self._p)
+                                    positionGain=self._step_gain, maxVelocity=speed, **self._p)
 
     def step(self) -> None:
         """One physics step; then the load filters and collision count are updated."""
