@@ -17,8 +17,9 @@ at a time, each on a private ROS domain of ``--domains``. The runs:
   complete bag (``bag.bag_info`` readable, /odom up to the end);
 - env1-3 (18x18), long crossings with a generous timeout.
 
-A push off the route is not run: the simulator node has no push interface (only the
-in-process ``sim.trial`` has one). ``--quick`` runs 3 random boards and the scenarios.
+A push off the route is not run yet: the simulator's /push exists, but the pushes tried on
+board8 (130 N for 0.6 s, 580 N for 0.2 s) rolled the crawling robot over (FELL) rather than
+shoving it off its route. ``--quick`` runs 3 random boards and the scenarios.
 Each target is printed MET or MISS with its figures; the run folder keeps every
 crossing's bag and node logs.
 """
@@ -381,8 +382,8 @@ def main() -> int:
     print()
     for target, figure, met in rows:
         print(f'{"MET " if met else "MISS"}  {target}: {figure}')
-    print('SKIP  pushed off the route: the simulator node has no push interface (sim.trial has one, in-process '
-          'only; not added here)')
+    print('SKIP  pushed off the route: not run (pushes through /push strong enough to move the robot a cell '
+          'rolled it over: FELL)')
     skipped = [e for e in ('env1', 'env2', 'env3') if e not in results]
     if skipped and not args.quick:
         print(f'SKIP  {", ".join(skipped)}: not run (--envs)')
