@@ -530,6 +530,8 @@ class CrossingRun(Session):
         from nav_msgs.srv import GetPlan
         from std_msgs.msg import String, UInt32
 
+        from aco_crawl.locomotion.fall import has_fallen
+        from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
         from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
         client = self.client
         self.states: List[Tuple[str, float]] = []       # (state, simulated s)
@@ -543,8 +545,6 @@ class CrossingRun(Session):
         self.fell_at: Optional[float] = None             # simulated s of the first fallen /odom
 
         def on_odom(msg):
-            from aco_crawl.locomotion.fall import has_fallen
-            from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
             p = msg.pose.pose.position
             self.trunk, self.sim_s = (p.x, p.y), stamp_seconds(msg.header.stamp)
             roll, pitch, _ = quaternion_to_rpy(msg.pose.pose.orientation)

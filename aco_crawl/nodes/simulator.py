@@ -247,7 +247,7 @@ class Simulator(Node):
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
         for _ in range(self.steps_per_state):
             if self.push is not None and not self.push.apply(self.world.sim_time):
-                self.push = None if self.world.sim_time >= self.push.start_s else self.push
+                self.push = None                 # its window (from its arrival) has passed
             self.world.step()
         with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
             self.publish_state()
