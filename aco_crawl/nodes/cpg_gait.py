@@ -51,10 +51,7 @@ class CpgGait(Node):
         self.sync_inputs = declare(self, 'sync_inputs', True, 'step on a /joint_states only together with '
                                    'the /odom and /load/* of the same stamp (exact-time sync: deterministic '
                                    'lockstep runs)')
-        self.gait = CrawlGait(params, feedback, turning)
-        # No motion before the first /cmd_vel: CrawlGait starts its oscillators with m = -0.01, too weak
-        # to stop them against the couplings (they crept at ~0.045 m/s); a zero command is the Hopf stop.
-        self.gait.set_command(0.0, 0.0)
+        self.gait = CrawlGait(params, feedback, turning)     # starts stopped: no motion before /cmd_vel
         self.loads = {name: 0.0 for name in icub.LIMB_LOAD}
         self.heading = None
         # stamp (sec, nanosec) of the newest message of each input; a state waits for all of them
