@@ -11,6 +11,7 @@ Frames
   The model's own root frame has x backward, y right, z towards the head; and
   PyBullet reports the root's *inertial* frame, which is converted here.
 """
+import hashlib
 import math
 import os
 import tempfile
@@ -57,14 +58,17 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
     174 of the model's 213 links (skin, IMU, frames) have no <inertial>; PyBullet
     would give each 1 kg (207 kg in all). They are all leaves on fixed joints,
     so removing them leaves the real 33.06 kg robot. The hands collide as the
-    boxes of :data:`PALM_BOXES`.
+    boxes of :data:`PALM_BOXES`. The cached file's name carries a hash of the
+    source model's path and of the hand boxes: another checkout or venv (whose
+    mesh paths differ) or a changed hand box never reuses a stale file.
     """
     import icub_models
     src = str(icub_models.get_model_file(model))
     share = os.path.dirname(os.path.dirname(os.path.dirname(src)))  # <prefix>/share/iCub
     cache_dir = cache_dir or os.path.join(tempfile.gettempdir(), f'aco_crawl-{os.getuid()}')
     os.makedirs(cache_dir, exist_ok=True)
-    out = os.path.join(cache_dir, f'{model}-stripped-palms.urdf')
+    key = hashlib.sha1(repr((src, sorted(PALM_BOXES.items()))).encode()).hexdigest()[:12]
+    out = os.path.join(cache_dir, f'{model}-stripped-palms-{key}.urdf')
     if os.path.exists(out) and os.path.getmtime(out) >= os.path.getmtime(src):
         return out
     tree = ET.parse(src)
