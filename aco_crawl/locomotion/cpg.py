@@ -425,6 +425,8 @@ class CrawlGait:
         self.forward, self.turn = float(forward), float(turn)
         if self.turn_direction == 0.0:
             self.turning.reset()
+        elif self.spin >= 1.0:
+            self.turning.start_on_the_spot(self.turn_direction)
         self._update_goals()
 
     def set_heading(self, heading: float) -> None:

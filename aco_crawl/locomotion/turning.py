@@ -26,6 +26,7 @@ inner limbs' sweep (they step backwards): that turns the robot on the spot,
 which the thesis's schema (factors 1 ± 0.025 per step) cannot.
 """
 from dataclasses import dataclass, field
+from typing import Tuple
 
 
 @dataclass
@@ -58,6 +59,9 @@ class TurningSchema:
     inner_min: float = field(default=-0.2, metadata={
         'param': 'turn_inner_min', 'help': 'inner limbs\' amplitude factor at a full turn while crawling '
         '(< 0: they step backwards)', 'min': -1.0, 'max': 1.0})
+    outer_max_spin: float = field(default=1.0, metadata={
+        'param': 'turn_outer_max_spin', 'help': 'outer limbs\' amplitude factor at a full turn on the spot '
+        '(forward = 0)', 'min': -1.0, 'max': 2.0})
     inner_min_spin: float = field(default=-0.7, metadata={
         'param': 'turn_inner_min_spin', 'help': 'inner limbs\' amplitude factor at a full turn on the spot '
         '(forward = 0)', 'min': -1.0, 'max': 1.0})
@@ -85,14 +89,36 @@ class TurningSchema:
         # The torso angles ramp a step at a time to their limits, scaled by the command.
         self.yaw = _towards(self.yaw, sign * self.max_yaw * size, self.yaw_step)
         self.roll = _towards(self.roll, sign * self.max_roll * size, self.roll_step)
-        spin = min(1.0, max(0.0, spin))
-        inner_min = self.inner_min + spin * (self.inner_min_spin - self.inner_min)
-        inner = 1.0 - size * (1.0 - inner_min)
-        outer = 1.0 + size * (self.outer_max - 1.0)
-        # Turning left (sign > 0): the right limbs are the outer ones.
-        left, right = (inner, outer) if sign > 0 else (outer, inner)
+        left, right = self.factor_targets(direction, spin)
         self.left_factor = _towards(self.left_factor, left, self.factor_step)
         self.right_factor = _towards(self.right_factor, right, self.factor_step)
+
+    def factor_targets(self, direction: float, spin: float = 0.0) -> Tuple[float, float]:
+        """Return the (left, right) amplitude factors a turn ``direction`` at ``spin`` moves towards."""
+        if direction == 0.0:
+            return 1.0, 1.0
+        size = min(1.0, abs(direction))
+        # Each factor is the forward command's share (1 − spin) plus the turn's part, which grows
+        # with the command: from the crawling targets' difference to 1 (spin 0) to the targets on
+        # the spot (spin 1), so a small turn on the spot steps little instead of crawling ahead.
+        spin = min(1.0, max(0.0, spin))
+        forward = 1.0 - spin
+        inner = forward + size * (forward * (self.inner_min - 1.0) + spin * self.inner_min_spin)
+        outer = forward + size * (forward * (self.outer_max - 1.0) + spin * self.outer_max_spin)
+        # Turning left (direction > 0): the right limbs are the outer ones.
+        return (inner, outer) if direction > 0 else (outer, inner)
+
+    def start_on_the_spot(self, direction: float) -> None:
+        """Start a turn on the spot with both factors at their targets at once.
+
+        Ramped from 1 (crawling straight, or stopped) a factor step at a time, the
+        inner limbs go on stepping forwards for the first crawl steps and the
+        robot lunges 0.15 m (from a stop) to 0.3 m (from the full crawl) before it
+        turns: next to a box it hits it (bench/bench_crossing.py). On the spot
+        there is no forward motion to keep smooth; the oscillators' own Hopf
+        dynamics bound how fast the new amplitudes are reached.
+        """
+        self.left_factor, self.right_factor = self.factor_targets(direction, spin=1.0)
 
 
 def _towards(value: float, target: float, step: float) -> float:
