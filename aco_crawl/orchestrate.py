@@ -30,7 +30,7 @@ the experiment it runs::
   ``summary`` (what ``aco-crawl demo`` writes to summary.json)::
 
     with CrossingRun(run_dir='out/board8') as run:
-        run.start('board8')                      # S to G of the board, 1 m cells
+        run.start('board8')                      # S to G of the board, 1.2 m cells
         outcome = run.wait_for_outcome(300.0, on_progress=print)
         run.shutdown()
         summary = run.summary()
@@ -387,13 +387,22 @@ class Crossing:
         return self.grid.cell_at(*self.goal_xy)
 
 
+#: The crossing's default cell size (m). The crawling iCub (0.92 m long, 0.57 m wide) reaches
+#: 0.47 m from its trunk at most (hands ahead, knees behind), and its trunk moves up to 0.1 m
+#: in a 90 degree turn on the spot: in 1.2 m cells that turn keeps at least 0.06 m from the boxes
+#: of the four neighbours (measured with boxes ahead, behind and beside the robot). In 1 m cells
+#: it leaves 0.03 m at rest and touches the box ahead (random boards 6, 7 and 9 of
+#: bench/bench_crossing.py, whose start cell has a box beside it).
+CROSSING_CELL_M = 1.2
+
+
 class BoardError(ValueError):
     """A board, endpoint or scenario that cannot make a crossing; the message is one line."""
 
 
 def resolve_crossing(board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
                      goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None,
-                     cell: float = 1.0) -> Crossing:
+                     cell: float = CROSSING_CELL_M) -> Crossing:
     """Load ``board`` as grid_publisher will (a path or a name in config/boards) and check the endpoints.
 
     S and G of a text board are the default start and goal; ``cell`` is the cell size
@@ -479,7 +488,7 @@ class CrossingRun(Session):
     # -- start ----------------------------------------------------------------------------
     def start(self, board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
               goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None, seed: int = 0,
-              gui: bool = False, record: bool = True, cell: float = 1.0, start_heading: float = 0.0,
+              gui: bool = False, record: bool = True, cell: float = CROSSING_CELL_M, start_heading: float = 0.0,
               timeout_s: float = 90.0) -> Crossing:
         """Start every node of the crossing and wait (``timeout_s`` wall s at most) until each is up.
 

@@ -4,7 +4,7 @@
         [--quick] [--boards N] [--envs env1,env2,env3] [--domains 76,77,78,79] [--workers 2] [--out DIR] [--json]
 
 Every crossing is ``aco_crawl.orchestrate.CrossingRun`` (all six nodes as processes,
-the recorder included, 1 m cells, lockstep, as fast as it can), at most ``--workers``
+the recorder included, 1.2 m cells, lockstep, as fast as it can), at most ``--workers``
 at a time, each on a private ROS domain of ``--domains``. The runs:
 
 - board8 alone (nothing else running): its wall time is the issue's 90 s target;
@@ -165,7 +165,7 @@ def crossing(spec: dict) -> dict:
                     [(p.pose.position.x, p.pose.position.y) for p in m.poses]))
                 clicker = run.client.publisher(PointStamped, CLICKED_POINT)
             crossing_ = run.start(spec['board'], scenario=spec.get('scenario'), seed=spec.get('seed', 0),
-                                  record=True, cell=1.0)
+                                  record=True)
             grid = crossing_.grid
             say(f'up in {run._startup_s:.1f} s: {crossing_.path.name}, {grid.width}x{grid.height}, '
                 f'start {list(crossing_.start_cell)}, goal {list(crossing_.goal_cell)}'

@@ -75,6 +75,8 @@ simulator:
     record_fps: 8.0
     record_width: 320
     record_height: 240
+    record_speed: 1.0
+    record_view: follow
 
 # --- cpg_gait -------------------------------------------------------------
 cpg_gait:

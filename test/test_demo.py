@@ -1,7 +1,7 @@
 """aco-crawl demo end to end on config/boards/corner4x3.txt: six node processes, the outcome, the run folder.
 
-The corner board has 1 m cells (the crawling iCub is 0.92 m long): S at (0, 1),
-G at (2, 2), one 90 degree turn; about 26 simulated s, 20 wall s.
+The corner board at the crossing's 1.2 m cells: S at (0, 1), G at (2, 2), one
+90 degree turn; about 30 simulated s, 25 wall s.
 """
 import json
 
@@ -43,3 +43,9 @@ def test_demo_with_the_start_on_an_obstacle_is_bad_input_in_one_line(tmp_path, c
     assert status == 2
     assert err == 'aco-crawl demo: error: the start cell [1, 2] is an obstacle\n'
     assert not any(tmp_path.iterdir())                   # nothing started, nothing written
+
+
+def test_the_demo_cell_default_is_the_crossing_cell():
+    from aco_crawl.commands import demo
+    from aco_crawl.orchestrate import CROSSING_CELL_M
+    assert demo.DEFAULT_CELL_M == CROSSING_CELL_M

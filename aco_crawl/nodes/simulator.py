@@ -91,6 +91,12 @@ class Simulator(Node):
                          read_only=True)
         self.gif_size = (d('record_width', 320, 'GIF width (px)', lo=64, hi=1920, read_only=True),
                          d('record_height', 240, 'GIF height (px)', lo=48, hi=1080, read_only=True))
+        self.gif_speed = d('record_speed', 1.0, 'playback speed of the GIF (1 = real time; 5 plays a 100 s run '
+                           'in 20 s)', lo=0.1, hi=100.0, read_only=True)
+        self.gif_view = d('record_view', 'follow', "GIF camera: 'follow' (beside the robot) or 'board' (the whole "
+                          'board from above)', read_only=True)
+        if self.gif_view not in ('follow', 'board'):
+            raise ConfigError(f"record_view must be 'follow' or 'board', not {self.gif_view!r}")
         world_args = dict(
             friction=d('friction', 0.8, 'lateral friction of the robot and the floor', lo=0.05, hi=3.0,
                        read_only=True),
@@ -311,12 +317,13 @@ class Simulator(Node):
         if not self.gif_path or self.sim_time < self._next_frame:
             return
         self._next_frame += 1.0 / self.gif_fps
-        self.frames.append(self.world.render(*self.gif_size))
+        render = self.world.render_board if self.gif_view == 'board' else self.world.render
+        self.frames.append(render(*self.gif_size))
 
     def destroy_node(self) -> None:
         if self.gif_path and self.frames:
             from aco_crawl.sim.world import save_gif
-            save_gif(self.frames, self.gif_path, fps=self.gif_fps)
+            save_gif(self.frames, self.gif_path, fps=self.gif_fps * self.gif_speed)
             message = f'wrote {len(self.frames)} frames to {self.gif_path}'
             if self.context.ok():
                 self.get_logger().info(message)

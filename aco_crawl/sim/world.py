@@ -443,6 +443,26 @@ class World:
                                shadow=0, **self._p)
         return np.reshape(np.asarray(img[2], np.uint8), (height, width, 4))[:, :, :3]
 
+    def render_board(self, width: int = 480, height: int = 360, pitch: float = -55.0) -> np.ndarray:
+        """Render the whole board from above and south of it, the robot on it (a crossing's overview).
+
+        Without a board, the view of :meth:`render` (following the trunk).
+        """
+        g = self.grid
+        if g is None:
+            return self.render(width, height)
+        rows, cols = g.occupied.shape
+        # Aimed a little south of the centre: the near rows, larger in perspective, stay in the frame.
+        cx, cy = g.to_map(cols * g.resolution / 2, rows * g.resolution * 0.42)
+        size = max(rows, cols) * g.resolution
+        # The 60 degree vertical field of view takes the board's depth, foreshortened by the pitch,
+        # and its width; the larger of the two sets the distance.
+        fit_height = size * math.sin(math.radians(-pitch)) / (2 * math.tan(math.radians(30)))
+        fit_width = size / (2 * math.tan(math.radians(30)) * width / height)
+        yaw = math.degrees(g.origin[2])
+        return self.render(width, height, distance=1.3 * max(fit_height, fit_width), yaw=yaw,
+                           pitch=pitch, target=[cx, cy, 0.0])
+
     def close(self) -> None:
         if self.client is not None:
             try:
