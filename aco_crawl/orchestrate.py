@@ -26,14 +26,21 @@ the experiment it runs::
 - ``CrossingRun``: a ``Session`` that makes the iCub cross a board (thesis ch. 4):
   grid_publisher, aco_planner, simulator, cpg_gait, steering and the recorder,
   ``wait_for_outcome`` (an ``Outcome``: reached, trapped, collided, timed out,
-  node died) with progress callbacks, ``shutdown`` (the recorder last) and
-  ``summary`` (what ``aco-crawl demo`` writes to summary.json)::
+  node died, fell, exploded, off the board) with progress callbacks, ``shutdown``
+  (the recorder last; a killed recorder's bag is repaired) and ``summary`` (what
+  ``aco-crawl demo`` writes to summary.json)::
 
-    with CrossingRun(run_dir='out/board8') as run:
+    with CrossingRun(run_dir='out/board8', restart={'aco_planner': 3}) as run:
         run.start('board8')                      # S to G of the board, 1.2 m cells
         outcome = run.wait_for_outcome(300.0, on_progress=print)
         run.shutdown()
         summary = run.summary()
+
+Faults: a node that ends during a crossing ends it NODE_DIED, named with its exit
+and the last line of its log, unless the restart policy (``restart``: node name ->
+most restarts) starts it again with the same command line; the trunk's /odom is
+judged on every message (:func:`judge_odom`: non-finite or impossibly fast is
+EXPLODED, beyond the board OFF_BOARD, fallen FELL), none of them a success.
 """
 import math
 import os
@@ -41,7 +48,8 @@ import time
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple, Union
+from types import SimpleNamespace
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -131,6 +139,17 @@ class RosClient:
             return future.result()
         finally:
             self.node.destroy_client(client)
+
+    def get_parameters(self, node_name: str, names: List[str], timeout: float = 10.0) -> Dict[str, Any]:
+        """Return {name: value} of parameters of a running node (its get_parameters service).
+
+        A parameter the node does not have is None; TimeoutError as for :meth:`call`.
+        """
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        response = self.call(GetParameters, f'{node_name.rstrip("/")}/get_parameters',
+                             GetParameters.Request(names=list(names)), timeout)
+        return {name: parameter_value_to_python(value) for name, value in zip(names, response.values)}
 
     def set_parameters(self, node_name: str, values: Mapping[str, Any], timeout: float = 10.0) -> Dict:
         """Set parameters of a running node (its set_parameters service); return {name: SetParametersResult}.
@@ -354,6 +373,72 @@ class Outcome(str, Enum):
     TIMED_OUT = 'TIMED_OUT'      # none of these within the wall-clock timeout
     NODE_DIED = 'NODE_DIED'      # a node process ended (CrossingRun.dead_node names it)
     FELL = 'FELL'                # the robot fell (locomotion.fall.has_fallen on /odom): never a success
+    EXPLODED = 'EXPLODED'        # the simulation diverged: non-finite or impossibly fast /odom (judge_odom)
+    OFF_BOARD = 'OFF_BOARD'      # the trunk thrown off the board: beyond its edge or high above it (judge_odom)
+
+
+#: Outcomes that are a success of the crossing; every other one is a failure.
+SUCCESS = frozenset({Outcome.REACHED})
+
+# --- judging the trunk: a simulator explosion is never a success -----------------------------
+#: The trunk beyond the board's edge by more than this (m) has left it: the wall around the board
+#: keeps a crawling trunk (its centre) about 0.3 m inside the edge.
+OFF_BOARD_MARGIN_M = 0.5
+#: A trunk higher than this (m) has been thrown: it crawls at about 0.3 m, the standing iCub is 1.04 m tall.
+MAX_TRUNK_HEIGHT_M = 2.0
+#: A trunk faster than this (m/s) means the physics diverged: the crawl moves about 0.1 m/s, the largest
+#: /push (700 N for the default 0.2 s on 33 kg) about 4 m/s.
+MAX_TRUNK_SPEED_M_S = 10.0
+#: The fields of an /odom sample judge_odom reads (:func:`odom_values`).
+ODOM_FIELDS = ('x', 'y', 'z', 'qx', 'qy', 'qz', 'qw', 'vx', 'vy', 'vz', 'wx', 'wy', 'wz')
+
+
+def odom_values(msg) -> Dict[str, float]:
+    """Return the numbers of a nav_msgs/Odometry that judge_odom reads: position, orientation, twist."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    return dict(zip(ODOM_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)))
+
+
+def distance_off_board(grid, x: float, y: float) -> float:
+    """Return how far (m) the point lies outside the board ``grid`` (0 on it), in the board's own axes."""
+    ox, oy, yaw = grid.origin
+    c, s = math.cos(yaw), math.sin(yaw)
+    lx, ly = c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
+    return max(0.0, -lx, lx - grid.width * grid.resolution, -ly, ly - grid.height * grid.resolution)
+
+
+def judge_odom(values: Mapping[str, float], grid=None,
+               margin: float = OFF_BOARD_MARGIN_M) -> Optional[Tuple[Outcome, str]]:
+    """Judge one /odom sample (:func:`odom_values`): None while the crawl is sound, else (outcome, one line).
+
+    In this order: any non-finite number is EXPLODED (the simulation diverged); a trunk
+    faster than MAX_TRUNK_SPEED_M_S too; a trunk higher than MAX_TRUNK_HEIGHT_M or more
+    than ``margin`` m outside the board ``grid`` (None: not checked) is OFF_BOARD; a trunk
+    past locomotion.fall's limits is FELL.
+    """
+    from aco_crawl.locomotion.fall import has_fallen
+    from aco_crawl.nodes.conversions import quaternion_to_rpy
+    bad = [name for name in ODOM_FIELDS if not math.isfinite(values[name])]
+    if bad:
+        return Outcome.EXPLODED, f'the simulation diverged: /odom {", ".join(bad)} not finite'
+    speed = math.sqrt(values['vx'] ** 2 + values['vy'] ** 2 + values['vz'] ** 2)
+    if speed > MAX_TRUNK_SPEED_M_S:
+        return Outcome.EXPLODED, f'the simulation diverged: the trunk moves at {speed:.3g} m/s'
+    x, y, z = values['x'], values['y'], values['z']
+    if z > MAX_TRUNK_HEIGHT_M:
+        return Outcome.OFF_BOARD, f'the trunk was thrown {z:.3g} m high'
+    off = distance_off_board(grid, x, y) if grid is not None else 0.0
+    if off > margin:
+        return Outcome.OFF_BOARD, f'the trunk at ({x:.3g}, {y:.3g}) is {off:.3g} m off the board'
+    norm = math.sqrt(sum(values[k] ** 2 for k in ('qx', 'qy', 'qz', 'qw')))
+    if norm < 1e-6:
+        return Outcome.EXPLODED, 'the simulation diverged: /odom orientation is not a rotation (zero quaternion)'
+    q = SimpleNamespace(**{k[1]: values[k] / norm for k in ('qx', 'qy', 'qz', 'qw')})
+    roll, pitch, _ = quaternion_to_rpy(q)
+    if has_fallen(roll, pitch, z):
+        return Outcome.FELL, f'the robot fell: roll {roll:.2f} rad, pitch {pitch:.2f} rad, trunk {z:.2f} m high'
+    return None
 
 
 @dataclass(frozen=True)
@@ -461,25 +546,67 @@ class CrossingRun(Session):
     first simulated steps). The simulator holds
     its first step until the gait, steering, the recorder and this client all
     listen to /odom, so the bag has the whole crossing.
+
+    ``restart`` is the restart policy: {node: most restarts} (or node names, each
+    DEFAULT_MAX_RESTARTS times), only nodes of RESTARTABLE. A node of the policy
+    that ends during the crossing is started again with the same command line (the
+    same parameters) and the crossing goes on; ``restarts`` lists each restart. Any
+    other node that ends, or one past its restarts, ends the crossing NODE_DIED.
+    ``node_params`` adds or overrides parameters of a node ({'simulator': {...}}).
     """
 
     client_name = 'crossing_orchestrator'
     #: Start order; shutdown goes the other way round, so the recorder stops last.
     NODE_ORDER = ('recorder', 'grid_publisher', 'aco_planner', 'cpg_gait', 'steering', 'simulator')
+    #: Nodes a restart policy may name. The planner holds nothing of the crossing (the latched /map
+    #: comes back to it, steering asks again: TRAPPED_GRACE_S); a restarted simulator would lose the
+    #: world, the recorder its bag, grid_publisher the clicked cells and the scenario's clock,
+    #: steering its path and cpg_gait its oscillators' phase.
+    RESTARTABLE = ('aco_planner',)
+    DEFAULT_MAX_RESTARTS = 3
+    #: Wall s after a restart in which TRAPPED does not end the crossing: steering waits plan_timeout_s
+    #: (10 s in config/params.yaml) for the answer lost with the dead planner, is TRAPPED, and asks
+    #: again within its 2 s TRAPPED retry, of the restarted planner.
+    TRAPPED_GRACE_S = 20.0
 
     def __init__(self, domain_id: Optional[int] = None, run_dir: Union[str, Path, None] = None,
-                 params_file: Optional[str] = 'default', trapped_s: float = 5.0, stop_on_collision: bool = False):
+                 params_file: Optional[str] = 'default', trapped_s: float = 5.0, stop_on_collision: bool = False,
+                 restart: Union[Mapping[str, int], Sequence[str]] = (),
+                 node_params: Optional[Mapping[str, Mapping[str, object]]] = None):
+        self.restart_policy = self.restart_policy_of(restart)
         super().__init__(domain_id, run_dir, params_file)
         #: Simulated s in TRAPPED (no new /map opening a path) before the run ends TRAPPED.
         self.trapped_s = trapped_s
         self.stop_on_collision = stop_on_collision
+        self.node_params = {name: dict(values) for name, values in (node_params or {}).items()}
         self.crossing: Optional[Crossing] = None
         self.outcome: Optional[Outcome] = None
         self.dead_node: Optional[str] = None
         self.error: Optional[str] = None
+        #: Why the crossing failed, one line (a dead node's exit and log line, judge_odom's verdict).
+        self.reason: Optional[str] = None
+        #: Every restart: node, exit (how it ended), its last log line, simulated and wall s.
+        self.restarts: List[Dict[str, Any]] = []
+        #: Messages recovered by repairing the bag of a recorder that was killed (None: not needed).
+        self.bag_repaired: Optional[int] = None
+        self.bag_error: Optional[str] = None
         self.exit_codes: Dict[str, Optional[int]] = {}
         self.record = False
         self._wall0 = self._wall_end = self._startup_s = None
+        self._restarted_at = -math.inf
+
+    @classmethod
+    def restart_policy_of(cls, restart: Union[Mapping[str, int], Sequence[str]]) -> Dict[str, int]:
+        """Return the policy {node: most restarts} of ``restart``; ValueError naming what is wrong."""
+        policy = dict(restart) if isinstance(restart, Mapping) else \
+            {name: cls.DEFAULT_MAX_RESTARTS for name in restart}
+        for name, most in policy.items():
+            if name not in cls.RESTARTABLE:
+                raise ValueError(f'cannot restart {name!r}: only {", ".join(cls.RESTARTABLE)} can be restarted '
+                                 'during a crossing')
+            if isinstance(most, bool) or not isinstance(most, int) or most < 0:
+                raise ValueError(f'the restarts of {name} must be a whole number >= 0, not {most!r}')
+        return policy
 
     @property
     def bag_path(self) -> Path:
@@ -521,7 +648,7 @@ class CrossingRun(Session):
         }
         names = [name for name in self.NODE_ORDER if record or name != 'recorder']
         for name in names:
-            self.add_node(name, params[name])
+            self.add_node(name, {**params[name], **self.node_params.get(name, {})})
         # The simulator last, once the planner listens to /map: steering asks for its first path
         # at the first simulated steps, and an aco_planner without the map would answer NO_MAP.
         deadline = time.monotonic() + timeout_s
@@ -539,8 +666,7 @@ class CrossingRun(Session):
         from nav_msgs.srv import GetPlan
         from std_msgs.msg import String, UInt32
 
-        from aco_crawl.locomotion.fall import has_fallen
-        from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
+        from aco_crawl.nodes.conversions import stamp_seconds
         from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
         client = self.client
         self.states: List[Tuple[str, float]] = []       # (state, simulated s)
@@ -552,13 +678,21 @@ class CrossingRun(Session):
         self.collisions = 0
 
         self.fell_at: Optional[float] = None             # simulated s of the first fallen /odom
+        #: The first bad /odom: (outcome, one line, simulated s), from judge_odom.
+        self.verdict: Optional[Tuple[Outcome, str, float]] = None
+        grid = self.crossing.grid if self.crossing is not None else None
 
         def on_odom(msg):
+            self.sim_s = stamp_seconds(msg.header.stamp)
+            verdict = judge_odom(odom_values(msg), grid)
+            if verdict is not None and self.verdict is None:
+                self.verdict = (*verdict, self.sim_s)
+                if verdict[0] is Outcome.FELL:
+                    self.fell_at = self.sim_s
+            if verdict is not None and verdict[0] is Outcome.EXPLODED:
+                return                                   # no way nor cell of a diverged state
             p = msg.pose.pose.position
-            self.trunk, self.sim_s = (p.x, p.y), stamp_seconds(msg.header.stamp)
-            roll, pitch, _ = quaternion_to_rpy(msg.pose.pose.orientation)
-            if self.fell_at is None and has_fallen(roll, pitch, p.z):
-                self.fell_at = self.sim_s
+            self.trunk = (p.x, p.y)
             # The trunk sways with every crawl step: count the way in steps of TRAJECTORY_STEP_M.
             step = math.dist(self.trunk, self._counted) if self._counted is not None else math.inf
             if self._counted is None or step >= TRAJECTORY_STEP_M:
@@ -629,33 +763,46 @@ class CrossingRun(Session):
         return Progress(self.sim_s, cell, self.state, self.replans, self.collisions,
                         time.monotonic() - self._wall0 if self._wall0 is not None else 0.0)
 
-    def _end(self, outcome: Outcome, dead: Optional[str] = None) -> Outcome:
+    def _end(self, outcome: Outcome, dead: Optional[str] = None, reason: Optional[str] = None) -> Outcome:
         self.outcome, self._wall_end = outcome, time.monotonic()
         if dead is not None:
             node = self.nodes.nodes[dead]
             line = node.error_line()
             self.dead_node = dead
-            self.error = f'exited ({node.returncode})' + (f': {line}' if line else '')
+            self.error = node.exit_text() + (f': {line}' if line else '')
+            reason = f'{dead} {self.error}'
+        self.reason = reason
         return outcome
 
+    def _restart(self, node: NodeProcess) -> bool:
+        """Start ``node`` again if the restart policy allows one more; whether it did."""
+        if node.restarts >= self.restart_policy.get(node.name, 0):
+            return False
+        self.restarts.append({'node': node.name, 'exit': node.exit_text(), 'error': node.error_line(),
+                              'sim_s': round(self.sim_s, 3), 'wall_s': round(time.monotonic() - self._wall0, 2)})
+        self._restarted_at = time.monotonic()
+        self.nodes.restart(node.name)
+        return True
+
     def _decide(self) -> Optional[Outcome]:
-        dead = self.nodes.dead()
-        if dead:
-            return self._end(Outcome.NODE_DIED, dead[0].name)
-        if self.fell_at is not None:
-            return self._end(Outcome.FELL)
+        for node in self.nodes.dead():
+            if not self._restart(node):
+                return self._end(Outcome.NODE_DIED, node.name)
+        if self.verdict is not None:
+            return self._end(self.verdict[0], reason=self.verdict[1])
         if self.collisions and self.stop_on_collision:
             return self._end(Outcome.COLLIDED)
         state = self.state
         if state == 'REACHED':
             return self._end(Outcome.COLLIDED if self.collisions else Outcome.REACHED)
-        if state == 'TRAPPED' and self.sim_s - self.states[-1][1] >= self.trapped_s:
+        if state == 'TRAPPED' and self.sim_s - self.states[-1][1] >= self.trapped_s \
+                and time.monotonic() - self._restarted_at >= self.TRAPPED_GRACE_S:
             return self._end(Outcome.TRAPPED)
         return None
 
     def wait_for_outcome(self, timeout_s: float, on_progress: Optional[Callable[[Progress], None]] = None,
                          progress_period_s: float = 1.0) -> Outcome:
-        """Spin until the crossing ends (REACHED, TRAPPED, COLLIDED, FELL, NODE_DIED) or ``timeout_s`` wall s pass.
+        """Spin until the crossing ends (an :class:`Outcome`) or ``timeout_s`` wall s pass (TIMED_OUT).
 
         ``on_progress`` gets a :class:`Progress` every ``progress_period_s`` wall s and on
         every steering state change, and once more at the end.
@@ -678,11 +825,21 @@ class CrossingRun(Session):
 
     # -- the end --------------------------------------------------------------------------
     def shutdown(self, timeout: float = 10.0) -> Dict[str, Optional[int]]:
-        """Stop every node (SIGINT, SIGKILL after ``timeout`` s), the recorder last; return the exit codes."""
+        """Stop every node (SIGINT, SIGKILL after ``timeout`` s), the recorder last; return the exit codes.
+
+        A bag the recorder did not close (it was killed) is repaired (``bag.repair``): it
+        keeps every message flushed before the kill; ``bag_repaired`` says how many.
+        """
         if self._wall_end is None and self._wall0 is not None:
             self._wall_end = time.monotonic()
         codes = self.nodes.stop(timeout)
         self.exit_codes.update({name: code for name, code in codes.items() if name not in self.exit_codes})
+        if self.record and self.bag_path.is_dir() and self.bag_repaired is None and self.bag_error is None:
+            from aco_crawl.bag import BagError, repair
+            try:
+                self.bag_repaired = repair(self.bag_path)
+            except (BagError, OSError) as error:
+                self.bag_error = str(error)
         return codes
 
     def __exit__(self, *exc) -> None:
@@ -713,7 +870,15 @@ class CrossingRun(Session):
                           final_cell=list(crossing.grid.cell_at(*self.trunk)) if self.trunk else None,
                           scenario=crossing.scenario or None)
         result['states'] = [state for state, _ in self.states]
+        if self.reason is not None:
+            result['reason'] = self.reason
         if self.dead_node is not None:
             result.update(dead_node=self.dead_node, error=self.error)
+        if self.restart_policy:
+            result['restarts'] = list(self.restarts)
+        if self.bag_repaired is not None:
+            result['bag_repaired'] = self.bag_repaired
+        if self.bag_error is not None:
+            result['bag_error'] = self.bag_error
         result['exit_codes'] = dict(self.exit_codes)
         return result

@@ -2,7 +2,10 @@
 
 Every node writes stdout and stderr to ``<run_dir>/<name>.log`` (a fresh
 temporary folder by default): a pipe nobody reads would fill up on a long run
-and freeze the node. The error of a node that died is the last line of its log.
+and freeze the node. The error of a node that died is the last line of its log. A node can be
+started again with the same command line (``NodeProcess.restart``: the same
+parameters, params file and remaps); its log goes on in the same file, after a
+line that says so.
 """
 import os
 import signal
@@ -70,6 +73,8 @@ class NodeProcess:
         self.run_dir = Path(run_dir) if run_dir is not None else new_run_dir()
         self.log_path = self.run_dir / f'{name}.log'
         self.proc: Optional[subprocess.Popen] = None
+        #: Times the node was started again (:meth:`restart`).
+        self.restarts = 0
 
     def start(self) -> 'NodeProcess':
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -77,6 +82,26 @@ class NodeProcess:
             self.proc = subprocess.Popen(self.cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT, start_new_session=True)
         return self
+
+    def restart(self) -> 'NodeProcess':
+        """Start the node again with the same command line once it has ended (RuntimeError while it runs).
+
+        The log goes on in the same file after a line ``--- restarted (exit status N) ---``.
+        """
+        if self.proc is None or self.alive:
+            raise RuntimeError(f'{self.name} is {"running" if self.alive else "not started"}: nothing to restart')
+        with open(self.log_path, 'ab') as log:
+            log.write(f'--- restarted (exit status {self.proc.returncode}) ---\n'.encode())
+        self.restarts += 1
+        return self.start()
+
+    def send_signal(self, signum: int) -> None:
+        """Send ``signum`` to the node's process group (nothing if it has ended)."""
+        if self.alive:
+            try:
+                os.killpg(self.proc.pid, signum)
+            except ProcessLookupError:
+                pass
 
     @property
     def alive(self) -> bool:
@@ -110,6 +135,18 @@ class NodeProcess:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait(5.0)
         return self.proc.returncode
+
+    def exit_text(self) -> str:
+        """Return how the process ended: ``exited (2)``, ``killed by SIGKILL (-9)``, or ``running``."""
+        code = self.returncode
+        if code is None:
+            return 'running'
+        if code < 0:
+            try:
+                return f'killed by {signal.Signals(-code).name} ({code})'
+            except ValueError:
+                pass
+        return f'exited ({code})'
 
     def log_text(self) -> str:
         """Everything the node wrote so far (stdout and stderr)."""
@@ -158,6 +195,10 @@ class NodeGroup:
             self.nodes[name].start()
             self._started.append(self.nodes[name])
 
+    def restart(self, name: str) -> NodeProcess:
+        """Start the ended node ``name`` again (NodeProcess.restart); it keeps its place in the stop order."""
+        return self.nodes[name].restart()
+
     def __enter__(self) -> 'NodeGroup':
         return self
 
@@ -175,7 +216,7 @@ class NodeGroup:
         """One line on the first node that died (its exit code and last log line), or None."""
         for node in self.dead():
             line = node.error_line()
-            return f'{node.name} exited ({node.returncode})' + (f': {line}' if line else '')
+            return f'{node.name} {node.exit_text()}' + (f': {line}' if line else '')
         return None
 
 

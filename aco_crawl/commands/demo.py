@@ -15,11 +15,17 @@ change (simulated time, cell, state, replans, collisions). DIR (default a new
 folder under ./out/) gets the bag (DIR/bag, rosbag2 MCAP), summary.json and one
 log per node. --json prints summary.json as the last line of stdout.
 
+--restart aco_planner restarts the planner when it dies (at most --max-restarts
+times, with the same parameters) and the crossing goes on; any other node that
+dies ends it.
+
 Exit status: 0 the goal reached without a collision; 2 bad input; 3 trapped
 (no path for 5 simulated s); 4 timed out (--timeout, or a node not up within
 90 s); 5 a node died (named on stderr); 6 collided (the goal reached after
 touching a box or the wall; a run that ends otherwise keeps its own status,
-and summary.json counts the collisions); 7 the robot fell (never a success).
+and summary.json counts the collisions); 7 the robot fell; 8 the simulation
+exploded (a non-finite or impossibly fast trunk on /odom); 9 the trunk was thrown
+off the board. None of 3-9 is a success.
 """
 import argparse
 import json
@@ -34,21 +40,34 @@ from aco_crawl.commands import cell_arg, positive_arg
 DEFAULT_CELL_M = 1.2
 
 #: Exit statuses by outcome (orchestrate.Outcome's values); 2 is bad input (commands.BAD_INPUT).
-EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6, 'FELL': 7}
+EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6, 'FELL': 7,
+               'EXPLODED': 8, 'OFF_BOARD': 9}
 DEFAULT_BOARD = 'board8'
 DEFAULT_TIMEOUT_S = 300.0
 #: Wall seconds for every node to come up.
 STARTUP_TIMEOUT_S = 90.0
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
-    if not 0 <= value < 2**31:
-        raise argparse.ArgumentTypeError(f'must be between 0 and 2^31 - 1, not {value}')
-    return value
+#: Nodes --restart takes (orchestrate.CrossingRun.RESTARTABLE; not imported here: the CLI starts without rclpy).
+RESTARTABLE = ('aco_planner',)
+DEFAULT_MAX_RESTARTS = 3
+
+
+def _int_between(lo: int, hi: int, hi_text: str = ''):
+    """Return an argparse type for a whole number from ``lo`` to ``hi`` (``hi_text`` names ``hi``)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f'must be between {lo} and {hi_text or hi}, not {value}')
+        return value
+    return parse
+
+
+_seed = _int_between(0, 2**31 - 1, '2^31 - 1')
+_restarts = _int_between(0, 1000)
 
 
 def add_arguments(parser) -> None:
@@ -69,6 +88,11 @@ def add_arguments(parser) -> None:
     parser.add_argument('--json', action='store_true', help='print summary.json as the last line')
     parser.add_argument('--timeout', type=positive_arg, default=DEFAULT_TIMEOUT_S, metavar='S',
                         help=f'wall seconds for the crossing (default {DEFAULT_TIMEOUT_S:g})')
+    parser.add_argument('--restart', action='append', default=[], choices=RESTARTABLE, metavar='NODE',
+                        help='restart this node when it dies, with the same parameters, and go on '
+                             f'({" or ".join(RESTARTABLE)}; default: a dead node ends the run)')
+    parser.add_argument('--max-restarts', type=_restarts, default=DEFAULT_MAX_RESTARTS, metavar='N',
+                        help=f'restarts per --restart node (default {DEFAULT_MAX_RESTARTS})')
 
 
 def _out_dir(args) -> Path:
@@ -132,7 +156,7 @@ def run(args) -> int:
           f'{crossing.grid.resolution:g} m, start {list(crossing.start_cell)}, goal {list(crossing.goal_cell)}'
           f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}',
           file=sys.stderr, flush=True)
-    run_ = CrossingRun(run_dir=out)
+    run_ = CrossingRun(run_dir=out, restart={name: args.max_restarts for name in args.restart})
     with run_:
         try:
             run_.start(crossing.path, crossing.start_xy, crossing.goal_xy, crossing.scenario or None, args.seed,
@@ -147,8 +171,16 @@ def run(args) -> int:
         run_.shutdown()
     summary = run_.summary()
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    for restart in run_.restarts:
+        print(f'aco-crawl demo: {restart["node"]} {restart["exit"]} at t={restart["sim_s"]:.1f} s, restarted'
+              + (f' (its last line: {restart["error"]})' if restart['error'] else ''), file=sys.stderr)
     if outcome is Outcome.NODE_DIED:
         print(f'aco-crawl demo: {run_.dead_node} died: {run_.error}', file=sys.stderr)
+    elif run_.reason is not None:
+        print(f'aco-crawl demo: {run_.reason}', file=sys.stderr)
+    if run_.bag_repaired is not None:
+        print(f'aco-crawl demo: the recorder did not close its bag: repaired, {run_.bag_repaired} messages',
+              file=sys.stderr)
     print(f'aco-crawl demo: {outcome.value}: {summary["collisions"]} collisions, {summary["replans"]} replans, '
           f'{summary["sim_s"]:.1f} simulated s in {summary["wall_s"]:.1f} wall s, '
           f'{summary["trajectory_length_m"]:.2f} m crawled; bag, summary.json and logs in {out}',
