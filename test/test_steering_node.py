@@ -123,3 +123,21 @@ def test_a_goal_blocked_on_the_way_stops_the_robot_trapped_and_freeing_it_replan
           f'{time.monotonic() - stack.wall0:.1f} wall s')
     assert GRID.cell_at(*stack.trunk()) == GRID.goal
     assert stack.collision_count() == 0
+
+
+def test_run_time_parameters_are_applied_or_refused_with_the_reason(tmp_path):
+    with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
+        node = session.add_node('steering', {})
+        session.start_node('steering')
+        client = session.client
+        assert client.spin_until(lambda: 'steering' in client.node.get_node_names(), 20.0)
+        assert client.set_parameters('steering', {'max_turn': 0.2})['max_turn'].successful     # a steering limit
+        results = client.set_parameters('steering', {'resume_deg': 60.0})            # above spin_deg 35
+        assert not results['resume_deg'].successful
+        assert results['resume_deg'].reason == 'resume_deg (60) must not exceed spin_deg (35)'
+        goal = client.set_parameters('steering', {'goal_x': 1.0})['goal_x']
+        assert not goal.successful and 'goal_pose' in goal.reason
+        rate = client.set_parameters('steering', {'control_rate': 20.0})['control_rate']
+        assert not rate.successful and 'start-up' in rate.reason
+        assert client.spin_until(lambda: 'parameters set: max_turn 0.2' in node.log_text(), 5.0), node.log_text()
+        assert session.nodes.stop()['steering'] == 0

@@ -14,6 +14,11 @@ Fig. 4.9) does the same; every ``replan_every_cells`` cells it plans again and
 keeps its path unless the new one is shorter (thesis §4.3, stable replanning).
 No path: TRAPPED, stopped, until the next /map (thesis Fig. 4.8). /cmd_vel is
 zero on REACHED, TRAPPED and when the node stops.
+
+Run-time parameters: the follower's gains and limits (``SteeringParams``),
+``replan_every_cells`` and ``plan_timeout_s`` take effect at once (``ros2 param
+set /steering max_turn 0.2``: a steering limit); the rest is read at start-up and
+refused with the reason (the goal changes on ``goal_pose``).
 """
 import math
 import signal
@@ -24,13 +29,14 @@ from typing import Optional
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from aco_crawl.locomotion.steering import MOVING, PathFollower, State, SteeringParams
 from aco_crawl.nodes.conversions import msg_to_grid, quaternion_to_yaw, yaw_to_quaternion
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
-from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
+from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_STATE
 
 #: Paths in a row that cross an obstacle of the newest map before steering gives up (TRAPPED).
@@ -80,9 +86,46 @@ class Steering(Node):
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self.create_subscription(PoseStamped, GOAL_POSE, self.on_goal_pose, QOS[GOAL_POSE])
         self.create_timer(1.0 / rate, self.on_control)
+        #: ROS name -> SteeringParams field, for the parameters applied at run time.
+        self.live = {name: f.name for name, f in parameter_fields(SteeringParams)}
+        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.publish_state(State.IDLE)
         self.get_logger().info('steering: goal ' + (f'({goal[0]:g}, {goal[1]:g})' if self.goal_xy else
                                                     'from goal_pose') + f', replan every {self.replan_every} cells')
+
+    # -- run-time parameters ------------------------------------------------------------
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        """Apply the follower's gains and limits, replan_every_cells and plan_timeout_s; refuse the rest."""
+        changes, other = {}, {}
+        for parameter in parameters:
+            if parameter.name in self.live:
+                changes[self.live[parameter.name]] = parameter.value
+            elif parameter.name in ('replan_every_cells', 'plan_timeout_s'):
+                other[parameter.name] = parameter.value
+            elif parameter.name in ('goal_x', 'goal_y'):
+                return SetParametersResult(successful=False, reason=f'{parameter.name} is the start-up goal: '
+                                           'publish a geometry_msgs/PoseStamped on goal_pose to change the goal')
+            elif parameter.name != 'use_sim_time':
+                return SetParametersResult(successful=False, reason=f'{parameter.name} is read at start-up '
+                                           'only: restart steering to change it')
+        try:
+            params = replace(self.params, **changes)
+            params.validate()
+        except (TypeError, ValueError) as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.params = params
+        if self.follower is not None:
+            self.follower.params = params
+        if 'replan_every_cells' in other:
+            self.replan_every = int(other['replan_every_cells'])
+            if self.follower is not None:
+                self.follower.replan_every_cells = self.replan_every
+        if 'plan_timeout_s' in other:
+            self.plan_timeout = float(other['plan_timeout_s'])
+        if changes or other:
+            self.get_logger().info('parameters set: ' + ', '.join(
+                f'{p.name} {p.value}' for p in parameters))
+        return SetParametersResult(successful=True)
 
     # -- inputs -------------------------------------------------------------------------
     def on_map(self, msg: OccupancyGrid) -> None:
