@@ -52,6 +52,7 @@ GOAL_POSE = 'goal_pose'                  # geometry_msgs/PoseStamped (RViz "2D G
 STEERING_STATE = 'steering_state'        # std_msgs/String, the path follower's state (locomotion.steering.State)
 PLANNER_CONVERGENCE = 'planner_convergence'  # std_msgs/Float64MultiArray, generation-best objective per generation
 PUSH = 'push'                            # geometry_msgs/WrenchStamped: a force on the trunk (simulator)
+TELEPORT = 'teleport'                    # geometry_msgs/PoseStamped: the robot moved there rigidly (simulator)
 
 
 def load_topic(limb: str) -> str:
@@ -66,5 +67,6 @@ QOS: Dict[str, QoSProfile] = {
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,
+    TELEPORT: EVENT_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
 }

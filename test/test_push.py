@@ -1,4 +1,4 @@
-"""A push on the trunk through the simulator's /push: the robot is shoved, bad pushes are refused."""
+"""A push on the trunk through the simulator's /push and a teleport on /teleport; bad ones are refused."""
 import os
 
 import pytest
@@ -37,5 +37,47 @@ def test_a_lateral_push_shoves_the_robot_and_a_bad_one_is_refused(tmp_path):
             assert moved > 0.03, moved
         assert sim.alive, sim.log_text()
         assert 'ignoring a push that is not finite' in sim.log_text()
+    finally:
+        sim.stop()
+
+
+def test_a_teleport_moves_the_robot_rigidly_and_a_bad_one_is_refused(tmp_path):
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+
+    from aco_crawl.orchestrate import RosClient
+    from aco_crawl.paths import board_path
+    from aco_crawl.planning.grid import load_map
+    board = load_map(board_path('board8'))                       # the simulator's default board, 1 m cells
+    box = next((x, y) for y in range(board.height) for x in range(board.width) if board.occupied[y, x])
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    sim = NodeProcess('simulator', {'real_time_factor': 1.0}, env=ros_env(domain), run_dir=tmp_path).start()
+
+    def pose(x, y, frame='map'):
+        msg = PoseStamped()
+        msg.header.frame_id = frame
+        msg.pose.position.x, msg.pose.position.y = x, y
+        return msg                                               # orientation unset: the heading is kept
+
+    try:
+        with RosClient('test_teleport', domain_id=domain) as client:
+            odom = client.subscribe(Odometry, 'odom')
+            pub = client.publisher(PoseStamped, 'teleport')
+            assert client.spin_until(lambda: len(odom) > 20 and pub.get_subscription_count() > 0, 60.0), \
+                sim.log_text()
+            start = odom[-1].pose.pose.position
+            for bad in (pose(float('nan'), 1.0), pose(1.5, 1.5, 'odom'), pose(*board.cell_center(box)),
+                        pose(-3.0, 0.5)):
+                pub.publish(bad)                                 # refused: nothing moves
+            target = (start.x, start.y + 1.0)                    # one cell north: free on board8
+            pub.publish(pose(*target))
+            assert client.spin_until(lambda: abs(odom[-1].pose.pose.position.y - target[1]) < 0.05, 20.0), \
+                sim.log_text()
+            assert abs(odom[-1].pose.pose.position.x - target[0]) < 0.05
+        log = sim.log_text()
+        assert sim.alive, log
+        for reason in ('not a finite place', "in frame 'odom'", 'would touch a box or the wall', 'off the board'):
+            assert reason in log, log
+        assert 'teleported to' in log
     finally:
         sim.stop()

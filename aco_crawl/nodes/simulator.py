@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, WrenchStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
@@ -22,7 +22,7 @@ from aco_crawl.planning.grid import LETHAL_THRESHOLD
 from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
-                              ODOM, PUSH, QOS, load_topic)
+                              ODOM, PUSH, QOS, TELEPORT, load_topic)
 
 #: The largest push accepted on /push (N): about twice the robot's weight.
 MAX_PUSH_N = 700.0
@@ -148,6 +148,7 @@ class Simulator(Node):
         self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self.create_subscription(WrenchStamped, PUSH, self.on_push, QOS[PUSH])
+        self.create_subscription(PoseStamped, TELEPORT, self.on_teleport, QOS[TELEPORT])
         self.push = None                  # a sim.terrain.Push on the trunk, while one acts
         self._collisions_seen = 0
         self.publish_state()
@@ -224,6 +225,32 @@ class Simulator(Node):
             return
         self.push = Push(self.world.client, self.world.robot, force, self.world.sim_time, self.push_duration)
         self.get_logger().info(f'push of ({f.x:.3g}, {f.y:.3g}, {f.z:.3g}) N for {self.push_duration:g} s')
+
+    def on_teleport(self, msg: PoseStamped) -> None:
+        """Move the robot rigidly to the pose (map frame), posture kept: a kidnapped-robot test.
+
+        A push that shoves the crawling robot off its route rolls it over first (the
+        support is 0.37 m wide under a trunk 0.3 m up: it tips at about 200 N, slides
+        at about 260 N), so a displacement off the route is made here, kinematically.
+        """
+        from aco_crawl.nodes.conversions import quaternion_to_yaw
+        where, q = msg.pose.position, msg.pose.orientation
+        if msg.header.frame_id not in ('', 'map'):
+            self.get_logger().warning(f'ignoring a teleport in frame {msg.header.frame_id!r}: poses are in the map '
+                                      'frame')
+            return
+        unset = (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0)          # no orientation: keep the heading
+        yaw = None if unset else quaternion_to_yaw(q)
+        if not unset and yaw is None:
+            self.get_logger().warning('ignoring a teleport whose orientation is not finite')
+            return
+        try:
+            self.world.place_trunk(where.x, where.y, yaw)
+        except ValueError as error:
+            self.get_logger().warning(f'ignoring a teleport to ({where.x:.3g}, {where.y:.3g}): {error}')
+            return
+        heading = math.degrees(self.world.trunk().heading)
+        self.get_logger().info(f'teleported to ({where.x:.3g}, {where.y:.3g}), heading {heading:.1f} deg')
 
     def on_command(self, msg: JointState) -> None:
         problem = command_problem(msg.name, msg.position)

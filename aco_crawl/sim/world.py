@@ -325,6 +325,40 @@ class World:
         rpy = np.array(p.getEulerFromQuaternion(quat))
         return TrunkState(np.array(root_pos), np.array(quat), rpy, lin, np.array(ang))
 
+    def place_trunk(self, x: float, y: float, heading: Optional[float] = None) -> None:
+        """Move the whole robot rigidly so its trunk is at (x, y) facing ``heading`` (None: as now).
+
+        The posture, the height, roll and pitch and the velocities (turned with the
+        robot) are kept: a kidnapped-robot displacement. ValueError (nothing moved)
+        for a place off the board, more than 1 km away, or where the robot would
+        touch a box or the wall.
+        """
+        trunk = self.trunk()
+        heading = trunk.heading if heading is None else float(heading)
+        if not all(math.isfinite(v) and abs(v) <= 1000.0 for v in (x, y, heading)):
+            raise ValueError('not a finite place within 1 km')
+        g = self.grid
+        if g is not None:
+            ox, oy, yaw = g.origin
+            c, s = math.cos(yaw), math.sin(yaw)
+            lx, ly = c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
+            rows, cols = g.occupied.shape
+            if not (0.0 <= lx <= cols * g.resolution and 0.0 <= ly <= rows * g.resolution):
+                raise ValueError('off the board')
+        turn = heading - trunk.heading
+        c, s = math.cos(turn), math.sin(turn)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        pos, orn = p.getBasePositionAndOrientation(self.robot, **self._p)
+        lin, ang = p.getBaseVelocity(self.robot, **self._p)
+        new_pos = rot @ (np.array(pos) - trunk.position) + np.array([x, y, trunk.position[2]])
+        _, new_orn = p.multiplyTransforms([0, 0, 0], p.getQuaternionFromEuler([0, 0, turn]), [0, 0, 0], orn)
+        p.resetBasePositionAndOrientation(self.robot, new_pos.tolist(), new_orn, **self._p)
+        p.resetBaseVelocity(self.robot, (rot @ np.array(lin)).tolist(), (rot @ np.array(ang)).tolist(), **self._p)
+        if any(p.getClosestPoints(self.robot, body, 0.0, **self._p) for body in [*self._walls, *self._boxes.values()]):
+            p.resetBasePositionAndOrientation(self.robot, pos, orn, **self._p)
+            p.resetBaseVelocity(self.robot, lin, ang, **self._p)
+            raise ValueError('the robot would touch a box or the wall')
+
     def joint_states(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (rad), velocities (rad/s) and applied torques (N·m), in JOINTS order."""
         states = p.getJointStates(self.robot, self.joint_ids, **self._p)
