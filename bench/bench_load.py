@@ -13,8 +13,18 @@
    (1,000/s by default) for a few seconds, on random cells; it must stay up and
    its final /map must equal the initial board with every cell clicked an odd
    number of times toggled.
+3. ``recorder_load``: the recorder as a process; a publisher sends known counts on
+   several topics at once (an Odometry, a 32-joint JointState, a WrenchStamped
+   and a UInt32 topic in turn, each message numbered, with the QoS of the real
+   streams, ``topics.STREAM_QOS``: reliable, the newest 5 kept) at a given rate
+   per topic; the bag must hold every message published, each number once.
+   ``crossing_counts``: a whole crossing of corner4x3 with every node; the bag's
+   simulator streams (/clock, /odom, /joint_states, /load/*) must hold every state
+   from t = 0 to the end (stamps 1/40 s apart, none missing) and /joint_commands
+   one answer to each state.
 
     .venv/bin/python bench/bench_load.py [--clients 4] [--requests 25] [--rate 1000] [--seconds 3]
+                                         [--recorder-rates 250,500,1000] [--recorder-topics 8]
 
 test/test_load.py runs both at a smaller size.
 """
@@ -41,7 +51,7 @@ from aco_crawl.orchestrate import RosClient  # noqa: E402
 from aco_crawl.paths import board_path  # noqa: E402
 from aco_crawl.planning.grid import MoveRules, load_map  # noqa: E402
 from aco_crawl.process import NodeProcess, new_run_dir, ros_env  # noqa: E402
-from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS  # noqa: E402
+from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
 
 BOARD_NAME = 'board8'
 BOARD = load_map(board_path(BOARD_NAME))
@@ -221,6 +231,116 @@ def toggle_load(rate: float = 1000.0, seconds: float = 3.0, run_dir: Optional[Pa
             'odd_cells': int((counts % 2 == 1).sum()), 'alive': alive, 'exit_code': code}
 
 
+# --- 3. the recorder under load ------------------------------------------------------------------
+def numbered_message(kind: str, number: int):
+    """Return a message of ``kind`` carrying ``number`` (in its stamp, or as its data)."""
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import UInt32
+    if kind == 'uint32':
+        return UInt32(data=number)
+    msg = {'odom': Odometry, 'joints': JointState, 'wrench': WrenchStamped}[kind]()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(number, 1000)
+    if kind == 'joints':
+        msg.name = [f'joint_{i}' for i in range(32)]
+        msg.position = msg.velocity = msg.effort = [0.1 * i for i in range(32)]
+    return msg
+
+
+def message_number(kind: str, message) -> int:
+    """Return the number numbered_message put in (rosbags' deserialized message)."""
+    if kind == 'uint32':
+        return int(message.data)
+    return message.header.stamp.sec * 1000 + message.header.stamp.nanosec
+
+
+RECORDER_KINDS = ('odom', 'joints', 'wrench', 'uint32')
+
+
+def recorder_load(rate: float = 1000.0, seconds: float = 3.0, topics: int = 8, run_dir: Optional[Path] = None,
+                  domain: Optional[int] = None) -> dict:
+    """Publish ``rate`` messages/s on each of ``topics`` topics for ``seconds``; count them in the recorder's bag."""
+    from aco_crawl.bag import bag_info, read_bag
+    run_dir = Path(run_dir or new_run_dir('aco_crawl_load_'))
+    env = ros_env(domain)
+    bag = run_dir / f'bag_{int(rate)}'
+    names = [f'/load_test/{RECORDER_KINDS[i % len(RECORDER_KINDS)]}_{i}' for i in range(topics)]
+    node = NodeProcess('recorder', {'output': str(bag), 'topics': names}, env=env, run_dir=run_dir)
+    node.log_path = run_dir / f'recorder_{int(rate)}.log'
+    node.start()
+    count = int(rate * seconds)
+    try:
+        with RosClient('recorder_load', int(env['ROS_DOMAIN_ID'])) as ros:
+            pubs = [ros.publisher(type(numbered_message(name.rsplit('/', 1)[1].split('_')[0], 0)), name, STREAM_QOS)
+                    for name in names]
+            if not ros.spin_until(lambda: all(p.get_subscription_count() for p in pubs) or not node.alive, 30.0) \
+                    or not node.alive:
+                raise RuntimeError(f'the recorder did not subscribe within 30 s: {node.error_line()}')
+            kinds = [name.rsplit('/', 1)[1].split('_')[0] for name in names]
+            batches = [[numbered_message(kind, i) for i in range(count)] for kind in kinds]
+            t0 = time.perf_counter()
+            for i in range(count):
+                for pub, batch in zip(pubs, batches):
+                    pub.publish(batch[i])
+                lag = t0 + (i + 1) / rate - time.perf_counter()
+                if lag > 0:
+                    time.sleep(lag)
+            sent_s = time.perf_counter() - t0
+            ros.spin_until(lambda: False, 1.0)            # let the last messages arrive
+    finally:
+        code = node.stop()
+    counts = bag_info(bag)['topics']
+    missing, duplicated = {}, {}
+    for name, kind in zip(names, kinds):
+        numbers = [message_number(kind, m.message) for m in read_bag(bag, [name])]
+        missing[name] = count - len(set(numbers))
+        duplicated[name] = len(numbers) - len(set(numbers))
+    recorded = sum(counts[name]['count'] for name in names if name in counts)
+    return {'topics': topics, 'rate_per_topic': rate, 'published': count * topics, 'sent_s': sent_s,
+            'achieved_rate': count * topics / sent_s, 'recorded': recorded, 'missing': sum(missing.values()),
+            'duplicated': sum(duplicated.values()), 'missing_by_topic': missing, 'exit_code': code}
+
+
+#: The simulator's streams, one message per state (40 Hz of simulated time): the bag must hold each state.
+STATE_TOPICS = ('/clock', '/odom', '/joint_states', '/load/l_hand', '/load/r_hand', '/load/l_knee', '/load/r_knee')
+
+
+def _stamp_s(topic: str, message) -> float:
+    stamp = message.clock if topic == '/clock' else message.header.stamp
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def crossing_counts(board: str = 'corner4x3', run_dir: Optional[Path] = None, domain: Optional[int] = None,
+                    timeout: float = 120.0) -> dict:
+    """Cross ``board`` with every node; count each simulator stream's states in the bag against what was sent."""
+    from aco_crawl.bag import bag_info, read_bag
+    from aco_crawl.orchestrate import CrossingRun
+    run_dir = Path(run_dir or new_run_dir('aco_crawl_load_')) / 'crossing'
+    t0 = time.monotonic()
+    with CrossingRun(domain_id=domain, run_dir=run_dir) as run:
+        run.start(board)
+        outcome = run.wait_for_outcome(timeout)
+        codes = run.shutdown()
+    wall_s = time.monotonic() - t0
+    info = bag_info(run.bag_path)
+    period = 1.0 / 40.0
+    streams = {}
+    for topic in STATE_TOPICS:
+        stamps = sorted({round(_stamp_s(topic, m.message) / period) for m in read_bag(run.bag_path, [topic])})
+        # the states sent: every one from t = 0 to the last (numbered by their stamp)
+        sent = stamps[-1] + 1 if stamps else 0
+        streams[topic] = {'sent': sent, 'recorded': info['topics'][topic]['count'], 'distinct': len(stamps),
+                          'missing': sent - len(stamps)}
+    states = {round(_stamp_s('/odom', m.message) / period) for m in read_bag(run.bag_path, ['/odom'])}
+    answered = {round(_stamp_s('/joint_commands', m.message) / period)
+                for m in read_bag(run.bag_path, ['/joint_commands'])}
+    return {'board': board, 'outcome': outcome.value, 'wall_s': wall_s, 'sim_s': run.sim_s,
+            'messages': info['message_count'], 'rate': info['message_count'] / max(run.sim_s, 1e-9),
+            'streams': streams, 'commands_missing': len(states - answered), 'exit_codes': codes,
+            'topics': {name: t['count'] for name, t in info['topics'].items()}}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--clients', type=int, default=4)
@@ -228,29 +348,58 @@ def main(argv=None) -> int:
     parser.add_argument('--rate', type=float, default=1000.0, help='/clicked_point toggles per second')
     parser.add_argument('--seconds', type=float, default=3.0, help='seconds of toggling')
     parser.add_argument('--timeout', type=float, default=120.0)
+    parser.add_argument('--recorder-rates', default='250,500,1000',
+                        help='messages per second per topic for the recorder runs (comma-separated)')
+    parser.add_argument('--recorder-topics', type=int, default=8, help='topics published at once to the recorder')
+    parser.add_argument('--skip', action='append', default=[], choices=('plan', 'toggle', 'recorder', 'crossing'),
+                        help='leave a part out (repeatable)')
     parser.add_argument('--plan-client', type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument('--start-at', type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.plan_client is not None:
         print(json.dumps(plan_client(args.plan_client, args.requests, args.start_at, args.timeout)), flush=True)
         return 0
-    p = plan_load(args.clients, args.requests, timeout=args.timeout)
-    lat = p['latency_ms']
-    print(f'/plan: {p["requests"]} concurrent requests from {p["clients"]} client processes '
-          f'({args.requests} each, all in flight at once) on {BOARD_NAME}')
-    print(f'  answered {p["answered"]}, lost {p["lost"]}, bad paths {p["bad_paths"]}, planner alive '
-          f'{p["planner_alive"]}, exit codes {p["exit_codes"]}' + (f', client errors {p["client_errors"]}'
-                                                                   if p['client_errors'] else ''))
-    print(f'  latency p50 {lat[50]:.0f} ms, p90 {lat[90]:.0f} ms, p99 {lat[99]:.0f} ms, max {lat[100]:.0f} ms; '
-          f'planner time per request median {p["service_ms"]["median"]:.1f} ms')
-    print(f'  first request to last answer {p["span_s"]:.2f} s, planner busy {p["busy_s"]:.2f} s: served '
-          + ('in parallel' if p['parallel'] else 'one at a time (single-threaded executor), not in parallel'))
-    t = toggle_load(args.rate, args.seconds)
-    print(f'/clicked_point: {t["toggles"]} toggles at {t["rate"]:.0f}/s for {t["sent_s"]:.1f} s; '
-          f'processed {t["processed"]}, grid_publisher alive {t["alive"]} (exit {t["exit_code"]})')
-    print(f'  final /map consistent: {t["consistent"]} ({t["odd_cells"]} cells clicked an odd number of times, '
-          f'{t["wrong_cells"]} cells wrong)')
-    ok = (not p['lost'] and not p['bad_paths'] and p['planner_alive'] and t['consistent'] and t['alive'])
+    ok = True
+    if 'plan' not in args.skip:
+        p = plan_load(args.clients, args.requests, timeout=args.timeout)
+        lat = p['latency_ms']
+        print(f'/plan: {p["requests"]} concurrent requests from {p["clients"]} client processes '
+              f'({args.requests} each, all in flight at once) on {BOARD_NAME}')
+        print(f'  answered {p["answered"]}, lost {p["lost"]}, bad paths {p["bad_paths"]}, planner alive '
+              f'{p["planner_alive"]}, exit codes {p["exit_codes"]}' + (f', client errors {p["client_errors"]}'
+                                                                       if p['client_errors'] else ''))
+        print(f'  latency p50 {lat[50]:.0f} ms, p90 {lat[90]:.0f} ms, p99 {lat[99]:.0f} ms, max {lat[100]:.0f} ms; '
+              f'planner time per request median {p["service_ms"]["median"]:.1f} ms')
+        print(f'  first request to last answer {p["span_s"]:.2f} s, planner busy {p["busy_s"]:.2f} s: served '
+              + ('in parallel' if p['parallel'] else 'one at a time (single-threaded executor), not in parallel'))
+        ok &= not p['lost'] and not p['bad_paths'] and p['planner_alive']
+    if 'toggle' not in args.skip:
+        t = toggle_load(args.rate, args.seconds)
+        print(f'/clicked_point: {t["toggles"]} toggles at {t["rate"]:.0f}/s for {t["sent_s"]:.1f} s; '
+              f'processed {t["processed"]}, grid_publisher alive {t["alive"]} (exit {t["exit_code"]})')
+        print(f'  final /map consistent: {t["consistent"]} ({t["odd_cells"]} cells clicked an odd number of times, '
+              f'{t["wrong_cells"]} cells wrong)')
+        ok &= t['consistent'] and t['alive']
+    if 'recorder' not in args.skip:
+        print(f'recorder: {args.recorder_topics} topics at once ({", ".join(RECORDER_KINDS)} in turn; reliable, '
+              f'keep last 5 as the real streams), {args.seconds:g} s per rate')
+        print(f'  {"per topic":>9s} {"total":>7s} {"achieved":>8s} {"published":>9s} {"recorded":>8s} '
+              f'{"missing":>7s} {"twice":>5s} exit')
+        for rate in (float(r) for r in args.recorder_rates.split(',')):
+            r = recorder_load(rate, args.seconds, args.recorder_topics)
+            print(f'  {rate:7.0f}/s {rate * args.recorder_topics:5.0f}/s {r["achieved_rate"]:6.0f}/s '
+                  f'{r["published"]:9d} {r["recorded"]:8d} {r["missing"]:7d} {r["duplicated"]:5d} {r["exit_code"]}')
+            ok &= r['missing'] == 0 and r['duplicated'] == 0 and r['exit_code'] == 0
+    if 'crossing' not in args.skip:
+        c = crossing_counts()
+        print(f'recorder in a whole crossing of {c["board"]}: {c["outcome"]}, {c["messages"]} messages in '
+              f'{c["sim_s"]:.1f} simulated s ({c["rate"]:.0f} per simulated s), {c["wall_s"]:.0f} s wall')
+        for topic, st in c['streams'].items():
+            print(f'  {topic:16s} states sent {st["sent"]:5d}, in the bag {st["distinct"]:5d} '
+                  f'({st["recorded"]} messages: a state is sent again when lockstep waits), missing {st["missing"]}')
+        print(f'  /joint_commands: states without a recorded answer {c["commands_missing"]}; exit codes '
+              f'{c["exit_codes"]}')
+        ok &= all(st['missing'] == 0 for st in c['streams'].values()) and c['commands_missing'] <= 1
     return 0 if ok else 1
 
 
