@@ -11,15 +11,15 @@ from aco_crawl import cli
 from aco_crawl.bag import bag_info
 from aco_crawl.paths import board_path
 
-pytestmark = pytest.mark.timeout(120)
+pytestmark = pytest.mark.timeout(240)
 BOARD = str(board_path('corner4x3'))
 NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder')
 
 
 def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills_the_run_folder(tmp_path, capsys):
     out = tmp_path / 'run'
-    status = cli.main(['demo', '--board', BOARD, '--out', str(out), '--json',
-                       '--timeout', '60'])
+    status = cli.main(['demo', '--board', BOARD, '--out', str(out), '--json', '--gif',
+                       '--timeout', '150'])
     captured = capsys.readouterr()
     summary = json.loads(captured.out.strip().splitlines()[-1])
     assert status == 0, (summary, captured.err[-3000:])
@@ -35,6 +35,12 @@ def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills
     for node in NODES:
         assert (out / f'{node}.log').stat().st_size > 0, node
     assert 'REACHED' in captured.err                     # the progress lines
+    for plot in ('board.png', 'gait.png', 'convergence.png'):    # aco-crawl analyze of the bag
+        assert (out / 'plots' / plot).stat().st_size > 0, plot
+    from PIL import Image
+    with Image.open(out / 'crossing.gif') as gif:        # the board from above, 2 frames per simulated s
+        assert gif.size == (480, 360)
+        assert gif.n_frames >= 2 * summary['sim_s'] - 5, (gif.n_frames, summary['sim_s'])
 
 
 def test_demo_with_the_start_on_an_obstacle_is_bad_input_in_one_line(tmp_path, capsys):

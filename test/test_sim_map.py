@@ -12,7 +12,7 @@ pytestmark = pytest.mark.timeout(120)
 
 
 def boxes_logged(path):
-    return [int(n) for n in re.findall(r'/map: 8x8 cells of 1.0 m, (\d+) boxes', path.read_text())]
+    return [int(n) for n in re.findall(r'/map: 8x8 cells of 1 m, (\d+) boxes', path.read_text())]
 
 
 def test_simulator_puts_a_box_on_every_obstacle_and_follows_map_changes(tmp_path):

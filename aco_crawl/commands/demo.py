@@ -12,8 +12,9 @@ the crawling iCub (0.92 m long, 0.57 m wide) turns on the spot inside a circle o
 
 A progress line goes to stderr once per second and on every steering state
 change (simulated time, cell, state, replans, collisions). DIR (default a new
-folder under ./out/) gets the bag (DIR/bag, rosbag2 MCAP), summary.json and one
-log per node. --json prints summary.json as the last line of stdout.
+folder under ./out/) gets the bag (DIR/bag, rosbag2 MCAP), summary.json, one
+log per node, the plots of aco-crawl analyze (DIR/plots; --no-plots skips them)
+and with --gif the crossing as DIR/crossing.gif. --json prints summary.json as the last line of stdout.
 
 --restart aco_planner restarts the planner when it dies (at most --max-restarts
 times, with the same parameters) and the crossing goes on; any other node that
@@ -36,6 +37,9 @@ from pathlib import Path
 
 from aco_crawl.commands import cell_arg, positive_arg
 
+#: The simulator's GIF of a crossing (--gif): the board from above, 5x faster than simulated time.
+GIF_NAME = 'crossing.gif'
+GIF = {'record_view': 'board', 'record_width': 480, 'record_height': 360, 'record_fps': 2.0, 'record_speed': 5.0}
 #: orchestrate.CROSSING_CELL_M, which says why (not imported: orchestrate imports rclpy, --help stays fast).
 DEFAULT_CELL_M = 1.2
 
@@ -86,6 +90,12 @@ def add_arguments(parser) -> None:
     parser.add_argument('--out', metavar='DIR', default=None,
                         help='folder for the bag, summary.json and the node logs (default: a new one under ./out/)')
     parser.add_argument('--json', action='store_true', help='print summary.json as the last line')
+    parser.add_argument('--gif', action='store_true',
+                        help=f'write DIR/{GIF_NAME}: the whole board from above, {GIF["record_width"]}x'
+                             f'{GIF["record_height"]}, {GIF["record_fps"]:g} frames per simulated s played '
+                             f'{GIF["record_speed"]:g}x faster (rendering costs wall time)')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='skip the analysis of the bag (aco-crawl analyze) into DIR/plots')
     parser.add_argument('--timeout', type=positive_arg, default=DEFAULT_TIMEOUT_S, metavar='S',
                         help=f'wall seconds for the crossing (default {DEFAULT_TIMEOUT_S:g})')
     parser.add_argument('--restart', action='append', default=[], choices=RESTARTABLE, metavar='NODE',
@@ -156,7 +166,9 @@ def run(args) -> int:
           f'{crossing.grid.resolution:g} m, start {list(crossing.start_cell)}, goal {list(crossing.goal_cell)}'
           f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}',
           file=sys.stderr, flush=True)
-    run_ = CrossingRun(run_dir=out, restart={name: args.max_restarts for name in args.restart})
+    node_params = {'simulator': {'record_gif': str((out / GIF_NAME).resolve()), **GIF}} if args.gif else None
+    run_ = CrossingRun(run_dir=out, restart={name: args.max_restarts for name in args.restart},
+                       node_params=node_params)
     with run_:
         try:
             run_.start(crossing.path, crossing.start_xy, crossing.goal_xy, crossing.scenario or None, args.seed,
@@ -185,9 +197,25 @@ def run(args) -> int:
           f'{summary["sim_s"]:.1f} simulated s in {summary["wall_s"]:.1f} wall s, '
           f'{summary["trajectory_length_m"]:.2f} m crawled; bag, summary.json and logs in {out}',
           file=sys.stderr, flush=True)
+    if not args.no_plots and run_.record:
+        _plots(run_.bag_path, out / 'plots')
     if args.json:
         print(json.dumps(summary))
     return EXIT_STATUS[outcome.value]
+
+
+def _plots(bag: Path, folder: Path) -> None:
+    """Analyse the run's bag (aco-crawl analyze) into ``folder``; a bag that cannot be read is said, not fatal."""
+    from aco_crawl.analysis.bag_report import analyze
+    from aco_crawl.bag import BagError
+    try:
+        report = analyze(bag, folder)
+    except (BagError, OSError) as error:
+        print(f'aco-crawl demo: no plots: {error}', file=sys.stderr)
+        return
+    if report.plots:
+        print(f'aco-crawl demo: plots in {folder}: ' + ', '.join(p.name for p in report.plots.values()),
+              file=sys.stderr, flush=True)
 
 
 def main(argv=None) -> int:

@@ -209,7 +209,7 @@ class Simulator(Node):
             self.get_logger().info(f'building the world of /map: {grid.width}x{grid.height} cells, '
                                    f'{int(grid.occupied.sum())} obstacle boxes (SIGINT/SIGTERM end the build)')
         self.world.set_map(grid)
-        self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution} m, '
+        self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution:g} m, '
                                f'{len(self.world.boxes)} boxes')
 
     def on_push(self, msg: WrenchStamped) -> None:
