@@ -17,9 +17,14 @@ at a time, each on a private ROS domain of ``--domains``. The runs:
   complete bag (``bag.bag_info`` readable, /odom up to the end);
 - env1-3 (18x18), long crossings with a generous timeout.
 
-A push off the route is not run yet: the simulator's /push exists, but the pushes tried on
-board8 (130 N for 0.6 s, 580 N for 0.2 s) rolled the crawling robot over (FELL) rather than
-shoving it off its route. ``--quick`` runs 3 random boards and the scenarios.
+- off route: once FOLLOWING (at least ``KIDNAP_AFTER_S`` in), the robot is moved one cell
+  sideways off its path through the simulator's /teleport (posture kept); steering must
+  notice (REPLANNING, "off route" in its log), replan from there and reach the goal.
+
+Why a teleport and not a push: a push strong enough to shove the crawling robot off its
+route rolls it over first (the simulator's /push: 60-80 N for 1 s moves it < 5 cm, 60 N
+for 3 s or 120 N for 1 s roll it; README, simulator). ``--quick`` runs 3 random boards
+and the scenarios.
 Each target is printed MET or MISS with its figures; the run folder keeps every
 crossing's bag and node logs.
 """
@@ -43,6 +48,7 @@ DROP_SCENARIO, DROP_AT_S, DROP_CELL = 'board8_drop', 25.0, (5, 3)
 WALL_SCENARIO, WALL_AT_S = 'board8_walled_in', 15.0
 CLICK_AFTER_S = 8.0                   # click once FOLLOWING and at least this far into the crossing
 CLICK_CLEARANCE_M = 1.8               # the clicked cell's centre at least this far from the trunk
+KIDNAP_AFTER_S = 12.0                 # move the robot off its route once FOLLOWING and this far in
 BOARD8_WALL_TARGET_S = 90.0
 TRAPPED_WITHIN_S = 5.0                # simulated s from the wall to the TRAPPED state
 TIMEOUT_8X8_S, TIMEOUT_ENV_S = 360.0, 1200.0
@@ -111,6 +117,22 @@ def _click_target(grid, path_cells, cell, trunk):
     return None
 
 
+def _kidnap_targets(grid, path_cells, cell, heading):
+    """Return free cells next to the robot's, off the path and from which the goal is reachable, sideways first."""
+    from aco_crawl.planning.exact import reachable
+    side = (-math.sin(heading), math.cos(heading))
+    around = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if (dx, dy) != (0, 0)]
+    # Most sideways first: the largest component across the heading.
+    around.sort(key=lambda d: -abs(d[0] * side[0] + d[1] * side[1]) / math.hypot(*d))
+    out = []
+    for dx, dy in around:
+        target = (cell[0] + dx, cell[1] + dy)
+        if grid.in_bounds(target) and not grid.occupied[target[1], target[0]] and target not in path_cells \
+                and reachable(grid, target, path_cells[-1], rules()):
+            out.append(target)
+    return out
+
+
 def _bag_check(bag: Path, end_sim_s: float) -> dict:
     """Return the bag's figures: readable, message count, /odom count and its last stamp beside the run's end."""
     from aco_crawl.bag import bag_info, read_bag
@@ -141,11 +163,12 @@ def _paths_after(bag: Path, t_s: float, grid) -> list:
 
 def crossing(spec: dict) -> dict:
     """Run one crossing described by a plain dict (picklable); return its figures."""
-    from geometry_msgs.msg import PointStamped
-    from nav_msgs.msg import Path as PathMsg
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from nav_msgs.msg import Odometry, Path as PathMsg
 
+    from aco_crawl.nodes.conversions import quaternion_to_yaw
     from aco_crawl.orchestrate import CrossingRun, Outcome, RunFailed
-    from aco_crawl.topics import CLICKED_POINT, PLANNED_PATH
+    from aco_crawl.topics import CLICKED_POINT, ODOM, PLANNED_PATH, TELEPORT
     name, domain = spec['name'], _DOMAIN
     run_dir = Path(spec['run_dir'])
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -160,10 +183,14 @@ def crossing(spec: dict) -> dict:
     with run:
         paths = []
         try:
-            if spec.get('click'):
+            if spec.get('click') or spec.get('kidnap'):
                 run.client.subscribe(PathMsg, PLANNED_PATH, callback=lambda m: paths.append(
                     [(p.pose.position.x, p.pose.position.y) for p in m.poses]))
                 clicker = run.client.publisher(PointStamped, CLICKED_POINT)
+                teleport = run.client.publisher(PoseStamped, TELEPORT)
+                heading = []
+                run.client.subscribe(Odometry, ODOM, callback=lambda m: heading.append(
+                    quaternion_to_yaw(m.pose.pose.orientation)))
             crossing_ = run.start(spec['board'], scenario=spec.get('scenario'), seed=spec.get('seed', 0),
                                   record=True)
             grid = crossing_.grid
@@ -187,6 +214,28 @@ def crossing(spec: dict) -> dict:
                                       clicked_from_cell=list(p.cell), replans_before_click=p.replans)
                         say(f'clicked cell {list(target)} of the path {[list(c) for c in path_cells]} '
                             f'at t={p.sim_s:.1f} s from cell {list(p.cell)}')
+                if spec.get('kidnap') and 'kidnap_cell' not in result and p.state == 'FOLLOWING' \
+                        and p.sim_s >= KIDNAP_AFTER_S and paths and p.cell is not None and heading:
+                    tries = result.setdefault('kidnap_tries', [])
+                    if tries and p.cell == tuple(tries[-1]['to']):           # it is there: moved
+                        result.update(kidnap_cell=tries[-1]['to'], kidnap_at_s=tries[-1]['at_s'],
+                                      kidnap_from_cell=tries[-1]['from'],
+                                      replans_before_kidnap=tries[-1]['replans_before'])
+                        say(f'moved the robot from cell {tries[-1]["from"]} to {tries[-1]["to"]}, off its path, '
+                            f'at t={tries[-1]["at_s"]} s')
+                    elif not tries or (p.sim_s - tries[-1]['at_s'] > 2.0 and len(tries) < 5):
+                        # The simulator refuses a place where the robot would touch a box or the wall:
+                        # then try another neighbour, from where the robot is now.
+                        path_cells = [grid.cell_at(x, y) for x, y in paths[-1]]
+                        targets = [t for t in _kidnap_targets(grid, path_cells, p.cell, heading[-1] or 0.0)
+                                   if list(t) not in [x['to'] for x in tries]]
+                        if targets:
+                            msg = PoseStamped()                  # orientation unset: the heading is kept
+                            msg.header.frame_id = grid.frame_id
+                            msg.pose.position.x, msg.pose.position.y = grid.cell_center(targets[0])
+                            teleport.publish(msg)
+                            tries.append({'from': list(p.cell), 'to': list(targets[0]), 'at_s': round(p.sim_s, 2),
+                                          'replans_before': p.replans})
                 changed = p.state != told['state'] and p.state in ('REPLANNING', 'TRAPPED', 'REACHED')
                 if changed or time.monotonic() - told['wall'] >= PROGRESS_EVERY_S:
                     told['wall'] = time.monotonic()
@@ -208,6 +257,9 @@ def crossing(spec: dict) -> dict:
     result['bag'] = _bag_check(run.bag_path, run.sim_s)
     if spec['kind'] == 'drop' and result['bag'].get('readable'):
         result['paths_after_drop'] = _paths_after(run.bag_path, DROP_AT_S, run.crossing.grid)
+    if spec.get('kidnap'):
+        log = run_dir / 'steering.log'
+        result['off_route_logged'] = log.is_file() and 'off route' in log.read_text()
     if outcome.value != spec.get('expect', 'REACHED') or result['collisions']:
         log = run_dir / 'steering.log'
         result['steering_log'] = log.read_text().splitlines()[-12:] if log.is_file() else []
@@ -234,6 +286,8 @@ def plan_runs(args, out: Path) -> tuple:
     scenarios.append({'name': 'drop', 'board': 'board8', 'scenario': DROP_SCENARIO, 'event_s': DROP_AT_S,
                       'timeout': TIMEOUT_8X8_S, 'kind': 'drop'})
     scenarios.append({'name': 'click', 'board': 'board8', 'click': True, 'timeout': TIMEOUT_8X8_S, 'kind': 'click'})
+    scenarios.append({'name': 'off_route', 'board': 'board8', 'kidnap': True, 'timeout': TIMEOUT_8X8_S,
+                      'kind': 'off_route'})
     scenarios.append({'name': 'walled_in', 'board': 'board8', 'scenario': WALL_SCENARIO, 'event_s': WALL_AT_S,
                       'timeout': TIMEOUT_8X8_S, 'kind': 'trapped', 'expect': 'TRAPPED'})
     if args.quick or not args.no_scenarios:
@@ -286,6 +340,16 @@ def verdicts(results: dict, boards: dict, optima: dict) -> list:
               f'{click["outcome"]}, clicked {clicked} at {click.get("clicked_at_s")} s from '
               f'{click.get("clicked_from_cell")}, replans after the click {stopped}, {click["collisions"]} collisions',
               ok(click) and clicked is not None and stopped >= 1)
+    kidnap = results.get('off_route')
+    if kidnap:
+        moved = kidnap.get('kidnap_cell')
+        after = kidnap['replans'] - kidnap.get('replans_before_kidnap', 0)
+        check('moved off its route (/teleport, one cell sideways): notices (off route), replans, REACHED, '
+              '0 collisions',
+              f'{kidnap["outcome"]}, moved from {kidnap.get("kidnap_from_cell")} to {moved} at '
+              f'{kidnap.get("kidnap_at_s")} s, off route logged {kidnap.get("off_route_logged")}, replans after '
+              f'{after}, {kidnap["collisions"]} collisions',
+              ok(kidnap) and moved is not None and kidnap.get('off_route_logged') and after >= 1)
     wall = results.get('walled_in')
     if wall:
         trapped = wall['trapped_at_s']
@@ -312,12 +376,14 @@ def main() -> int:
     parser.add_argument('--quick', action='store_true', help='3 random boards and the scenarios only')
     parser.add_argument('--boards', type=int, default=10, help='random 8x8 boards (default 10)')
     parser.add_argument('--board-offset', type=int, default=0, help='first random board (its seed: 1000 + it)')
-    parser.add_argument('--no-scenarios', action='store_true', help='skip the drop, click and walled-in runs')
+    parser.add_argument('--no-scenarios', action='store_true',
+                        help='skip the drop, click, off-route and walled-in runs')
     parser.add_argument('--envs', default='env1,env2,env3', help='18x18 boards to cross ("" for none)')
     parser.add_argument('--env-timeout', type=float, default=TIMEOUT_ENV_S, help='wall s per env crossing')
     parser.add_argument('--no-board8', action='store_true', help='skip the board8 crossing alone')
     parser.add_argument('--workers', type=int, default=2, help='crossings at once (default 2: two cores)')
     parser.add_argument('--domains', default='76,77,78,79', help='ROS domains, one per concurrent crossing')
+    parser.add_argument('--only', default='', help='run only these crossings, by name (e.g. off_route,random3)')
     parser.add_argument('--out', default='', help='run folder (default: a new temporary one)')
     parser.add_argument('--json', action='store_true', help='print every result as JSON at the end')
     args = parser.parse_args()
@@ -330,6 +396,14 @@ def main() -> int:
     board8, specs, boards = plan_runs(args, out)
     if args.no_board8:
         board8 = None
+    if args.only:
+        only = set(args.only.split(','))
+        unknown = only - {s['name'] for s in specs} - ({'board8'} if board8 else set())
+        if unknown:
+            parser.error(f'--only: no crossing named {", ".join(sorted(unknown))} in this run')
+        board8 = board8 if board8 and 'board8' in only else None
+        specs = [s for s in specs if s['name'] in only]
+        boards = {name: b for name, b in boards.items() if name in only}
     print(f'{stamp()} run folder {out}; {len(specs) + bool(board8)} crossings, {args.workers} at a time, '
           f'domains {domains[:args.workers]}', flush=True)
     for name, b in boards.items():
@@ -382,8 +456,8 @@ def main() -> int:
     print()
     for target, figure, met in rows:
         print(f'{"MET " if met else "MISS"}  {target}: {figure}')
-    print('SKIP  pushed off the route: not run (pushes through /push strong enough to move the robot a cell '
-          'rolled it over: FELL)')
+    print('NOTE  off the route by /teleport, not /push: a push strong enough to move the crawling robot a cell '
+          'rolls it over first (README, simulator)')
     skipped = [e for e in ('env1', 'env2', 'env3') if e not in results]
     if skipped and not args.quick:
         print(f'SKIP  {", ".join(skipped)}: not run (--envs)')
