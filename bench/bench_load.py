@@ -395,8 +395,10 @@ def main(argv=None) -> int:
         print(f'recorder in a whole crossing of {c["board"]}: {c["outcome"]}, {c["messages"]} messages in '
               f'{c["sim_s"]:.1f} simulated s ({c["rate"]:.0f} per simulated s), {c["wall_s"]:.0f} s wall')
         for topic, st in c['streams'].items():
-            print(f'  {topic:16s} states sent {st["sent"]:5d}, in the bag {st["distinct"]:5d} '
-                  f'({st["recorded"]} messages: a state is sent again when lockstep waits), missing {st["missing"]}')
+            again = st['recorded'] - st['distinct']
+            print(f'  {topic:16s} states sent {st["sent"]:5d}, in the bag {st["distinct"]:5d}, missing {st["missing"]}'
+                  + (f' ({again} sent twice: lockstep sends a state again when no command answers it)'
+                     if again else ''))
         print(f'  /joint_commands: states without a recorded answer {c["commands_missing"]}; exit codes '
               f'{c["exit_codes"]}')
         ok &= all(st['missing'] == 0 for st in c['streams'].values()) and c['commands_missing'] <= 1
