@@ -25,6 +25,8 @@ FRICTIONS = (0.4, 0.64, 1.0)
 GAITS = ('walk', 'trot', 'pace', 'bound')
 RUNS = 5                                   # runs per condition of the feedback comparison
 PUSH_N = 60.0
+#: /cmd_vel angular.z (rad/s) of the turn-rate table (how the command maps, for the steering's tuning).
+TURN_COMMANDS = (0.15, 0.3, 0.5)
 
 
 def trial(spec: dict) -> dict:
@@ -62,9 +64,13 @@ def specs(quick: bool, figures: str) -> list:
         out.append({'name': f'friction {mu}', 'seconds': mid_s, 'world': {'friction': round(math.sqrt(mu), 4)}})
     out.append({'name': 'half step', 'seconds': mid_s, 'world': {'time_step': 1.0 / 480.0}})
     out.append({'name': 'turn crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.5})
+    out.append({'name': 'turn right crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': -0.5})
     out.append({'name': 'turn in place', 'seconds': mid_s, 'forward': 0.0, 'turn': 0.5})
     out.append({'name': 'turn right in place', 'seconds': mid_s, 'forward': 0.0, 'turn': -0.5})
-    out.append({'name': 'turn gently', 'seconds': mid_s, 'forward': 0.1, 'turn': 0.15})
+    for turn in TURN_COMMANDS:
+        if turn != 0.5:
+            out.append({'name': f'turn {turn} crawling', 'seconds': mid_s, 'forward': 0.1, 'turn': turn})
+            out.append({'name': f'turn {turn} in place', 'seconds': mid_s, 'forward': 0.0, 'turn': turn})
     out.append({'name': 'turn 90 crawling', 'kind': 'turn90', 'seconds': 40.0, 'forward': 0.1})
     for gait in GAITS:
         spec = {'name': f'gait {gait}', 'seconds': long_s, 'gait': {'gait': gait}}
@@ -123,12 +129,14 @@ def verdicts(dds: dict, core: dict) -> list:
               not r['fell'] and abs(r['speed_mps'] - base) <= 0.3 * abs(base))
     half = core['half step']['speed_mps']
     check('half step: speed change < 20 %', half, abs(half - base) < 0.2 * abs(base))
-    for name in ('turn crawling', 'turn in place', 'turn right in place'):
+    for name in ('turn crawling', 'turn right crawling', 'turn in place', 'turn right in place'):
         r = core[name]
         ok = (abs(r['yaw_rate_dps']) >= 6.0 and not r['fell'] and r['two_plus_down_share'] >= 0.95
-              and r['stance_slip_median_max_mps'] < 0.03)
-        check(f'{name}: >= 6 deg/s, no fall, support and slip met',
-              {k: r[k] for k in ('yaw_rate_dps', 'two_plus_down_share', 'stance_slip_median_max_mps')}, ok)
+              and r['stance_slip_median_max_mps'] < 0.03 and r['clipped_share'] == 0.0
+              and r['torque_cap_worst']['share'] < 0.10)
+        check(f'{name}: >= 6 deg/s, no fall, support, slip, clipping and torque caps met',
+              {k: r[k] for k in ('yaw_rate_dps', 'two_plus_down_share', 'stance_slip_median_mps',
+                                 'clipped_share', 'torque_cap_worst')}, ok)
     t90 = core['turn 90 crawling']
     check('90 deg turn within a 0.5 m circle', t90, t90['done_s'] is not None and t90['radius_m'] <= 0.5)
     for gait in GAITS:
@@ -146,6 +154,17 @@ def verdicts(dds: dict, core: dict) -> list:
                  for tag in ('off', 'on')}
         check(f'{kind}: feedback on falls no more often than off', falls, falls['on'] <= falls['off'])
     return out
+
+
+def turn_rates(core: dict) -> dict:
+    """Yaw rate (deg/s) and the worst limb's stance slip (m/s) at each turn command, in place and crawling."""
+    table = {}
+    for turn in TURN_COMMANDS:
+        for where, name in (('in place', 'turn in place'), ('crawling', 'turn crawling')):
+            r = core[name if turn == 0.5 else f'turn {turn} {where}']
+            table[f'{turn} rad/s {where}'] = {'yaw_rate_dps': r['yaw_rate_dps'], 'speed_mps': r['speed_mps'],
+                                              'slip_max_mps': r['stance_slip_median_max_mps']}
+    return table
 
 
 def feedback_table(core: dict) -> dict:
@@ -184,9 +203,10 @@ def main() -> int:
             core[result['name']] = result
             print(f'[{time.monotonic() - t0:5.0f} s] {len(core)}/{len(todo)} {result["name"]}', flush=True)
     rows = verdicts(dds, core)
-    gentle = core['turn gently']
-    print(f'\nturning at 0.15 of 0.5 rad/s while crawling: {gentle["yaw_rate_dps"]} deg/s, '
-          f'slip {gentle["stance_slip_median_max_mps"]} m/s (not a target: how the command maps)')
+    rates = turn_rates(core)
+    print('\nturn command -> yaw rate (not targets: how /cmd_vel angular.z maps)')
+    for name, row in rates.items():
+        print(f'  {name:22s} {row}')
     for target, figure, met in rows:
         print(f'{"MET " if met else "MISS"}  {target}: {figure}')
     print(f'\n{sum(m for _, _, m in rows)}/{len(rows)} targets met; {time.monotonic() - t0:.0f} s')
@@ -194,7 +214,7 @@ def main() -> int:
     for name, row in table.items():
         print(f'  feedback {name:9s} {row}')
     if args.json:
-        print(json.dumps({'dds': dds, 'core': core, 'feedback': table,
+        print(json.dumps({'dds': dds, 'core': core, 'feedback': table, 'turn_rates': rates,
                           'targets': [{'target': t, 'figure': f, 'met': m} for t, f, m in rows]}, default=str))
     return 0
 

@@ -94,7 +94,7 @@ cpg_gait:
     b: 5.0                          # eq. 3.3, RobotCub crawling demo b = 5
     d: 10.0                         # eq. 3.1
     speed_full: 0.1                 # m/s of /cmd_vel linear.x at full amplitude (the trot's measured ~0.09 m/s)
-    turn_full: 0.5                  # rad/s of /cmd_vel angular.z for the full turn (about 30 deg/s on the spot, bench_crawl)
+    turn_full: 0.25                 # rad/s of /cmd_vel angular.z for the full turn: about its own yaw rate (15-16 deg/s, bench_crawl)
     turn_drive: 1.0                 # amplitude scale when turning on the spot (0.6 turns 2-3x slower, measured)
     min_drive: 0.05
     torso_yaw_sign: 1.0             # sign of torso_yaw for a left turn; idle while turn_max_yaw is 0 (see below)
@@ -103,8 +103,8 @@ cpg_gait:
     knee_lift: -0.09                # rad at mid-swing (same search)
     hip_roll_lift: 0.03             # rad at mid-swing (same search)
     wrist_levelling: 1.0            # icub.WRIST_LEVELLING: palms stay level as the arms sweep (0: the wrists ride their 5 N m cap)
-    turn_sweep_arm: 1.4             # shoulder roll per rad of the arm unit at a full turn: hands follow the rotation (slip 0.2 -> 0.06 m/s)
-    turn_sweep_leg: 0.7             # hip roll per rad of the leg unit at a full turn (search of 14 turning settings, bench_crawl)
+    turn_sweep_arm: 0.9             # shoulder roll per rad of the arm unit at a full turn: the hands follow the rotation (search of ~60 turning trials)
+    turn_sweep_leg: 0.05            # hip roll per rad of the leg unit at a full turn: the knees barely sweep (same search)
     turn_sweep_rate: 0.5            # per s: the sweep follows the turn command this fast (an instant reversal rolled the robot over in a crossing)
     heading_gain: 1.0               # heading hold while straight, by amplitude factors (the torso yaw fought the crawl, measured)
     heading_max: 0.15               # largest factor difference for the heading hold
@@ -119,10 +119,11 @@ cpg_gait:
     turn_roll_step: 0.012           # thesis 3.2
     turn_factor_step: 0.15          # per crawl step towards the factor targets (thesis 0.025: a turn would take 20 cycles)
     turn_max_yaw: 0.0               # thesis 0.43; torso yaw cuts the turn on the spot from 8 to 2 deg/s here (measured)
-    turn_max_roll: 0.1              # thesis 0.103 (0.43 / 0.05 * 0.012)
-    turn_outer_max: 1.0             # outer limbs' amplitude factor at a full turn
-    turn_inner_min: -0.2            # inner limbs' factor at a full turn while crawling (< 0 steps backwards)
-    turn_inner_min_spin: -0.7       # inner limbs' factor at a full turn on the spot (the lateral sweep does the rest)
+    turn_max_roll: 0.03             # thesis 0.103 (0.43 / 0.05 * 0.012); small for the slow turn (0 turns alike, measured)
+    turn_outer_max: 0.85            # outer limbs' amplitude factor at a full turn while crawling (1.0: a 90 deg turn needs a 0.54 m circle)
+    turn_inner_min: 0.1             # inner limbs' factor at a full turn while crawling (< 0 steps backwards)
+    turn_outer_max_spin: 0.35       # outer limbs' factor at a full turn on the spot: small, the lateral sweep does the most
+    turn_inner_min_spin: -0.25      # inner limbs' factor at a full turn on the spot (< 0: they step backwards)
 
 # --- recorder -------------------------------------------------------------
 recorder:

@@ -196,7 +196,20 @@ def test_turning_schema_reverses_the_inner_limbs_on_the_spot():
     for _ in range(30):
         schema.crawl_step(1.0, spin=1.0)
     assert schema.left_factor == pytest.approx(schema.inner_min_spin)      # inner (left) limbs step back
-    assert schema.right_factor == pytest.approx(schema.outer_max)
+    assert schema.right_factor == pytest.approx(schema.outer_max_spin)
+
+
+def test_a_small_turn_on_the_spot_steps_little_instead_of_crawling_ahead():
+    schema = TurningSchema()
+    # On the spot the factors grow from 0 with the command, not from 1 (which would crawl forwards).
+    assert schema.factor_targets(0.2, spin=1.0) == (pytest.approx(0.2 * schema.inner_min_spin),
+                                                    pytest.approx(0.2 * schema.outer_max_spin))
+    # Crawling they grow from 1; half-way between, the forward command's share is kept.
+    assert schema.factor_targets(-0.2, spin=0.0) == (pytest.approx(1 + 0.2 * (schema.outer_max - 1)),
+                                                     pytest.approx(1 + 0.2 * (schema.inner_min - 1)))
+    inner, outer = schema.factor_targets(1.0, spin=0.5)
+    assert inner + outer == pytest.approx(0.5 * 2 + 0.5 * (schema.inner_min + schema.outer_max - 2)
+                                          + 0.5 * (schema.inner_min_spin + schema.outer_max_spin))
 
 
 def test_gait_forward_command_starts_and_stops_the_crawl():
@@ -222,8 +235,45 @@ def test_gait_turn_command_applies_torso_roll_and_reverses_the_inner_limbs_on_th
     assert gait.turning.roll == pytest.approx(gait.turning.max_roll)
     k = {j: i for i, j in enumerate(gait.icub.JOINTS)}['torso_roll']
     assert gait.targets[k] == pytest.approx(gait.params.torso_roll_sign * gait.turning.roll, abs=0.02)
-    np.testing.assert_array_equal(gait._direction, [-1, 1, -1, 1])   # left (inner) limbs step back
+    np.testing.assert_array_equal(np.sign(gait._factor), [-1, 1, -1, 1])   # left (inner) limbs step back
     assert np.all(gait.network.m > 0)
+
+
+def test_turn_factors_scale_the_limbs_sweep_not_their_units():
+    from aco_crawl.locomotion import icub
+    gait = CrawlGait(GaitParams())
+    gait.set_command(0.0, gait.params.turn_full)      # full left turn on the spot: factors -0.25 / 0.35
+    for _ in range(400):
+        gait.step(0.025)
+    k = {j: i for i, j in enumerate(icub.JOINTS)}
+    q = np.array([gait.step(0.025) for _ in range(200)])       # 5 s: three cycles
+    # Every arm unit keeps the full amplitude, so the units keep the rhythm whatever the factor.
+    assert gait.network.m[0] == pytest.approx(gait.network.m[1])
+    assert gait.network.m[0] == pytest.approx(gait.params.arm_amplitude ** 2)
+    # The fore-aft sweep of each arm is its factor times the unit's, the sideways sweep the same on both.
+    pitch = np.ptp(q[:, k['l_shoulder_pitch']]) / np.ptp(q[:, k['r_shoulder_pitch']])
+    tr = gait.turning
+    assert pitch == pytest.approx(abs(tr.inner_min_spin) / tr.outer_max_spin, rel=0.05)
+    assert np.ptp(q[:, k['l_shoulder_roll']]) == pytest.approx(np.ptp(q[:, k['r_shoulder_roll']]), rel=0.05)
+    assert np.ptp(q[:, k['l_shoulder_roll']]) > 0.5 * gait.params.turn_sweep_arm * 2 * gait.params.arm_amplitude
+
+
+def test_applied_factors_reach_a_turn_on_the_spot_at_a_bounded_rate():
+    from aco_crawl.locomotion.cpg import FACTOR_RATE
+    gait = CrawlGait(GaitParams())
+    gait.set_command(0.1, 0.0)
+    for _ in range(200):
+        gait.step(0.025)
+    gait.set_command(0.0, -gait.params.turn_full)     # from the crawl to a full right turn on the spot
+    target = np.array([gait.turning.left_factor, gait.turning.right_factor] * 2)
+    factors = [gait._factor.copy()]
+    for _ in range(80):
+        gait.step(0.025)
+        factors.append(gait._factor.copy())
+    steps = np.abs(np.diff(factors, axis=0))
+    assert steps.max() <= FACTOR_RATE * 0.025 + 1e-9                     # no jump of the pitch targets
+    assert factors[-1] == pytest.approx(target)                            # there within 2 s
+    assert steps[0].max() == pytest.approx(FACTOR_RATE * 0.025)           # and moving from the first step
 
 
 def test_cpg_plot_writes_a_png_of_every_gait(tmp_path):
@@ -243,7 +293,8 @@ def test_every_command_stays_inside_the_joint_limits_with_the_margin(gait_name):
     rng = np.random.default_rng(0)
     full_turn = gait.params.turn_full
     for forward, turn in ((0.1, 0.0), (0.1, full_turn), (0.1, -full_turn), (0.0, full_turn),
-                          (0.0, -full_turn), (0.05, 0.5 * full_turn), (0.0, 0.0)):
+                          (0.0, -full_turn), (0.05, 0.5 * full_turn), (0.0, 0.3 * full_turn),
+                          (0.1, -0.6 * full_turn), (0.0, 2.0 * full_turn), (0.0, 0.0)):
         gait.set_command(forward, turn)
         for _ in range(400):                          # 10 s at the nodes' 40 Hz, load feedback on
             q = gait.step(0.025, rng.choice([0.0, 60.0, 200.0], size=4))

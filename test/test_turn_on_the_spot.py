@@ -8,7 +8,7 @@ from aco_crawl.locomotion.turning import TurningSchema
 def test_factor_targets_mirror_and_straight():
     schema = TurningSchema()
     left, right = schema.factor_targets(1.0, spin=1.0)
-    assert (left, right) == (schema.inner_min_spin, schema.outer_max)      # left turn: left limbs inner
+    assert (left, right) == (schema.inner_min_spin, schema.outer_max_spin)  # left turn: left limbs inner
     assert schema.factor_targets(-1.0, spin=1.0) == (right, left)
     assert schema.factor_targets(0.0) == (1.0, 1.0)
     assert schema.factor_targets(1.0, spin=0.0)[0] == pytest.approx(schema.inner_min)

@@ -77,6 +77,13 @@ GAIT_TIMING: Dict[str, Tuple[float, float, float]] = {
 }
 
 
+#: Fastest change of an applied amplitude factor (per s): the factors scale the limbs' output,
+#: so a factor set at once (a turn on the spot started from the crawl) would jump the pitch
+#: targets; at 2 /s a reversal 1 -> -1 takes 1 s, about the time a unit's amplitude (Hopf,
+#: rate 2·α·m ≈ 2-7 /s) took when the factors set m.
+FACTOR_RATE = 2.0
+
+
 class DiscreteUnits:
     """Discrete unit generators, eq. 3.1–3.3, one per joint (vectorised)."""
 
@@ -300,7 +307,10 @@ class GaitParams:
         'help': 'd of eq. 3.1: ramp rate of h', 'min': 0.1, 'max': 100.0})
     speed_full: float = field(default=0.1, metadata={       # /cmd_vel linear.x (m/s) that gives the full amplitude
         'help': '/cmd_vel linear.x (m/s) for the full amplitude', 'min': 0.01, 'max': 5.0})
-    turn_full: float = field(default=0.5, metadata={       # /cmd_vel angular.z (rad/s) that gives the full turn
+    # /cmd_vel angular.z (rad/s) that gives the full turn: about the yaw rate the full turn makes
+    # (15-16 deg/s, 0.27 rad/s, in place and crawling; bench_crawl), so a smaller command asks
+    # for about its own rate (0.15 rad/s: 8-10 deg/s).
+    turn_full: float = field(default=0.25, metadata={
         'help': '/cmd_vel angular.z (rad/s) for the full turn schema', 'min': 0.01, 'max': 10.0})
     turn_drive: float = field(default=1.0, metadata={       # amplitude scale when turning without forward command
         'help': 'amplitude scale when turning with no forward command', 'min': 0.0, 'max': 1.0})
@@ -316,10 +326,13 @@ class GaitParams:
         'help': 'extra knee angle at mid-swing (rad, < 0 flexes)', 'min': -1.0, 'max': 1.0})
     hip_roll_lift: float = field(default=0.03, metadata={    # extra hip abduction at the middle of a swing (rad)
         'help': 'extra hip abduction at mid-swing (rad)', 'min': -1.0, 'max': 1.0})
-    turn_sweep_arm: float = field(default=1.4, metadata={  # shoulder roll per rad of the arm's unit, full turn
+    # Lateral sweep of a full turn, matched to its rotation (stance slip < 0.03 m/s at every limb,
+    # searched with the factor targets of turning.py): the hands sweep, the knees barely (they
+    # carry two thirds of the weight, and the body turns about a point near them).
+    turn_sweep_arm: float = field(default=0.9, metadata={  # shoulder roll per rad of the arm's unit, full turn
         'help': 'shoulder roll swept per rad of the arm unit at a full turn: the hands follow the rotation',
         'min': 0.0, 'max': 4.0})
-    turn_sweep_leg: float = field(default=0.7, metadata={  # hip roll per rad of the leg's unit, full turn
+    turn_sweep_leg: float = field(default=0.05, metadata={  # hip roll per rad of the leg's unit, full turn
         'help': 'hip roll swept per rad of the leg unit at a full turn: the knees follow the rotation',
         'min': 0.0, 'max': 4.0})
     turn_sweep_rate: float = field(default=0.5, metadata={  # per s: a full reversal takes 4 s
@@ -362,7 +375,8 @@ class CrawlGait:
         idx = {name: k for k, name in enumerate(icub.JOINTS)}
         self._rhythmic = np.array([idx[icub.RHYTHMIC_JOINT[limb]] for limb in icub.LIMBS])
         self._sign = np.array([icub.STANCE_SIGN[limb] for limb in icub.LIMBS], float)
-        self._direction = np.ones(4)                 # −1: the limb's sweep reversed (see _update_goals)
+        self._factor = np.ones(4)                    # each limb's amplitude factor as applied now
+        self._factor_target = np.ones(4)             # ... and as the turn and heading hold set it
         self._lift = [(idx[j], limb, attr) for limb, joints in icub.SWING_LIFT.items()
                       for j, attr in joints]
         self._torso_yaw, self._torso_roll = idx['torso_yaw'], idx['torso_roll']
@@ -465,10 +479,14 @@ class CrawlGait:
         hold = self.heading_correction
         factor = np.array([tr.left_factor - hold, tr.right_factor + hold,
                            tr.left_factor - hold, tr.right_factor + hold])
-        amp = base * drive * factor
+        # The factors scale each limb's fore-aft sweep at the output (_outputs), not its unit's
+        # amplitude: the units keep one amplitude, so a small or zero factor (a turn on the spot)
+        # leaves a unit that still keeps the gait's rhythm, its phase and the lateral sweep. They
+        # reach their targets at FACTOR_RATE (step advances them), as a unit's amplitude would.
         # A negative factor reverses the limb's sweep: it steps backwards (the inner limbs of a
         # turn on the spot).
-        self._direction = np.where(amp < 0, -1.0, 1.0)
+        self._factor_target = factor
+        amp = base * drive
         # m > 0: oscillate with amplitude √m; m < 0 stops through the Hopf bifurcation, at the
         # rate α·|m|: at least 0.09 (4.5 /s), so the couplings (k_ij = ±1) cannot keep it going.
         self.network.m = np.where(amp != 0, amp ** 2, -np.maximum(base, 0.3) ** 2)
@@ -482,6 +500,8 @@ class CrawlGait:
             self.network.step(h, y[self._rhythmic], loads)
             self.t += h
             rate = h * self.params.turn_sweep_rate
+            step = h * FACTOR_RATE
+            self._factor += np.clip(self._factor_target - self._factor, -step, step)
             self.sweep += max(-rate, min(rate, self.turn_direction - self.sweep))
             onsets = self.timer.update(self.t, self.network.z)
             if onsets.any() and self.turn_direction != 0.0:
@@ -496,7 +516,7 @@ class CrawlGait:
         net = self.network
         xt = net.x - q[self._rhythmic]
         # Stance (z > 0, x decreasing) must move each limb backward: STANCE_SIGN orients the joint.
-        q[self._rhythmic] += self._sign * self._direction * xt
+        q[self._rhythmic] += self._sign * self._factor * xt
         amp = np.maximum(net.amplitude, 1e-6)
         swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
         prm = self.params
@@ -504,10 +524,10 @@ class CrawlGait:
         for j, limb, attr in self._lift:
             k = limb_index[limb]
             q[j] += getattr(self.params, attr) * swing[k] * (net.amplitude[k] > 0)
-        # Turning, the body rotates over the limbs in stance: seen from the trunk a hand (far ahead of
-        # the turning centre) then moves sideways more than fore and aft, a knee less. Each limb's
-        # roll joint sweeps with its rhythmic unit, so the stance limbs follow the rotation instead
-        # of sliding: hands towards the outside of the turn, knees towards its inside.
+        # Turning, the body rotates over the limbs in stance: seen from the trunk a stance hand moves
+        # sideways towards the outside of the turn, a knee towards its inside. Each limb's roll joint
+        # sweeps with its rhythmic unit (at the unit's full amplitude, whatever its factor), so the
+        # stance limbs follow the rotation instead of sliding.
         # The sweep follows the turn command at a bounded rate (turn_sweep_rate): reversed at once, a
         # full turn's sweep would throw the roll joints 0.6 rad in one step and roll the robot over.
         if self.sweep != 0.0:

@@ -18,12 +18,25 @@ the robot is the gait's business (``CrawlGait``). No ROS here.
 
 On the hands-and-knees crawl of this model the torso rotations turn little and
 cost support (measured in bench/bench_crawl.py), so the yaw limit is small and
-the amplitude factors carry the turn. They move in steps of at most
-``factor_step`` per crawl step towards targets set by the command: the outer
-limbs towards ``outer_max``, the inner ones towards ``inner_min`` while
-crawling and ``inner_min_spin`` on the spot. A negative factor reverses the
-inner limbs' sweep (they step backwards): that turns the robot on the spot,
-which the thesis's schema (factors 1 ± 0.025 per step) cannot.
+the amplitude factors carry the turn, with the lateral sweep of the stance
+limbs (``CrawlGait``). The factors move in steps of at most ``factor_step``
+per crawl step towards targets set by the command: each is the forward
+command's share (1 − spin) plus a turning part that grows with the command,
+towards ``outer_max`` and ``inner_min`` while crawling and ``outer_max_spin``
+and ``inner_min_spin`` on the spot. A negative factor reverses the inner limbs'
+sweep (they step backwards): that turns the robot on the spot, which the
+thesis's schema (factors 1 ± 0.025 per step) cannot.
+
+The targets are set for a slow turn whose stance limbs roll with the body
+instead of sliding (issue 8: stance slip < 0.03 m/s at every limb while
+turning): about 15°/s at the full command, in place and crawling. Seen from
+the trunk, a stance limb at (x, y) from the turning centre moves by
+(φ·y, −φ·x) while the body turns by φ: the fore-aft part is the difference
+between the outer and the inner factors, the sideways part is the lateral
+sweep. On the spot the factors are small and of opposite sign (0.35, −0.25),
+so the limbs mostly sweep sideways; a turn commanded faster than the limbs
+can follow only slides them (the landed 35°/s turn slipped 0.06 m/s at the
+hands).
 """
 from dataclasses import dataclass, field
 from typing import Tuple
@@ -44,25 +57,30 @@ class TurningSchema:
         'param': 'turn_factor_step', 'help': 'largest outer/inner amplitude factor change per crawl step '
         '(thesis 0.025)', 'min': 0.0, 'max': 1.0})
     # Limits of the torso rotations (thesis: yaw 0.43, roll 0.103 = 0.43 / 0.05 · 0.012). On this
-    # model's crawl a torso yaw of 0.1 cuts the turn on the spot from 8 to 2 deg/s and 0.43 turns
-    # it the wrong way while the feet drag (bench_crawl.py): off by default; the roll (with
-    # torso_roll_sign −1) adds about 2 deg/s.
+    # model's crawl a torso yaw of 0.1 cut the (earlier, fast) turn on the spot from 8 to 2 deg/s
+    # and 0.43 turns it the wrong way while the feet drag (bench_crawl.py): off by default. The
+    # roll is kept small for the slow turn: 0.03 and 0 turn alike (15.3 and 14.9 deg/s crawling).
+    # Factor targets at a full turn (the slow, non-sliding turn of the module docstring; searched
+    # over 60 trials against the ground truth's stance slip, both directions, crawling and on the
+    # spot): crawling, the outer limbs 0.85 and the inner 0.1 (the crawl slows to ~0.06 m/s, so a
+    # 90 deg turn stays inside 0.45 m; with the outer at 1 the circle was 0.54 m); on the spot
+    # 0.35 and −0.25.
     max_yaw: float = field(default=0.0, metadata={
         'param': 'turn_max_yaw', 'help': 'largest torso yaw of a turn (rad; thesis 0.43)',
         'min': 0.0, 'max': 0.87})
-    max_roll: float = field(default=0.1, metadata={
+    max_roll: float = field(default=0.03, metadata={
         'param': 'turn_max_roll', 'help': 'largest torso roll of a turn (rad; thesis 0.103)',
         'min': 0.0, 'max': 0.52})
-    outer_max: float = field(default=1.0, metadata={
+    outer_max: float = field(default=0.85, metadata={
         'param': 'turn_outer_max', 'help': 'outer limbs\' amplitude factor at a full turn (thesis: above 1)',
         'min': 0.0, 'max': 2.0})
-    inner_min: float = field(default=-0.2, metadata={
+    inner_min: float = field(default=0.1, metadata={
         'param': 'turn_inner_min', 'help': 'inner limbs\' amplitude factor at a full turn while crawling '
         '(< 0: they step backwards)', 'min': -1.0, 'max': 1.0})
-    outer_max_spin: float = field(default=1.0, metadata={
+    outer_max_spin: float = field(default=0.35, metadata={
         'param': 'turn_outer_max_spin', 'help': 'outer limbs\' amplitude factor at a full turn on the spot '
         '(forward = 0)', 'min': -1.0, 'max': 2.0})
-    inner_min_spin: float = field(default=-0.7, metadata={
+    inner_min_spin: float = field(default=-0.25, metadata={
         'param': 'turn_inner_min_spin', 'help': 'inner limbs\' amplitude factor at a full turn on the spot '
         '(forward = 0)', 'min': -1.0, 'max': 1.0})
     yaw: float = 0.0
