@@ -55,6 +55,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
+from aco_crawl.locomotion.fall import has_fallen
+from aco_crawl.nodes.conversions import quaternion_to_rpy
 from aco_crawl.process import LOCALHOST_ENV, NodeGroup, NodeProcess, default_domain_id, ros_env
 from aco_crawl.topics import QOS, STREAM_QOS
 
@@ -417,8 +419,6 @@ def judge_odom(values: Mapping[str, float], grid=None,
     than ``margin`` m outside the board ``grid`` (None: not checked) is OFF_BOARD; a trunk
     past locomotion.fall's limits is FELL.
     """
-    from aco_crawl.locomotion.fall import has_fallen
-    from aco_crawl.nodes.conversions import quaternion_to_rpy
     bad = [name for name in ODOM_FIELDS if not math.isfinite(values[name])]
     if bad:
         return Outcome.EXPLODED, f'the simulation diverged: /odom {", ".join(bad)} not finite'

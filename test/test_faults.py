@@ -174,7 +174,9 @@ def test_a_planner_killed_under_the_restart_policy_comes_back_with_its_parameter
         client = run.client
         names = ['seed', 'ants', 'generations', 'preset', 'time_limit_s']
         before = client.get_parameters('aco_planner', names)
-        assert client.spin_until(lambda: run.plans, 30.0)
+        # killed once steering follows its path (killed as it answers, the answer may be lost: steering
+        # would wait plan_timeout_s for it, the case of CrossingRun.TRAPPED_GRACE_S)
+        assert client.spin_until(lambda: run.state in ('FOLLOWING', 'TURNING'), 30.0)
         run.nodes.nodes['aco_planner'].send_signal(signal.SIGKILL)
         assert client.spin_until(lambda: run._decide() or run.restarts, 10.0) and run.outcome is None
         # The restarted planner has the latched /map again: it answers a request with a path.
