@@ -146,9 +146,9 @@ steering:
     max_turn_deg: 90.0              # as aco_planner's
     lethal_threshold: 65
     forward_speed: 0.1              # m/s, cpg_gait speed_full: the full crawl (~0.1 m/s measured)
-    max_turn: 0.5                   # rad/s, cpg_gait turn_full: ~30 deg/s on the spot (measured)
+    max_turn: 0.25                  # rad/s, cpg_gait turn_full: ~16 deg/s (measured)
     heading_gain: 2.0               # rad/s per rad of heading error while crawling
-    turn_min: 0.2                   # rad/s: 30 % of the full turn while crawling gives only ~4 deg/s (measured)
+    turn_min: 0.1                   # rad/s: ~5 deg/s while crawling, 0.05 hardly 1 deg/s (measured)
     deadband_deg: 3.0
     spin_deg: 35.0                  # heading error above which it turns on the spot
     resume_deg: 12.0                # ... until the error is below this

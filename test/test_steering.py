@@ -22,13 +22,15 @@ def centres(grid, cells):
 def crawl(follower, pose, seconds, yaw_rate=None):
     """Integrate a unicycle under the follower's commands; the yaw rate is a non-linear map of the command.
 
-    Like the gait: the full turn (0.5 rad/s) gives about 30 deg/s, 30 % of it while crawling only
-    about 4 deg/s (a cubic map). Returns the poses.
+    Like the gait (README, cpg_gait): the full turn (0.25 rad/s) gives about 16 deg/s, in
+    proportion on the spot and less while crawling (0.1 rad/s about 4-5 deg/s, 0.05 rad/s about
+    1 deg/s: a power 1.5 map). Returns the poses.
     """
     if yaw_rate is None:
         def yaw_rate(cmd):
-            share = max(-1.0, min(1.0, cmd.turn / 0.5))
-            return math.radians(30.0) * share ** 3 if cmd.forward > 0 else math.radians(30.0) * share
+            share = max(-1.0, min(1.0, cmd.turn / 0.25))
+            full = math.radians(16.0)
+            return full * math.copysign(abs(share) ** 1.5, share) if cmd.forward > 0 else full * share
     x, y, yaw = pose
     poses = [pose]
     for _ in range(int(round(seconds / DT))):
@@ -69,7 +71,8 @@ def test_a_corner_turns_the_right_way_on_the_spot(side, sign):
     # At the corner cell's centre, facing +x, the next segment is 90 degrees to the side.
     cmd = follower.update((3.45, 2.5, 0.0))
     assert follower.state is State.TURNING
-    assert cmd.forward == 0.0 and math.copysign(1.0, cmd.turn) == sign and abs(cmd.turn) == pytest.approx(0.5)
+    assert cmd.forward == 0.0 and math.copysign(1.0, cmd.turn) == sign
+    assert abs(cmd.turn) == pytest.approx(SteeringParams().max_turn)
     poses = crawl(follower, (3.45, 2.5, 0.0), 20.0)
     assert poses[-1][1] * sign > 2.5 * sign + 0.8         # it went the way of the turn
     assert follower.state in (State.FOLLOWING, State.REACHED)
@@ -106,7 +109,7 @@ def test_a_toggled_cell_on_the_rest_of_the_path_needs_a_replan():
     assert follower.needs_replan(grid.toggled((1, 0)))               # a corner of the diagonal (strict)
     assert not MoveRules('seed').path_problem(grid.toggled((1, 0)), cells)
     assert not follower.needs_replan(grid.toggled((5, 5)))           # elsewhere
-    crawl(follower, (0.5, 0.5, 0.0), 25.0)                           # on the straight part now
+    crawl(follower, (0.5, 0.5, 0.0), 35.0)                           # on the straight part now
     assert follower.segment >= 2
     assert not follower.needs_replan(grid.toggled((1, 0)))           # behind the robot: no longer matters
 

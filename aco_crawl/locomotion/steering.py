@@ -14,9 +14,10 @@ path no longer fits the world (thesis ch. 4):
   heading error is small, turn on the spot when it exceeds ``spin_deg``
   (TURNING) until it is below ``resume_deg``. The segment changes when the
   robot is within ``corner_cells`` of its end or past it. The command's map to
-  the yaw rate is non-linear (30 % of the full turn while crawling gives about
-  4°/s, the full turn about 30°/s), so the loop is closed on the measured yaw,
-  with a smallest correcting turn ``turn_min`` outside a ``deadband_deg``.
+  the yaw rate is not linear (the full turn, 0.25 rad/s, makes about 16°/s; while
+  crawling 0.1 rad/s makes about 5°/s and 0.05 rad/s hardly 1°/s), so the loop is
+  closed on the measured yaw, with a smallest correcting turn ``turn_min`` outside
+  a ``deadband_deg``.
 * **Reached** when the trunk is inside the goal cell by ``goal_margin`` cells.
 * **Decisions for the node**: :meth:`PathFollower.needs_replan` (a changed map
   blocks a remaining cell or makes a remaining move illegal under the move
@@ -74,11 +75,11 @@ class SteeringParams:
     forward_speed: float = field(default=0.1, metadata={       # cpg_gait's speed_full: the full crawl, ~0.1 m/s
         'help': 'forward command while following a straight segment (m/s; cpg_gait speed_full = full crawl)',
         'min': 0.0, 'max': 1.0})
-    max_turn: float = field(default=0.5, metadata={            # cpg_gait's turn_full: about 30 deg/s on the spot
+    max_turn: float = field(default=0.25, metadata={           # cpg_gait's turn_full: about 16 deg/s
         'help': 'largest turn command (rad/s; cpg_gait turn_full = the full turn)', 'min': 0.0, 'max': 5.0})
     heading_gain: float = field(default=2.0, metadata={
         'help': 'turn command per rad of heading error while crawling (1/s)', 'min': 0.0, 'max': 20.0})
-    turn_min: float = field(default=0.2, metadata={             # 30 % of the full turn gives only ~4 deg/s
+    turn_min: float = field(default=0.1, metadata={             # ~5 deg/s crawling; 0.05 rad/s hardly 1 deg/s
         'help': 'smallest turn command outside the deadband (rad/s): the gait barely turns below it',
         'min': 0.0, 'max': 5.0})
     deadband_deg: float = field(default=3.0, metadata={
