@@ -18,13 +18,15 @@
    and a UInt32 topic in turn, each message numbered, with the QoS of the real
    streams, ``topics.STREAM_QOS``: reliable, the newest 5 kept) at a given rate
    per topic; the bag must hold every message published, each number once.
+   ``--recorder-depth`` sets the publishers' history (the writer's newest N are all a
+   reliable reader can still get after the recorder was held up).
    ``crossing_counts``: a whole crossing of corner4x3 with every node; the bag's
    simulator streams (/clock, /odom, /joint_states, /load/*) must hold every state
    from t = 0 to the end (stamps 1/40 s apart, none missing) and /joint_commands
    one answer to each state.
 
     .venv/bin/python bench/bench_load.py [--clients 4] [--requests 25] [--rate 1000] [--seconds 3]
-                                         [--recorder-rates 250,500,1000] [--recorder-topics 8]
+                                         [--recorder-rates 250,500,1000] [--recorder-topics 8] [--recorder-depth 5]
 
 test/test_load.py runs both at a smaller size.
 """
@@ -34,6 +36,7 @@ import os
 import random
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -259,20 +262,25 @@ RECORDER_KINDS = ('odom', 'joints', 'wrench', 'uint32')
 
 
 def recorder_load(rate: float = 1000.0, seconds: float = 3.0, topics: int = 8, run_dir: Optional[Path] = None,
-                  domain: Optional[int] = None) -> dict:
-    """Publish ``rate`` messages/s on each of ``topics`` topics for ``seconds``; count them in the recorder's bag."""
+                  domain: Optional[int] = None, depth: int = STREAM_QOS.depth) -> dict:
+    """Publish ``rate`` messages/s on each of ``topics`` topics for ``seconds``; count them in the recorder's bag.
+
+    The publishers keep the newest ``depth`` messages (the real streams: STREAM_QOS's 5).
+    """
+    from rclpy.qos import QoSProfile
     from aco_crawl.bag import bag_info, read_bag
     run_dir = Path(run_dir or new_run_dir('aco_crawl_load_'))
     env = ros_env(domain)
-    bag = run_dir / f'bag_{int(rate)}'
+    bag = Path(tempfile.mkdtemp(prefix=f'bag_{int(rate)}_', dir=run_dir)) / 'bag'
     names = [f'/load_test/{RECORDER_KINDS[i % len(RECORDER_KINDS)]}_{i}' for i in range(topics)]
-    node = NodeProcess('recorder', {'output': str(bag), 'topics': names}, env=env, run_dir=run_dir)
-    node.log_path = run_dir / f'recorder_{int(rate)}.log'
+    node = NodeProcess('recorder', {'output': str(bag), 'topics': names}, env=env, run_dir=bag.parent)
+    qos = QoSProfile(depth=depth, history=STREAM_QOS.history, reliability=STREAM_QOS.reliability,
+                     durability=STREAM_QOS.durability)
     node.start()
     count = int(rate * seconds)
     try:
         with RosClient('recorder_load', int(env['ROS_DOMAIN_ID'])) as ros:
-            pubs = [ros.publisher(type(numbered_message(name.rsplit('/', 1)[1].split('_')[0], 0)), name, STREAM_QOS)
+            pubs = [ros.publisher(type(numbered_message(name.rsplit('/', 1)[1].split('_')[0], 0)), name, qos)
                     for name in names]
             if not ros.spin_until(lambda: all(p.get_subscription_count() for p in pubs) or not node.alive, 30.0) \
                     or not node.alive:
@@ -351,6 +359,8 @@ def main(argv=None) -> int:
     parser.add_argument('--recorder-rates', default='250,500,1000',
                         help='messages per second per topic for the recorder runs (comma-separated)')
     parser.add_argument('--recorder-topics', type=int, default=8, help='topics published at once to the recorder')
+    parser.add_argument('--recorder-depth', type=int, default=STREAM_QOS.depth,
+                        help=f'history depth of the publishers (default {STREAM_QOS.depth}, the real streams\')')
     parser.add_argument('--skip', action='append', default=[], choices=('plan', 'toggle', 'recorder', 'crossing'),
                         help='leave a part out (repeatable)')
     parser.add_argument('--plan-client', type=int, default=None, help=argparse.SUPPRESS)
@@ -381,12 +391,13 @@ def main(argv=None) -> int:
               f'{t["wrong_cells"]} cells wrong)')
         ok &= t['consistent'] and t['alive']
     if 'recorder' not in args.skip:
+        real = ' as the real streams' if args.recorder_depth == STREAM_QOS.depth else ''
         print(f'recorder: {args.recorder_topics} topics at once ({", ".join(RECORDER_KINDS)} in turn; reliable, '
-              f'keep last 5 as the real streams), {args.seconds:g} s per rate')
+              f'keep last {args.recorder_depth}{real}), {args.seconds:g} s per rate')
         print(f'  {"per topic":>9s} {"total":>7s} {"achieved":>8s} {"published":>9s} {"recorded":>8s} '
               f'{"missing":>7s} {"twice":>5s} exit')
         for rate in (float(r) for r in args.recorder_rates.split(',')):
-            r = recorder_load(rate, args.seconds, args.recorder_topics)
+            r = recorder_load(rate, args.seconds, args.recorder_topics, depth=args.recorder_depth)
             print(f'  {rate:7.0f}/s {rate * args.recorder_topics:5.0f}/s {r["achieved_rate"]:6.0f}/s '
                   f'{r["published"]:9d} {r["recorded"]:8d} {r["missing"]:7d} {r["duplicated"]:5d} {r["exit_code"]}')
             ok &= r['missing'] == 0 and r['duplicated'] == 0 and r['exit_code'] == 0
