@@ -47,3 +47,24 @@ def test_a_crossing_whose_robot_falls_ends_fell_never_as_a_success(tmp_path):
         assert run.client.spin_until(lambda: (pub.publish(odom), run.fell_at is not None)[1], 5.0)
         assert run._decide() is Outcome.FELL
         assert run.summary()['outcome'] == 'FELL' and not run.summary()['reached_goal']
+
+
+def test_a_crossing_whose_odom_turns_nan_ends_exploded_and_keeps_its_last_sound_cell(tmp_path):
+    from nav_msgs.msg import Odometry
+
+    from aco_crawl.orchestrate import CrossingRun, Outcome
+    with CrossingRun(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as run:
+        run._watch()
+        pub = run.client.publisher(Odometry, 'odom')
+        odom = Odometry()
+        odom.pose.pose.orientation.w = 1.0
+        odom.pose.pose.position.x, odom.pose.pose.position.z = 0.5, 0.30
+        assert run.client.spin_until(lambda: (pub.publish(odom), run.trunk)[1], 5.0)
+        odom.header.stamp.sec = 2
+        odom.pose.pose.position.x = float('nan')          # the simulation diverged
+        assert run.client.spin_until(lambda: (pub.publish(odom), run.verdict)[1], 5.0)
+        assert run._decide() is Outcome.EXPLODED
+        assert run.trunk == (0.5, 0.0) and run.sim_s == 2.0
+        summary = run.summary()
+        assert summary['outcome'] == 'EXPLODED' and not summary['reached_goal']
+        assert summary['reason'] == 'the simulation diverged: /odom x not finite'

@@ -42,3 +42,28 @@ def test_a_group_reports_the_node_that_died_with_its_last_log_line(tmp_path):
         assert group.nodes['grid_publisher'].wait(30) == 2
         assert group.failure().startswith("grid_publisher exited (2): grid_publisher: error: map 'no_such_board'")
     assert (tmp_path / 'grid_publisher.log').is_file()
+
+
+def test_a_node_restarts_with_the_same_command_line_and_its_log_goes_on(tmp_path):
+    node = NodeProcess('grid_publisher', {'map': 'no_such_board'}, run_dir=tmp_path).start()
+    with pytest.raises(RuntimeError, match='running'):
+        node.restart()                                   # not while it runs
+    assert node.wait(30) == 2 and node.exit_text() == 'exited (2)'
+    cmd = list(node.cmd)
+    node.restart()
+    assert node.wait(30) == 2 and node.restarts == 1 and node.cmd == cmd
+    log = node.log_text()
+    assert log.count("map 'no_such_board' not found") == 2
+    assert '--- restarted (exit status 2) ---' in log
+    assert "map 'no_such_board' not found" in node.error_line()
+
+
+def test_a_node_killed_by_a_signal_says_so(tmp_path):
+    import signal
+    node = NodeProcess('grid_publisher', run_dir=tmp_path)
+    node.cmd = [sys.executable, '-c', 'import time; time.sleep(30)']
+    node.start()
+    assert node.exit_text() == 'running'
+    node.send_signal(signal.SIGKILL)
+    assert node.wait(10) == -9 and node.exit_text() == 'killed by SIGKILL (-9)'
+    node.send_signal(signal.SIGKILL)                     # an ended node: nothing to signal, no error
