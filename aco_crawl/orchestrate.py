@@ -473,11 +473,11 @@ class Crossing:
 
 
 #: The crossing's default cell size (m). The crawling iCub (0.92 m long, 0.57 m wide) reaches
-#: 0.47 m from its trunk at most (hands ahead, knees behind), and its trunk moves up to 0.1 m
-#: in a 90 degree turn on the spot: in 1.2 m cells that turn keeps at least 0.06 m from the boxes
-#: of the four neighbours (measured with boxes ahead, behind and beside the robot). In 1 m cells
-#: it leaves 0.03 m at rest and touches the box ahead (random boards 6, 7 and 9 of
-#: bench/bench_crossing.py, whose start cell has a box beside it).
+#: 0.47 m from its trunk at most (hands ahead, knees behind), and a 90 degree turn on the spot
+#: pivots about a point near the hips, so the trunk moves about 0.15 m: in 1.2 m cells that turn
+#: keeps at least 0.08 m from the boxes ahead, behind and beside the robot (left and right turns,
+#: measured); in 1 m cells it leaves 0.03 m at rest and touches the box ahead (random boards 6, 7
+#: and 9 of bench/bench_crossing.py, whose start cell has a box beside it).
 CROSSING_CELL_M = 1.2
 
 

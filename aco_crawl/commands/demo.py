@@ -6,9 +6,9 @@ private ROS domain (aco_crawl.orchestrate.CrossingRun) and waits until the
 robot reaches the goal cell, is trapped, or time runs out. S and G of a text
 board are the default start and goal; cells are X,Y with X the column and Y
 the row from the bottom (as in aco-crawl plan). The cell size defaults to 1.2 m:
-the crawling iCub (0.92 m long, 0.57 m wide) turns on the spot inside a circle of
-0.47 m radius around its trunk and the trunk moves up to 0.1 m in the turn, so in
-1 m cells a turn next to a box touches it (orchestrate.CROSSING_CELL_M).
+the crawling iCub (0.92 m long, 0.57 m wide) reaches 0.47 m from its trunk and the
+trunk moves about 0.15 m in a turn on the spot, so in 1 m cells a turn next to a box
+touches it (orchestrate.CROSSING_CELL_M).
 
 A progress line goes to stderr once per second and on every steering state
 change (simulated time, cell, state, replans, collisions). DIR (default a new
@@ -84,8 +84,8 @@ def add_arguments(parser) -> None:
                         help='scenario YAML with timed obstacle events (a path or a name in config/scenarios)')
     parser.add_argument('--seed', type=_seed, default=0, metavar='N', help='the planner\'s random seed (default 0)')
     parser.add_argument('--cell', type=positive_arg, default=DEFAULT_CELL_M, metavar='M',
-                        help=f'cell size of a text board in m (default {DEFAULT_CELL_M:g}: the crawling iCub '
-                             'turns on the spot inside a 0.94 m circle)')
+                        help=f'cell size of a text board in m (default {DEFAULT_CELL_M:g}: in 1 m cells the '
+                             'crawling iCub turning on the spot touches a box beside it)')
     parser.add_argument('--gui', action='store_true', help="open PyBullet's viewer and run in real time")
     parser.add_argument('--out', metavar='DIR', default=None,
                         help='folder for the bag, summary.json and the node logs (default: a new one under ./out/)')
