@@ -14,6 +14,11 @@ processes, the recorder's bag in the case's folder):
   board8_drop scenario (a box drops onto the path at 25 s): the planner is started
   again with its parameters, steering's replan around the box is answered by the
   restarted planner, and the crossing must reach the goal.
+- ``restart aco_planner, answer lost``: the same, killed 0.5 simulated s before the
+  drop, so that steering's replan goes out while the planner is starting again and
+  is never answered: steering waits its plan_timeout_s (10 s), is TRAPPED, asks
+  again within 2 s and gets the restarted planner's path (CrossingRun.TRAPPED_GRACE_S
+  keeps that TRAPPED from ending the crossing); it must still reach the goal.
 - ``push``: a 700 N upward force on the trunk for 3 simulated s over the simulator's
   own /push topic (push_duration 3): the robot is thrown; the crossing must end in
   a failure outcome (FELL, OFF_BOARD or EXPLODED), never as a success.
@@ -26,6 +31,7 @@ reached). The targets (issue 10): 0 unreadable bags, 0 false successes.
 import argparse
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -43,12 +49,17 @@ STATE_RATE_HZ = 40.0
 #: The push case: the largest force the simulator takes on /push, straight up, for this long.
 PUSH_FORCE_N = (0.0, 0.0, 700.0)
 PUSH_S = 3.0
+#: When board8_drop's box drops onto the path (simulated s, config/scenarios/board8_drop.yaml).
+DROP_AT_S = 25.0
 
 
 def cases(board: str) -> List[dict]:
     result = [{'name': f'kill {node}', 'kill': node} for node in NODES]
     result.append({'name': 'restart aco_planner', 'kill': 'aco_planner', 'restart': {'aco_planner': 1},
                    'scenario': 'board8_drop' if board == 'board8' else None})
+    if board == 'board8':
+        result.append({'name': 'restart aco_planner, answer lost', 'kill': 'aco_planner',
+                       'restart': {'aco_planner': 1}, 'scenario': 'board8_drop', 'kill_at': DROP_AT_S - 0.5})
     result.append({'name': 'push 700 N up, 3 s', 'push': PUSH_FORCE_N,
                    'node_params': {'simulator': {'push_duration': PUSH_S}}})
     return result
@@ -76,7 +87,8 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
     from aco_crawl.bag import FLUSH_PERIOD_S, BagError, bag_info, receive_times
     from aco_crawl.orchestrate import SUCCESS, CrossingRun, Outcome, RunFailed
     from aco_crawl.topics import PUSH
-    run_dir = out / case['name'].split(',')[0].replace(' ', '_')
+    run_dir = out / re.sub(r'[^a-z0-9]+', '_', case['name'].lower()).strip('_')
+    kill_at = case.get('kill_at', kill_at)
     wall0 = time.monotonic()
     run = CrossingRun(run_dir=run_dir, restart=case.get('restart', ()), node_params=case.get('node_params'))
     killed_at, killed_wall, error = None, None, None
@@ -103,7 +115,8 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
     row = {'case': case['name'], 'outcome': outcome.value, 'note': note, 'killed_at_s': killed_at,
            'sim_s': summary['sim_s'], 'wall_s': round(time.monotonic() - wall0, 1),
            'restarts': [r['node'] for r in summary.get('restarts', [])], 'replans': summary['replans'],
-           'bag_repaired': summary.get('bag_repaired'), 'run_dir': str(run_dir)}
+           'bag_repaired': summary.get('bag_repaired'), 'trapped': summary['states'].count('TRAPPED'),
+           'run_dir': str(run_dir)}
     killed = case.get('kill')
     if case.get('restart'):
         row['named'] = row['restarts'] == [killed]
@@ -131,9 +144,9 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
 
 
 def table(rows: List[dict]) -> str:
-    head = (f'{"case":22s} {"outcome":10s} {"named":6s} {"others":7s} {"bag":5s} {"messages":>8s} '
+    head = (f'{"case":32s} {"outcome":10s} {"named":6s} {"others":7s} {"bag":5s} {"messages":>8s} '
             f'{"/odom":>6s} {"to kill":8s} {"false":6s} {"wall":>6s}  note')
-    lines = [head, f'{"":22s} {"":10s} {"":6s} {"exit 0":7s} {"opens":5s} {"":>8s} {"gaps":>6s} {"":8s} '
+    lines = [head, f'{"":32s} {"":10s} {"":6s} {"exit 0":7s} {"opens":5s} {"":>8s} {"gaps":>6s} {"":8s} '
                    f'{"succ.":6s} {"s":>6s}']
     for r in rows:
         note = r['note']
@@ -142,10 +155,11 @@ def table(rows: List[dict]) -> str:
                     'before the kill'
         if r['restarts']:
             note = f'restarted {", ".join(r["restarts"])} at {r["killed_at_s"]:.1f} s, {r["replans"]} replans ' \
-                   f'after, {r["sim_s"]:.0f} simulated s' + (f'; {note}' if note else '')
+                   f'after, {r["sim_s"]:.0f} simulated s' + (f', TRAPPED {r["trapped"]}x' if r['trapped'] else '') \
+                + (f'; {note}' if note else '')
         to_kill = '-' if r.get('to_kill') is None or r['killed_at_s'] is None else \
             ('yes' if r['to_kill'] and r.get('from_start') else 'NO')
-        lines.append(f'{r["case"]:22s} {r["outcome"]:10s} {yes(r["named"]):6s} {yes(r["others_clean"]):7s} '
+        lines.append(f'{r["case"]:32s} {r["outcome"]:10s} {yes(r["named"]):6s} {yes(r["others_clean"]):7s} '
                      f'{yes(r["bag_readable"]):5s} {r["messages"]:8d} {r.get("odom_gaps", "-")!s:>6s} '
                      f'{to_kill:8s} {yes(r["false_success"]):6s} {r["wall_s"]:6.1f}  {note[:110]}')
     return '\n'.join(lines)

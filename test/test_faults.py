@@ -96,6 +96,25 @@ def test_demo_offers_restarts_for_the_nodes_the_orchestrator_restarts(capsys):
 
 
 # --- real processes -----------------------------------------------------------------------------
+def test_a_node_past_its_restarts_ends_the_crossing_named(tmp_path):
+    import sys
+    import time
+    with crossing(tmp_path, restart={'aco_planner': 1}) as run:
+        run._watch()                                   # what start() subscribes to, without the crossing
+        run._wall0 = time.monotonic()
+        planner = run.add_node('aco_planner')
+        planner.cmd = [sys.executable, '-c', 'print("the planner fails"); raise SystemExit(3)']
+        run.start_node('aco_planner')
+        assert planner.wait(20) == 3
+        assert run._decide() is None and run.outcome is None           # restarted once: the crossing goes on
+        assert [(r['node'], r['exit'], r['error']) for r in run.restarts] == [
+            ('aco_planner', 'exited (3)', 'the planner fails')]
+        assert planner.wait(20) == 3
+        assert run._decide() is Outcome.NODE_DIED and run.dead_node == 'aco_planner'
+        assert run.reason == 'aco_planner exited (3): the planner fails'
+        assert len(run.restarts) == 1
+
+
 def odom_stamps(bag) -> list:
     return [m.message.header.stamp.sec + m.message.header.stamp.nanosec * 1e-9 for m in read_bag(bag, ['odom'])]
 
