@@ -141,3 +141,34 @@ def test_run_time_parameters_are_applied_or_refused_with_the_reason(tmp_path):
         assert not rate.successful and 'start-up' in rate.reason
         assert client.spin_until(lambda: 'parameters set: max_turn 0.2' in node.log_text(), 5.0), node.log_text()
         assert session.nodes.stop()['steering'] == 0
+
+
+def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
+    """The planner listens to /map under another name: it answers NO_MAP (no path) until it gets one there."""
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.time import Time
+
+    from aco_crawl.nodes.conversions import grid_to_msg
+    from aco_crawl.topics import QOS
+    with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
+        client = session.client
+        states = client.subscribe(String, STEERING_STATE)
+        late_map = client.publisher(OccupancyGrid, 'late_map', QOS['map'])
+        session.add_node('grid_publisher', {'map': BOARD})
+        session.nodes.add('aco_planner', {'seed': 1}, remap={'map': 'late_map'})
+        steering = session.add_node('steering', {'goal_x': GOAL[0], 'goal_y': GOAL[1]})
+        for name in ('grid_publisher', 'aco_planner', 'steering'):
+            session.start_node(name)
+        odom_pub = client.publisher(Odometry, ODOM)    # no simulator: the robot stays at S
+        start = Odometry()
+        start.header.frame_id = 'map'
+        start.pose.pose.position.x, start.pose.pose.position.y = GRID.cell_center(GRID.start)
+        start.pose.pose.orientation.w = 1.0
+        asked = 'but the map has one (the planner may not have it yet)'
+        assert client.spin_until(lambda: odom_pub.publish(start) or asked in steering.log_text(), 30.0), \
+            steering.log_text()
+        late_map.publish(grid_to_msg(GRID, Time().to_msg()))       # now the planner has it
+        assert client.spin_until(lambda: odom_pub.publish(start) or 'FOLLOWING' in [m.data for m in states],
+                                 20.0), steering.log_text()
+        assert 'TRAPPED' not in [m.data for m in states], [m.data for m in states]
+        assert all(code == 0 for code in session.nodes.stop().values())

@@ -43,6 +43,10 @@ from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_
 MAX_STALE_ANSWERS = 20
 #: While TRAPPED, a new plan is asked this often (wall s), beside every /map change.
 TRAPPED_RETRY_S = 2.0
+#: Empty answers in a row while our own map has a path (the planner may not have this map yet,
+#: NO_MAP, or have an older one) before steering believes it (TRAPPED), and the wait between asks.
+MAX_EMPTY_ANSWERS = 5
+EMPTY_RETRY_S = 1.0
 
 
 class Steering(Node):
@@ -77,6 +81,8 @@ class Steering(Node):
         self.want_plan: Optional[str] = None     # why a plan is to be asked for ('' when none is)
         self.in_flight = None             # (future, sent at wall s, with heading, why)
         self.stale_answers = 0            # paths in a row that crossed an obstacle of our map
+        self.empty_answers = 0            # empty answers in a row while our map has a path
+        self.ask_after = 0.0              # wall s before which the wanted plan is not asked for
         self.trapped_asked = time.monotonic()   # wall s of the last plan asked while TRAPPED
         self.published_state = None
         self.cmd_pub = self.create_publisher(Twist, CMD_VEL, QOS[CMD_VEL])
@@ -218,6 +224,15 @@ class Steering(Node):
                 self.get_logger().info(f'replanned every {self.replan_every} cells: a shorter path of '
                                        f'{len(points) - 1} moves')
             return
+        if not points and self.map_has_path() and self.empty_answers < MAX_EMPTY_ANSWERS:
+            # Not trapped on our map: the planner may not have it yet (NO_MAP at start-up) or
+            # still plan on an older one. Stay stopped where we are and ask again shortly.
+            self.empty_answers += 1
+            self.get_logger().info('no path from /plan, but the map has one (the planner may not have it yet): '
+                                   f'asking again in {EMPTY_RETRY_S:g} s')
+            self.want_plan, self.ask_after = why, time.monotonic() + EMPTY_RETRY_S
+            return
+        self.empty_answers = 0
         if not points:
             if follower.state is not State.TRAPPED:
                 self.get_logger().warning('no path to the goal: TRAPPED until a path opens')
@@ -238,6 +253,15 @@ class Steering(Node):
         self.stale_answers = 0
         follower.set_path(points)
         self.get_logger().info(f'following a path of {len(points) - 1} moves ({why})')
+
+    def map_has_path(self) -> bool:
+        """Whether our own map joins the robot's cell to the goal under the move rules (any first move)."""
+        from aco_crawl.planning.exact import reachable
+        follower = self.follower
+        cell = follower.robot_cell()
+        if cell is None or follower.goal is None:
+            return False
+        return reachable(follower.grid, cell, follower.goal, self.rules)
 
     def check_plan_timeout(self) -> None:
         future, sent, with_heading, why = self.in_flight
@@ -261,7 +285,8 @@ class Steering(Node):
                 # map, NO_MAP); an answer with a path ends it, an empty one keeps it.
                 self.trapped_asked = time.monotonic()
                 self.want_plan = 'trapped'
-            if self.want_plan and self.in_flight is None and self.plan_client.service_is_ready():
+            if (self.want_plan and self.in_flight is None and time.monotonic() >= self.ask_after
+                    and self.plan_client.service_is_ready()):
                 why, self.want_plan = self.want_plan, None
                 self.request_plan(why)
             cmd = follower.update(self.pose)
