@@ -101,13 +101,35 @@ def publishing_guard(node: Node):
             raise
 
 
-def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S) -> None:
+def make_executor(context, events: bool = True):
+    """Return the executor a node spins in: rclpy's EventsExecutor, or the SingleThreadedExecutor.
+
+    The EventsExecutor (rclpy.experimental in Jazzy: callbacks queued in C++ as
+    events arrive, no wait set rebuilt per callback) is what makes the lockstep
+    exchange fast: the board8 crossing with every node and the recorder took 56 s
+    wall instead of 87 s, simulator + cpg_gait crawl at 4.0x instead of 3.3x. It
+    refuses raw subscriptions (``SystemError: null argument to internal routine``),
+    so the recorder keeps the SingleThreadedExecutor (``events=False``), as does
+    every node when ``ACO_CRAWL_EXECUTOR=single`` is set or the rclpy has none.
+    """
+    if events and os.environ.get('ACO_CRAWL_EXECUTOR', 'events') != 'single':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:              # an rclpy before Jazzy
+            pass
+        else:
+            return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: bool = True) -> None:
     """Run the node's callbacks until its context shuts down (SIGINT/SIGTERM, or rclpy.shutdown()).
 
     Like rclpy.spin, but no wait lasts longer than ``poll_s``: a shutdown that
     came without a wake-up (see SHUTDOWN_POLL_S) ends the spin within that time.
+    ``events``: in rclpy's EventsExecutor (see :func:`make_executor`).
     """
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = make_executor(node.context, events)
     executor.add_node(node)
     try:
         while node.context.ok():
@@ -200,7 +222,7 @@ def _interrupt(signum, frame):
 
 
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
-             interrupt_on_sigterm: bool = False) -> None:
+             interrupt_on_sigterm: bool = False, events_executor: bool = True) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
     A ConfigError, a rejected parameter or a command line rcl refuses (a params
@@ -211,6 +233,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     SIGTERM shuts the context down, which ends the spin but not a callback or a
     constructor busy in C code; with ``interrupt_on_sigterm`` it also raises
     KeyboardInterrupt in the main thread, as SIGINT does, so a long build ends at once.
+    ``events_executor``: spin in rclpy's EventsExecutor (:func:`make_executor`).
     """
     label = name or getattr(factory, '__name__', 'node')
     if interrupt_on_sigterm:
@@ -227,7 +250,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     status = 0
     try:
         node = factory()
-        spin_until_shutdown(node)
+        spin_until_shutdown(node, events=events_executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, rclpy.exceptions.ParameterException) as error:

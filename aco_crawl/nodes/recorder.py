@@ -154,7 +154,7 @@ class Recorder(Node):
 
 
 def main(args=None):
-    run_node(Recorder, args, 'recorder')
+    run_node(Recorder, args, 'recorder', events_executor=False)     # raw subscriptions: see make_executor
 
 
 if __name__ == '__main__':
