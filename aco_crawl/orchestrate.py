@@ -55,6 +55,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
+from aco_crawl.analysis.crawl_metrics import WAY_STEP_M
 from aco_crawl.locomotion.fall import has_fallen
 from aco_crawl.nodes.conversions import quaternion_to_rpy
 from aco_crawl.process import LOCALHOST_ENV, NodeGroup, NodeProcess, default_domain_id, ros_env
@@ -362,8 +363,8 @@ class CrawlRun(Session):
 
 
 # --- the crossing of thesis ch. 4 ------------------------------------------------------
-#: The trunk's way is summed over displacements of at least this (m): the sway of a crawl step is not way.
-TRAJECTORY_STEP_M = 0.05
+#: The trunk's way is summed over displacements of at least this (m): as analysis.crawl_metrics.way_length.
+TRAJECTORY_STEP_M = WAY_STEP_M
 
 
 class Outcome(str, Enum):
@@ -861,7 +862,8 @@ class CrossingRun(Session):
             'startup_s': round(self._startup_s, 2) if self._startup_s is not None else None,
             'planned_cells': self.plans[0] if self.plans else 0,
             'plans': len(self.plans),
-            'trajectory_length_m': round(self.trajectory_m, 3),
+            'trajectory_length_m': round(self.trajectory_m + (math.dist(self.trunk, self._counted)
+                                                              if self._counted is not None else 0.0), 3),
             'bag': str(self.bag_path) if self.record else None,
         }
         if crossing is not None:

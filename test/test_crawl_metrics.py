@@ -54,3 +54,13 @@ def test_the_module_loads_neither_rclpy_nor_pybullet():
             'print(sorted(m for m in ("rclpy", "pybullet") if m in sys.modules))')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == '[]', out.stderr
+
+
+def test_the_way_leaves_out_the_sway_of_the_crawl_steps():
+    from aco_crawl.analysis.crawl_metrics import way_length
+    straight = [(0.01 * k, 0.0) for k in range(103)]                  # 1.02 m in 1 cm steps
+    assert way_length(straight) == pytest.approx(1.02)
+    swaying = [(0.01 * k, 0.01 * (-1) ** k) for k in range(101)]       # the same, swaying ±1 cm
+    assert way_length(swaying) == pytest.approx(1.0, rel=0.1)
+    assert way_length(swaying, step=0.0) > 2.0                         # every step counted: the sway too
+    assert way_length([(0.0, 0.0)]) == 0.0

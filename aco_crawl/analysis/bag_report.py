@@ -36,6 +36,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from aco_crawl.analysis.crawl_metrics import way_length
 from aco_crawl.bag import BagError, bag_info, read_bag
 from aco_crawl.locomotion.cpg import LoadFeedback
 from aco_crawl.locomotion.icub import LIMB_LOAD, LIMBS
@@ -135,10 +136,8 @@ class RunData:
 
     @property
     def trajectory_length_m(self) -> float:
-        """Length of the trunk's path over the floor (sum of /odom steps in x, y)."""
-        if len(self.odom_xy) < 2:
-            return 0.0
-        return float(np.hypot(*np.diff(self.odom_xy, axis=0).T).sum())
+        """Length of the trunk's way over the floor, as the crossing's summary counts it (sway left out)."""
+        return way_length(self.odom_xy)
 
     @property
     def collisions(self) -> int:

@@ -12,6 +12,25 @@ from aco_crawl.locomotion.fall import has_fallen
 
 #: Simulated seconds left out of the mean speed and turn rate (the gait's start-up).
 STARTUP_S = 3.0
+#: The trunk's way is summed over displacements of at least this (m): the sway of a crawl step is not way.
+WAY_STEP_M = 0.05
+
+
+def way_length(points: Sequence[Sequence[float]], step: float = WAY_STEP_M) -> float:
+    """Length (m) of the trunk's way through ``points`` (x, y), counted in displacements of at least ``step``.
+
+    The last point closes the way, however short its displacement.
+    """
+    total, last, end = 0.0, None, None
+    for x, y, *_ in points:
+        end = (x, y)
+        if last is None:
+            last = end
+            continue
+        d = math.hypot(x - last[0], y - last[1])
+        if d >= step:
+            total, last = total + d, end
+    return total if end is None else total + math.hypot(end[0] - last[0], end[1] - last[1])
 
 
 def summarise(samples: Sequence[Dict[str, float]], wall_s: float, collisions: int = 0) -> dict:
