@@ -7,8 +7,8 @@
    answer, no crash). Reports the latency percentiles, the planner's own time per
    request (from its log) and whether the requests were served in parallel: the
    wall time from the first request to the last answer against the sum of the
-   planner's times (aco_planner spins a single-threaded executor: one request at
-   a time).
+   planner's times (aco_planner's executor runs one callback at a time: one
+   request at a time).
 2. ``toggle_load``: grid_publisher gets /clicked_point toggles at a given rate
    (1,000/s by default) for a few seconds, on random cells; it must stay up and
    its final /map must equal the initial board with every cell clicked an odd
@@ -381,7 +381,8 @@ def main(argv=None) -> int:
         print(f'  latency p50 {lat[50]:.0f} ms, p90 {lat[90]:.0f} ms, p99 {lat[99]:.0f} ms, max {lat[100]:.0f} ms; '
               f'planner time per request median {p["service_ms"]["median"]:.1f} ms')
         print(f'  first request to last answer {p["span_s"]:.2f} s, planner busy {p["busy_s"]:.2f} s: served '
-              + ('in parallel' if p['parallel'] else 'one at a time (single-threaded executor), not in parallel'))
+              + ('in parallel' if p['parallel'] else 'one at a time (the executor runs one callback at a time), '
+                                                     'not in parallel'))
         ok &= not p['lost'] and not p['bad_paths'] and p['planner_alive']
     if 'toggle' not in args.skip:
         t = toggle_load(args.rate, args.seconds)

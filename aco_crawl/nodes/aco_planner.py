@@ -140,7 +140,7 @@ class AcoPlanner(Node):
             return GetPlan.Response()
 
     def _plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
-        # One single-threaded executor runs every callback: nothing changes under a request.
+        # The executor runs one callback at a time (ros_common.make_executor): nothing changes under a request.
         grid = self.grid
         stamp = self.get_clock().now().to_msg()
         response.plan.header.stamp = stamp
