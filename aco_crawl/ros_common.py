@@ -102,17 +102,19 @@ def publishing_guard(node: Node):
 
 
 def make_executor(context, events: bool = True):
-    """Return the executor a node spins in: rclpy's EventsExecutor, or the SingleThreadedExecutor.
+    """Return the executor a node spins in: the SingleThreadedExecutor, or on request rclpy's EventsExecutor.
 
-    The EventsExecutor (rclpy.experimental in Jazzy: callbacks queued in C++ as
-    events arrive, no wait set rebuilt per callback) is what makes the lockstep
-    exchange fast: the board8 crossing with every node and the recorder took 56 s
-    wall instead of 87 s, simulator + cpg_gait crawl at 4.0x instead of 3.3x. It
-    refuses raw subscriptions (``SystemError: null argument to internal routine``),
-    so the recorder keeps the SingleThreadedExecutor (``events=False``), as does
-    every node when ``ACO_CRAWL_EXECUTOR=single`` is set or the rclpy has none.
+    ``ACO_CRAWL_EXECUTOR=events`` opts in to the EventsExecutor (rclpy.experimental
+    in Jazzy: callbacks queued in C++ as events arrive). It makes the lockstep
+    exchange much faster (the board8 crossing with every node and the recorder took
+    41.9 s wall instead of 87.2 s) but is not the default: a SIGINT whose
+    KeyboardInterrupt lands inside a callback it runs comes out as ``RuntimeError:
+    Unable to convert call argument '0' to Python object`` (pybind11), so a node
+    stopped by the orchestrator now and then ended with a traceback and exit 1
+    (steering, 1 run in 3). It also refuses raw subscriptions (``SystemError: null
+    argument to internal routine``): the recorder (``events=False``) never uses it.
     """
-    if events and os.environ.get('ACO_CRAWL_EXECUTOR', 'events') != 'single':
+    if events and os.environ.get('ACO_CRAWL_EXECUTOR', 'single') == 'events':
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:              # an rclpy before Jazzy
@@ -127,7 +129,7 @@ def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: boo
 
     Like rclpy.spin, but no wait lasts longer than ``poll_s``: a shutdown that
     came without a wake-up (see SHUTDOWN_POLL_S) ends the spin within that time.
-    ``events``: in rclpy's EventsExecutor (see :func:`make_executor`).
+    ``events``: may use rclpy's EventsExecutor (see :func:`make_executor`).
     """
     executor = make_executor(node.context, events)
     executor.add_node(node)
@@ -233,7 +235,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     SIGTERM shuts the context down, which ends the spin but not a callback or a
     constructor busy in C code; with ``interrupt_on_sigterm`` it also raises
     KeyboardInterrupt in the main thread, as SIGINT does, so a long build ends at once.
-    ``events_executor``: spin in rclpy's EventsExecutor (:func:`make_executor`).
+    ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`).
     """
     label = name or getattr(factory, '__name__', 'node')
     if interrupt_on_sigterm:

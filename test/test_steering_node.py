@@ -171,4 +171,6 @@ def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
         assert client.spin_until(lambda: odom_pub.publish(start) or 'FOLLOWING' in [m.data for m in states],
                                  20.0), steering.log_text()
         assert 'TRAPPED' not in [m.data for m in states], [m.data for m in states]
-        assert all(code == 0 for code in session.nodes.stop().values())
+        codes = session.nodes.stop()
+        logs = {name: node.log_text()[-600:] for name, node in session.nodes.nodes.items()}
+        assert all(code == 0 for code in codes.values()), (codes, logs)
