@@ -55,7 +55,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
-from aco_crawl.analysis.crawl_metrics import WAY_STEP_M
+from aco_crawl.analysis.crawl_metrics import Way
 from aco_crawl.locomotion.fall import has_fallen
 from aco_crawl.nodes.conversions import quaternion_to_rpy
 from aco_crawl.process import LOCALHOST_ENV, NodeGroup, NodeProcess, default_domain_id, ros_env
@@ -363,10 +363,6 @@ class CrawlRun(Session):
 
 
 # --- the crossing of thesis ch. 4 ------------------------------------------------------
-#: The trunk's way is summed over displacements of at least this (m): as analysis.crawl_metrics.way_length.
-TRAJECTORY_STEP_M = WAY_STEP_M
-
-
 class Outcome(str, Enum):
     """How a crossing ended (:meth:`CrossingRun.wait_for_outcome`)."""
 
@@ -674,8 +670,7 @@ class CrossingRun(Session):
         self.plans: List[int] = []                       # cells of every /planned_path
         self.sim_s = 0.0
         self.trunk: Optional[Tuple[float, float]] = None
-        self.trajectory_m = 0.0
-        self._counted: Optional[Tuple[float, float]] = None
+        self.way = Way()                 # the trunk's way (its sway left out)
         self.collisions = 0
 
         self.fell_at: Optional[float] = None             # simulated s of the first fallen /odom
@@ -694,11 +689,7 @@ class CrossingRun(Session):
                 return                                   # no way nor cell of a diverged state
             p = msg.pose.pose.position
             self.trunk = (p.x, p.y)
-            # The trunk sways with every crawl step: count the way in steps of TRAJECTORY_STEP_M.
-            step = math.dist(self.trunk, self._counted) if self._counted is not None else math.inf
-            if self._counted is None or step >= TRAJECTORY_STEP_M:
-                self.trajectory_m += step if self._counted is not None else 0.0
-                self._counted = self.trunk
+            self.way.add(p.x, p.y)
 
         def on_state(msg):
             self.states.append((msg.data, self.sim_s))
@@ -862,8 +853,7 @@ class CrossingRun(Session):
             'startup_s': round(self._startup_s, 2) if self._startup_s is not None else None,
             'planned_cells': self.plans[0] if self.plans else 0,
             'plans': len(self.plans),
-            'trajectory_length_m': round(self.trajectory_m + (math.dist(self.trunk, self._counted)
-                                                              if self._counted is not None else 0.0), 3),
+            'trajectory_length_m': round(self.way.length, 3),
             'bag': str(self.bag_path) if self.record else None,
         }
         if crossing is not None:

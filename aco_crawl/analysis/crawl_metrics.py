@@ -6,7 +6,7 @@ of ``sim.ground_truth.GroundTruth.summary()`` as the simulator reports it on
 /diagnostics. Pure: no ROS, no PyBullet (the fall rule is ``locomotion.fall.has_fallen``).
 """
 import math
-from typing import Any, Dict, Mapping, Sequence
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 from aco_crawl.locomotion.fall import has_fallen
 
@@ -16,21 +16,38 @@ STARTUP_S = 3.0
 WAY_STEP_M = 0.05
 
 
-def way_length(points: Sequence[Sequence[float]], step: float = WAY_STEP_M) -> float:
-    """Length (m) of the trunk's way through ``points`` (x, y), counted in displacements of at least ``step``.
+class Way:
+    """The trunk's way, counted as it goes: displacements of at least ``step`` (m); the last point closes it."""
 
-    The last point closes the way, however short its displacement.
-    """
-    total, last, end = 0.0, None, None
+    def __init__(self, step: float = WAY_STEP_M):
+        self.step = step
+        self._counted = 0.0
+        self._last: Optional[Tuple[float, float]] = None     # the last point counted
+        self._end: Optional[Tuple[float, float]] = None      # the newest point
+
+    def add(self, x: float, y: float) -> None:
+        self._end = (x, y)
+        if self._last is None:
+            self._last = self._end
+            return
+        d = math.hypot(x - self._last[0], y - self._last[1])
+        if d >= self.step:
+            self._counted, self._last = self._counted + d, self._end
+
+    @property
+    def length(self) -> float:
+        """Length (m) so far, up to the newest point."""
+        if self._end is None:
+            return 0.0
+        return self._counted + math.hypot(self._end[0] - self._last[0], self._end[1] - self._last[1])
+
+
+def way_length(points: Sequence[Sequence[float]], step: float = WAY_STEP_M) -> float:
+    """Length (m) of the trunk's way through ``points`` (x, y), counted as :class:`Way` does."""
+    way = Way(step)
     for x, y, *_ in points:
-        end = (x, y)
-        if last is None:
-            last = end
-            continue
-        d = math.hypot(x - last[0], y - last[1])
-        if d >= step:
-            total, last = total + d, end
-    return total if end is None else total + math.hypot(end[0] - last[0], end[1] - last[1])
+        way.add(x, y)
+    return way.length
 
 
 def summarise(samples: Sequence[Dict[str, float]], wall_s: float, collisions: int = 0) -> dict:

@@ -149,6 +149,12 @@ class Board:
         c, s = math.cos(yaw), math.sin(yaw)
         return ox + c * lx - s * ly, oy + s * lx + c * ly
 
+    def to_board(self, x: float, y: float) -> Tuple[float, float]:
+        """Map-frame to board-frame coordinates (the inverse of :meth:`to_map`)."""
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
+
 
 class World:
     """The iCub on a board of square cells, with a wall around it and a box on every obstacle cell.
@@ -339,9 +345,7 @@ class World:
             raise ValueError('not a finite place within 1 km')
         g = self.grid
         if g is not None:
-            ox, oy, yaw = g.origin
-            c, s = math.cos(yaw), math.sin(yaw)
-            lx, ly = c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
+            lx, ly = g.to_board(x, y)
             rows, cols = g.occupied.shape
             if not (0.0 <= lx <= cols * g.resolution and 0.0 <= ly <= rows * g.resolution):
                 raise ValueError('off the board')
