@@ -230,8 +230,9 @@ class Simulator(Node):
         """Move the robot rigidly to the pose (map frame), posture kept: a kidnapped-robot test.
 
         A push that shoves the crawling robot off its route rolls it over first (the
-        support is 0.37 m wide under a trunk 0.3 m up: it tips at about 200 N, slides
-        at about 260 N), so a displacement off the route is made here, kinematically.
+        support is 0.37 m wide under a trunk 0.3 m up: 60-80 N for 1 s move it < 5 cm,
+        120 N for 1 s or 60 N for 3 s roll it), so a displacement off the route is made
+        here, kinematically.
         """
         from aco_crawl.nodes.conversions import quaternion_to_yaw
         where, q = msg.pose.position, msg.pose.orientation
