@@ -102,19 +102,21 @@ def publishing_guard(node: Node):
 
 
 def make_executor(context, events: bool = True):
-    """Return the executor a node spins in: the SingleThreadedExecutor, or on request rclpy's EventsExecutor.
+    """Return the executor a node spins in: rclpy's EventsExecutor, or the SingleThreadedExecutor.
 
-    ``ACO_CRAWL_EXECUTOR=events`` opts in to the EventsExecutor (rclpy.experimental
-    in Jazzy: callbacks queued in C++ as events arrive). It makes the lockstep
-    exchange much faster (the board8 crossing with every node and the recorder took
-    41.9 s wall instead of 87.2 s) but is not the default: a SIGINT whose
-    KeyboardInterrupt lands inside a callback it runs comes out as ``RuntimeError:
-    Unable to convert call argument '0' to Python object`` (pybind11), so a node
-    stopped by the orchestrator now and then ended with a traceback and exit 1
-    (steering, 1 run in 3). It also refuses raw subscriptions (``SystemError: null
-    argument to internal routine``): the recorder (``events=False``) never uses it.
+    The EventsExecutor (rclpy.experimental in Jazzy: callbacks queued in C++ as
+    events arrive) is what the lockstep exchange of the simulator and the gait
+    needs: with the SingleThreadedExecutor, which rebuilds its wait set in Python
+    for every message, the board8 crossing took 56.3 s wall instead of 41.9 s.
+    A KeyboardInterrupt must never be raised inside one of its callbacks (it comes
+    out as ``RuntimeError: Unable to convert call argument '0' to Python object``
+    from pybind11), so a node that spins in it takes SIGINT/SIGTERM as a request
+    (:class:`StopRequest`). It refuses raw subscriptions (``SystemError: null
+    argument to internal routine``): the recorder asks for ``events=False``, and so
+    does the planner, whose long searches a KeyboardInterrupt ends at once.
+    ``ACO_CRAWL_EXECUTOR=single`` puts every node on the SingleThreadedExecutor.
     """
-    if events and os.environ.get('ACO_CRAWL_EXECUTOR', 'single') == 'events':
+    if events and os.environ.get('ACO_CRAWL_EXECUTOR', 'events') != 'single':
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:              # an rclpy before Jazzy
@@ -124,17 +126,58 @@ def make_executor(context, events: bool = True):
     return SingleThreadedExecutor(context=context)
 
 
-def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: bool = True) -> None:
-    """Run the node's callbacks until its context shuts down (SIGINT/SIGTERM, or rclpy.shutdown()).
+class StopRequest:
+    """SIGINT/SIGTERM while a node spins: remembered, and raised as KeyboardInterrupt only where that is safe.
 
-    Like rclpy.spin, but no wait lasts longer than ``poll_s``: a shutdown that
-    came without a wake-up (see SHUTDOWN_POLL_S) ends the spin within that time.
-    ``events``: may use rclpy's EventsExecutor (see :func:`make_executor`).
+    rclpy's own handler shuts the context down at once, after which a node cannot
+    publish its last words (steering's zero /cmd_vel); and a KeyboardInterrupt
+    inside an EventsExecutor callback breaks pybind11's argument conversion. Once
+    the node is built, :func:`spin_until_shutdown` replaces rclpy's handler with
+    this one: the first signal sets :attr:`requested` (the spin ends within
+    SHUTDOWN_POLL_S; long work checks :func:`stop_requested`), and with the
+    SingleThreadedExecutor also raises KeyboardInterrupt, which ends a long
+    callback at once. Later signals are ignored, so a stop in progress is not cut
+    short (NodeProcess.stop ends with SIGKILL if it hangs).
+    """
+
+    def __init__(self):
+        self.requested = False
+        self.raising = False
+
+    def install(self, raising: bool) -> None:
+        self.raising = raising
+        signal.signal(signal.SIGINT, self._on_signal)
+        signal.signal(signal.SIGTERM, self._on_signal)
+
+    def _on_signal(self, signum, frame) -> None:
+        if self.requested:
+            return
+        self.requested = True
+        if self.raising:
+            raise KeyboardInterrupt
+
+
+#: The process's stop request (one node per process).
+STOP = StopRequest()
+
+
+def stop_requested() -> bool:
+    """Say whether SIGINT/SIGTERM asked the spinning node to stop: long work in a callback checks it, ends early."""
+    return STOP.requested
+
+
+def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: bool = True) -> None:
+    """Run the node's callbacks until SIGINT/SIGTERM (:class:`StopRequest`) or a shutdown of its context.
+
+    Like rclpy.spin, but no wait lasts longer than ``poll_s``: a stop request, or a
+    shutdown that came without a wake-up (see SHUTDOWN_POLL_S), ends the spin within
+    that time. ``events``: may use rclpy's EventsExecutor (see :func:`make_executor`).
     """
     executor = make_executor(node.context, events)
     executor.add_node(node)
+    STOP.install(raising=isinstance(executor, SingleThreadedExecutor))
     try:
-        while node.context.ok():
+        while node.context.ok() and not STOP.requested:
             executor.spin_once(timeout_sec=poll_s)
     finally:
         executor.shutdown()
@@ -223,6 +266,17 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _last_words(node: Node) -> None:
+    """Call the node's ``on_stop()`` after a stop request, while its context still lets it publish."""
+    on_stop = getattr(node, 'on_stop', None)
+    if on_stop is None or not STOP.requested or not node.context.ok():
+        return
+    try:
+        on_stop()
+    except (RCLError, KeyboardInterrupt):      # the context went meanwhile: nothing left to say
+        pass
+
+
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
              interrupt_on_sigterm: bool = False, events_executor: bool = True) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
@@ -236,6 +290,9 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     constructor busy in C code; with ``interrupt_on_sigterm`` it also raises
     KeyboardInterrupt in the main thread, as SIGINT does, so a long build ends at once.
     ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`).
+
+    A node with an ``on_stop()`` method has it called once the spin ended on a
+    signal, while it can still publish (see :class:`StopRequest`).
     """
     label = name or getattr(factory, '__name__', 'node')
     if interrupt_on_sigterm:
@@ -266,6 +323,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
             raise
     finally:
         if node is not None:
+            _last_words(node)
             node.destroy_node()
         rclpy.try_shutdown()
     if status:

@@ -47,6 +47,43 @@ print('run_node returned', flush=True)
 '''
 
 
+#: A node that talks to itself at 1 kHz with callbacks busy in Python: a signal lands inside one of them.
+BUSY_NODE = '''
+import sys
+import time
+
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from aco_crawl.ros_common import make_executor, run_node
+
+
+class Busy(Node):
+    def __init__(self):
+        super().__init__('busy')
+        print(type(make_executor(self.context)).__name__, flush=True)
+        self.pub = self.create_publisher(String, 'chatter', 10)
+        self.create_subscription(String, 'chatter', self.on_message, 10)
+        self.create_timer(0.001, lambda: self.pub.publish(String(data='x' * 1000)))
+        self.heard = 0
+
+    def on_message(self, msg):
+        self.heard += 1
+        if self.heard == 50:
+            print('busy', flush=True)
+        t = time.monotonic()
+        while time.monotonic() - t < 0.002:
+            sum(range(100))
+
+    def on_stop(self):
+        print(f'stopping after {self.heard} messages', flush=True)
+
+
+run_node(Busy)
+print('run_node returned', flush=True)
+'''
+
+
 def request(goal_x: float):
     req = GetPlan.Request()
     req.start.header.frame_id = req.goal.header.frame_id = 'map'
@@ -72,6 +109,25 @@ def test_run_node_ends_on_a_shutdown_that_came_without_a_wake_up(tmp_path):
                           timeout=30)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert 'run_node returned' in proc.stdout
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_a_node_in_the_events_executor_stops_cleanly_on_a_signal_inside_its_callbacks(signum):
+    """A KeyboardInterrupt inside an EventsExecutor callback came out as a pybind11 RuntimeError (exit 1)."""
+    for run in range(4):
+        proc = subprocess.Popen([sys.executable, '-u', '-c', BUSY_NODE], env=ros_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout.readline().strip() == 'EventsExecutor'
+            assert proc.stdout.readline().strip() == 'busy'
+            time.sleep(0.05 * run)
+            proc.send_signal(signum)
+            out, err = proc.communicate(timeout=EXIT_BOUND_S)
+        finally:
+            proc.kill()
+            proc.wait()
+        assert proc.returncode == 0 and 'Traceback' not in err and 'Exception' not in err, (run, err[-2000:])
+        assert 'stopping after' in out and 'run_node returned' in out, (run, out)
 
 
 def test_aco_planner_exits_on_sigterm_after_a_failed_and_a_good_request(tmp_path):

@@ -10,14 +10,14 @@ import os
 import time
 
 import pytest
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, Twist
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, UInt32
 
 from aco_crawl.orchestrate import Session
 from aco_crawl.planning.grid import load_map
 from aco_crawl.paths import board_path
-from aco_crawl.topics import CLICKED_POINT, COLLISION_COUNT, ODOM, STEERING_STATE
+from aco_crawl.topics import CLICKED_POINT, CMD_VEL, COLLISION_COUNT, ODOM, STEERING_STATE
 
 pytestmark = pytest.mark.timeout(120)
 BOARD = 'corner4x3'
@@ -25,6 +25,10 @@ GRID = load_map(board_path(BOARD))
 GOAL = GRID.cell_center(GRID.goal)
 #: Wall seconds a run may take from the simulator's start to REACHED (about 40 simulated s at 4x).
 REACH_TIMEOUT = 45.0
+
+
+def moving(cmd: Twist) -> bool:
+    return cmd.linear.x != 0.0 or cmd.angular.z != 0.0
 
 
 class Stack:
@@ -144,7 +148,10 @@ def test_run_time_parameters_are_applied_or_refused_with_the_reason(tmp_path):
 
 
 def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
-    """The planner listens to /map under another name: it answers NO_MAP (no path) until it gets one there."""
+    """The planner listens to /map under another name: it answers NO_MAP (no path) until it gets one there.
+
+    Then steering, stopped by SIGINT, publishes a zero /cmd_vel before it exits.
+    """
     from nav_msgs.msg import OccupancyGrid
     from rclpy.time import Time
 
@@ -153,6 +160,7 @@ def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
     with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
         client = session.client
         states = client.subscribe(String, STEERING_STATE)
+        cmds = client.subscribe(Twist, CMD_VEL)
         late_map = client.publisher(OccupancyGrid, 'late_map', QOS['map'])
         session.add_node('grid_publisher', {'map': BOARD})
         session.nodes.add('aco_planner', {'seed': 1}, remap={'map': 'late_map'})
@@ -171,6 +179,11 @@ def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
         assert client.spin_until(lambda: odom_pub.publish(start) or 'FOLLOWING' in [m.data for m in states],
                                  20.0), steering.log_text()
         assert 'TRAPPED' not in [m.data for m in states], [m.data for m in states]
+        # Following from S: steering asks the gait to move; stopped by SIGINT, its last words are a zero /cmd_vel.
+        assert client.spin_until(lambda: odom_pub.publish(start) or any(moving(m) for m in cmds), 10.0), cmds[-3:]
+        assert steering.stop() == 0, steering.log_text()[-1000:]
+        client.spin_until(lambda: False, 0.5)
+        assert cmds and not moving(cmds[-1]), cmds[-3:]
         codes = session.nodes.stop()
         logs = {name: node.log_text()[-600:] for name, node in session.nodes.nodes.items()}
         assert all(code == 0 for code in codes.values()), (codes, logs)

@@ -19,7 +19,7 @@ from aco_crawl.locomotion.joint_commands import command_problem
 from aco_crawl.nodes.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
 from aco_crawl.nodes.diagnostics import ground_truth_array
 from aco_crawl.planning.grid import LETHAL_THRESHOLD
-from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node
+from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node, stop_requested
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
                               ODOM, PUSH, QOS, TELEPORT, load_topic)
@@ -208,7 +208,11 @@ class Simulator(Node):
         if cells > BIG_BUILD_CELLS:
             self.get_logger().info(f'building the world of /map: {grid.width}x{grid.height} cells, '
                                    f'{int(grid.occupied.sum())} obstacle boxes (SIGINT/SIGTERM end the build)')
-        self.world.set_map(grid)
+        from aco_crawl.sim.world import BuildCancelled
+        try:
+            self.world.set_map(grid, cancelled=stop_requested)
+        except BuildCancelled:              # SIGINT/SIGTERM: the node is stopping
+            return
         self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution:g} m, '
                                f'{len(self.world.boxes)} boxes')
 
@@ -364,8 +368,8 @@ class Simulator(Node):
 
 
 def main(args=None) -> None:
-    # Building a world is long C-bound work in the constructor or in on_map: SIGTERM interrupts it as
-    # SIGINT does, instead of waiting for it to end.
+    # Building a world is long C-bound work in the constructor: SIGTERM interrupts it as SIGINT does,
+    # instead of waiting for it to end. A build in on_map ends early on a stop request (stop_requested).
     run_node(Simulator, args, 'simulator', interrupt_on_sigterm=True)
 
 

@@ -21,7 +21,6 @@ set /steering max_turn 0.2``: a steering limit); the rest is read at start-up an
 refused with the reason (the goal changes on ``goal_pose``).
 """
 import math
-import signal
 import time
 from dataclasses import replace
 from typing import Optional
@@ -314,35 +313,14 @@ class Steering(Node):
         self.published_state = state
         self.state_pub.publish(String(data=state.value))
 
-    def stop(self) -> None:
-        """Publish a zero /cmd_vel (the gait stops crawling)."""
+    def on_stop(self) -> None:
+        """Publish a zero /cmd_vel, so the gait stops crawling (run_node calls it on SIGINT/SIGTERM)."""
         for _ in range(3):
             self.publish_cmd(0.0, 0.0)
 
 
-def _stopping_node() -> Steering:
-    """Build the node and make SIGINT/SIGTERM publish a zero /cmd_vel before the node shuts down.
-
-    rclpy's own handler shuts the context down first, after which nothing can be
-    published; this one stops the robot while it still can, then ends the spin.
-    """
-    node = Steering()
-
-    def on_signal(signum, frame):
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        try:
-            node.stop()
-        except Exception:        # the context may be going already: nothing left to stop
-            pass
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    return node
-
-
 def main(args=None):
-    run_node(_stopping_node, args, 'steering')
+    run_node(Steering, args, 'steering')
 
 
 if __name__ == '__main__':

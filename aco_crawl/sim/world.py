@@ -17,7 +17,7 @@ import os
 import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 import pybullet as p
@@ -103,6 +103,10 @@ def stripped_urdf(cache_dir: Optional[str] = None, model: str = 'iCubGazeboV2_5'
     tree.write(tmp)
     os.replace(tmp, out)
     return out
+
+
+class BuildCancelled(Exception):
+    """A board build ended early because its ``cancelled`` callable said so."""
 
 
 @dataclass
@@ -384,18 +388,21 @@ class World:
         return sorted(self._link_names.get(i, '?') for i in links)
 
     # ------------------------------------------------------------------ grid
-    def set_map(self, grid) -> None:
+    def set_map(self, grid, cancelled: Optional[Callable[[], bool]] = None) -> None:
         """Build the world of an :class:`aco_crawl.planning.grid.Grid` (obstacles, cell size, origin)."""
-        self.set_grid(grid.occupied, grid.resolution, grid.origin)
+        self.set_grid(grid.occupied, grid.resolution, grid.origin, cancelled)
 
     def set_grid(self, occupied: np.ndarray, resolution: float,
-                 origin: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+                 origin: Sequence[float] = (0.0, 0.0, 0.0), cancelled: Optional[Callable[[], bool]] = None) -> None:
         """Build the board, the wall and a box on every obstacle cell; update only what changed.
 
         ``occupied[y, x]`` is a bool array with y counted from the bottom (row 0
         is the lowest row), as nav_msgs/OccupancyGrid; ``resolution`` is the cell
         size (m) and ``origin`` the map pose (x, y[, yaw]) of the lower-left corner.
+        ``cancelled`` is asked between bodies: when it says True the build stops
+        with :class:`BuildCancelled`, the world half built (a node that is stopping).
         """
+        cancelled = cancelled or (lambda: False)
         occupied = np.asarray(occupied, bool)
         if occupied.ndim != 2 or occupied.size == 0:
             raise ValueError('occupied must be a non-empty 2-D array [y, x]')
@@ -407,7 +414,7 @@ class World:
                       and self.grid.resolution == board.resolution and self.grid.origin == board.origin)
         if not same_frame:
             self._clear_grid()
-            self._build_board(board)
+            self._build_board(board, cancelled)
         wanted = {(int(x), int(y)) for y, x in zip(*np.nonzero(occupied))}
         for cell in list(self._boxes):
             if cell not in wanted:
@@ -419,6 +426,8 @@ class World:
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.3, 0.2, 1], **self._p)
             orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
             for x, y in new:
+                if cancelled():
+                    raise BuildCancelled('the build of the board was cancelled')
                 cx, cy = board.to_map((x + 0.5) * resolution, (y + 0.5) * resolution)
                 self._boxes[(x, y)] = p.createMultiBody(0, col, vis, [cx, cy, BOX_HEIGHT / 2], orn, **self._p)
         self.grid = board
@@ -442,7 +451,7 @@ class World:
         self._tiles = []
         self._touching = set()
 
-    def _build_board(self, board: Board) -> None:
+    def _build_board(self, board: Board, cancelled: Callable[[], bool]) -> None:
         rows, cols = board.occupied.shape
         res = board.resolution
         width, depth = cols * res, rows * res
@@ -463,6 +472,8 @@ class World:
         dark = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.25, 0.25, 0.3, 1], **self._p)
         light = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.85, 0.8, 1], **self._p)
         for y in range(rows):
+            if cancelled():
+                raise BuildCancelled('the build of the board was cancelled')
             for x in range(cols):
                 cx, cy = board.to_map((x + 0.5) * res, (y + 0.5) * res)
                 self._tiles.append(p.createMultiBody(0, -1, dark if (x + y) % 2 == 0 else light,
