@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import os
+import statistics
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -94,11 +95,30 @@ def specs(quick: bool, figures: str) -> list:
     return out
 
 
-def dds_run(seconds: float) -> dict:
-    """Crawl the default trot over DDS: the real nodes, the simulator's ground truth."""
+#: Runs over DDS whose real-time factors are taken: one 60 s run on this 2-core machine moved between
+#: 3.2 and 5.3x with nothing changed, as the machine's own speed did (a physics step took 0.40 ms, and
+#: 0.84 ms half an hour later).
+DDS_RUNS = 3
+
+
+def dds_runs(seconds: float, runs: int) -> dict:
+    """Crawl the default trot over DDS ``runs`` times: the real nodes, the simulator's ground truth.
+
+    Returns the first run's summary, with every run's real-time factor and that of
+    its bare physics (``physics_real_time_factor``: pybullet.stepSimulation alone,
+    timed by the simulator node in the same run), and the median of their ratios.
+    """
     from aco_crawl.orchestrate import CrawlRun
-    with CrawlRun() as crawl:
-        return crawl.run(seconds, 0.1, 0.0)
+    summaries = []
+    for _ in range(runs):
+        with CrawlRun() as crawl:
+            summaries.append(crawl.run(seconds, 0.1, 0.0))
+    dds = dict(summaries[0])
+    dds['real_time_factor_runs'] = [r['real_time_factor'] for r in summaries]
+    dds['physics_real_time_factor_runs'] = [r['physics_real_time_factor'] for r in summaries]
+    dds['share_of_physics_median'] = round(statistics.median(
+        r['real_time_factor'] / r['physics_real_time_factor'] for r in summaries), 3)
+    return dds
 
 
 def verdicts(dds: dict, core: dict) -> list:
@@ -121,7 +141,11 @@ def verdicts(dds: dict, core: dict) -> list:
     check('speed >= 0.08 m/s', dds['speed_mps'], dds['speed_mps'] >= 0.08)
     drift = abs(dds['lateral_m']) / max(dds['distance_m'], 1e-9)
     check('drift < 5 % of the distance', round(drift, 4), drift < 0.05)
-    check('real-time factor over DDS >= 4', dds['real_time_factor'], dds['real_time_factor'] >= 4.0)
+    rates = dds['real_time_factor_runs']
+    check(f'real-time factor over DDS >= 4 (median of {len(rates)} runs)',
+          {'rtf': rates, 'bare_physics_rtf': dds['physics_real_time_factor_runs'],
+           'share_of_bare_physics': dds['share_of_physics_median']},
+          statistics.median(rates) >= 4.0)
     base = core['friction 0.64']['speed_mps']
     for mu in FRICTIONS:
         r = core[f'friction {mu}']
@@ -193,9 +217,9 @@ def main() -> int:
     if args.figures:
         os.makedirs(args.figures, exist_ok=True)
     t0 = time.monotonic()
-    dds = dds_run(20.0 if args.quick else 60.0)
+    dds = dds_runs(20.0 if args.quick else 60.0, 1 if args.quick else DDS_RUNS)
     print(f'[{time.monotonic() - t0:5.0f} s] DDS trot: speed {dds["speed_mps"]} m/s, '
-          f'RTF {dds["real_time_factor"]}', flush=True)
+          f'RTF {dds["real_time_factor_runs"]} (bare physics {dds["physics_real_time_factor_runs"]})', flush=True)
     core = {}
     todo = specs(args.quick, args.figures)
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

@@ -136,6 +136,33 @@ def test_boxes_follow_the_grid(world):
     assert world.boxes == [(1, 0), (1, 1), (2, 0)]
 
 
+def test_a_build_told_to_stop_ends_with_build_cancelled_before_its_boxes(world):
+    from aco_crawl.sim.world import BuildCancelled
+    asked = []
+
+    def cancelled():
+        asked.append(1)
+        return len(asked) > 3                       # partway through the board's tiles
+    with pytest.raises(BuildCancelled):
+        world.set_grid(np.ones((6, 6), bool), 0.5, cancelled=cancelled)
+    assert world.boxes == []
+    world.set_grid(np.ones((2, 2), bool), 0.5)     # the next build starts afresh
+    assert world.boxes == [(0, 0), (0, 1), (1, 0), (1, 1)]
+
+
+def test_the_physics_real_time_factor_times_step_simulation_alone(settled):
+    import time
+    steps, sim0, physics0 = 240, settled.sim_time, settled.physics_wall_s
+    wall0 = time.perf_counter()
+    for _ in range(steps):
+        settled.step()
+    wall = time.perf_counter() - wall0
+    physics = settled.physics_wall_s - physics0
+    assert settled.sim_time - sim0 == pytest.approx(steps * settled.time_step)
+    assert 0.0 < physics < wall                     # the contact queries and the loads are left out
+    assert settled.physics_real_time_factor > 0.0
+
+
 def test_collision_with_a_box_is_detected_and_counted(world):
     occupied = np.zeros((4, 4), bool)
     occupied[1, 3] = True                               # a box on cell (3, 1): x 1.5-2.0, y 0.5-1.0

@@ -107,6 +107,7 @@ GROUND_TRUTH_FIGURES = {
     'cost_of_transport': 'cost_of_transport',               # None when the robot did not move
     'feet_down_share': 'feet_down_share',
     'ground_truth_s': 'seconds',                            # simulated s the ground truth covers
+    'physics_real_time_factor': 'physics_real_time_factor',  # stepSimulation alone (the simulator node's)
 }
 
 

@@ -15,8 +15,10 @@ stance_slip_median_max_mps, slip_over_2cm_share, normal_force_p95_bw (floor
 load in body weights), torque_cap_worst (the joint most often at its torque
 cap and that share), clipped_share (joint targets clipped to the limits),
 stride_hz, duty_factor, power_w, cost_of_transport, feet_down_share and
-ground_truth_s (the simulated seconds it covers). Exit status 0 unless the
-run failed or the robot fell.
+ground_truth_s (the simulated seconds it covers); and physics_real_time_factor,
+the real-time factor of pybullet.stepSimulation alone in the same run: how fast
+the machine is at the moment, against which real_time_factor is judged. Exit
+status 0 unless the run failed or the robot fell.
 
 The nodes run on a private ROS domain (30..89 from the process id, discovery
 on loopback) unless ``--domain N`` says which: a simulator already running on

@@ -42,7 +42,9 @@ class Simulator(Node):
     /collisions and /collision_count at ``state_rate``, and the ground truth
     measured every physics step (``World.truth``: support, slip, floor load,
     torque caps, clipping, stride, power; since the start of the run, the settle
-    excluded) on /diagnostics every ``diagnostics_period`` simulated seconds, one
+    excluded; and ``physics_real_time_factor``, the real-time factor of
+    pybullet.stepSimulation alone, the yardstick of the machine's speed at the moment)
+    on /diagnostics every ``diagnostics_period`` simulated seconds, one
     DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has
     fallen or joint targets were clipped). ``rough_floor_m`` > 0 replaces the
     ground plane with a heightfield of random bumps (``floor_seed``).
@@ -294,8 +296,8 @@ class Simulator(Node):
 
     # ------------------------------------------------------------- outputs
     def publish_state(self) -> None:
+        """Publish the state: the gait's inputs first (it answers once it has them all), /clock last."""
         stamp = seconds_to_stamp(self.sim_time)
-        self.pub_clock.publish(Clock(clock=stamp))
         for name, force in self.world.loads.items():
             msg = WrenchStamped()
             msg.header.stamp = stamp
@@ -324,6 +326,7 @@ class Simulator(Node):
         js.name = list(icub.JOINTS)
         js.position, js.velocity, js.effort = pos.tolist(), vel.tolist(), eff.tolist()
         self.pub_joints.publish(js)
+        self.pub_clock.publish(Clock(clock=stamp))
         if self.world.collision_count != self._collisions_seen:
             self._collisions_seen = self.world.collision_count
             hit = self.world.last_collision
@@ -342,7 +345,9 @@ class Simulator(Node):
             return
         while self._next_report <= now + 1e-9:
             self._next_report += self.diagnostics_period
-        msg = ground_truth_array(self.world.truth.summary(), self.world.fallen(), seconds_to_stamp(now))
+        summary = {**self.world.truth.summary(),
+                   'physics_real_time_factor': round(self.world.physics_real_time_factor, 3)}
+        msg = ground_truth_array(summary, self.world.fallen(), seconds_to_stamp(now))
         self.pub_diagnostics.publish(msg)
 
     def record_frame(self) -> None:

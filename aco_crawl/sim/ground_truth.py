@@ -108,9 +108,9 @@ class GroundTruth:
         self._diagonal_steps = 0
         self._feet_steps = 0
         self._limb_steps = [0] * n_limbs               # steps down, raw
-        self._slip_hist = [[0] * SLIP_BINS for _ in range(n_limbs)]
+        self._slip_hist = np.zeros((n_limbs, SLIP_BINS), np.int64)     # arrays: summary() reads them at once
         self._slip_over = [0] * n_limbs
-        self._force_hist = [0] * FORCE_BINS
+        self._force_hist = np.zeros(FORCE_BINS, np.int64)
         self._force_max_n = 0.0
         self._cap_steps = np.zeros(n_joints, int)
         self._clip_steps = np.zeros(n_joints, int)
@@ -185,7 +185,7 @@ class GroundTruth:
                 n_down += 1
                 self._limb_steps[k] += 1
                 slip = limb_slip_weighted[k] / limb_force[k]
-                self._slip_hist[k][min(int(slip / SLIP_BIN_MPS), SLIP_BINS - 1)] += 1
+                self._slip_hist[k, min(int(slip / SLIP_BIN_MPS), SLIP_BINS - 1)] += 1
                 if slip > SLIP_LIMIT_MPS:
                     self._slip_over[k] += 1
         self._down_count_hist[n_down] += 1
@@ -291,7 +291,7 @@ class GroundTruth:
         slip_median = {}
         for k, name in enumerate(limbs):
             slip_median[name] = _hist_quantile(self._slip_hist[k], 0.5, SLIP_BIN_MPS)
-        all_slip = np.sum(self._slip_hist, axis=0) if limbs else []
+        all_slip = self._slip_hist.sum(axis=0) if limbs else []
         duty = {name: self._limb_steps[k] / n for k, name in enumerate(limbs)}
         stance, swing = {}, {}
         for k, name in enumerate(limbs):

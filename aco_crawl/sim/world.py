@@ -15,6 +15,7 @@ import hashlib
 import math
 import os
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
@@ -192,6 +193,8 @@ class World:
         self.load_spike_cap = load_spike_cap
         self.sim_time = 0.0
         self.steps = 0
+        #: Wall seconds spent inside pybullet.stepSimulation: the bare physics, for its real-time factor.
+        self.physics_wall_s = 0.0
         self.collision_count = 0
         self.last_collision: Optional[Collision] = None
         self.grid: Optional[Board] = None
@@ -285,7 +288,9 @@ class World:
 
     def step(self) -> None:
         """One physics step; then the load filters and collision count are updated."""
+        started = time.perf_counter()
         p.stepSimulation(**self._p)
+        self.physics_wall_s += time.perf_counter() - started
         self.steps += 1
         self.sim_time = self.steps * self.time_step
         contacts = p.getContactPoints(bodyA=self.robot, **self._p)
@@ -293,6 +298,11 @@ class World:
         self._update_collisions()
         if self.truth is not None:
             self.truth.record(self.commanded, self.targets, contacts)
+
+    @property
+    def physics_real_time_factor(self) -> float:
+        """Return simulated s per wall s inside pybullet.stepSimulation alone, since the world was built (0 before)."""
+        return self.sim_time / self.physics_wall_s if self.physics_wall_s > 0.0 else 0.0
 
     def _update_loads(self, contacts) -> None:
         alpha = self.time_step / (self.time_step + self.load_filter_tau)
