@@ -29,6 +29,7 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -46,6 +47,8 @@ TRAPPED_RETRY_S = 2.0
 #: NO_MAP, or have an older one) before steering believes it (TRAPPED), and the wait between asks.
 MAX_EMPTY_ANSWERS = 5
 EMPTY_RETRY_S = 1.0
+#: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
+STOP_ACK_S = 1.0
 
 
 class Steering(Node):
@@ -314,9 +317,14 @@ class Steering(Node):
         self.state_pub.publish(String(data=state.value))
 
     def on_stop(self) -> None:
-        """Publish a zero /cmd_vel, so the gait stops crawling (run_node calls it on SIGINT/SIGTERM)."""
+        """Publish a zero /cmd_vel, so the gait stops crawling (run_node calls it on SIGINT/SIGTERM).
+
+        It waits (at most STOP_ACK_S) until every subscriber has acknowledged it: a
+        writer destroyed at once may take its last samples with it.
+        """
         for _ in range(3):
             self.publish_cmd(0.0, 0.0)
+        self.cmd_pub.wait_for_all_acked(Duration(seconds=STOP_ACK_S))
 
 
 def main(args=None):
