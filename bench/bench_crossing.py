@@ -49,6 +49,7 @@ WALL_SCENARIO, WALL_AT_S = 'board8_walled_in', 15.0
 CLICK_AFTER_S = 8.0                   # click once FOLLOWING and at least this far into the crossing
 CLICK_CLEARANCE_M = 1.8               # the clicked cell's centre at least this far from the trunk
 KIDNAP_AFTER_S = 12.0                 # move the robot off its route once FOLLOWING and this far in
+OFF_ROUTE_MARGIN_CELLS = 0.1          # the cell it is moved to lies this much beyond steering's off_route_cells
 BOARD8_WALL_TARGET_S = 90.0
 TRAPPED_WITHIN_S = 5.0                # simulated s from the wall to the TRAPPED state
 TIMEOUT_8X8_S, TIMEOUT_ENV_S = 360.0, 1200.0
@@ -117,9 +118,28 @@ def _click_target(grid, path_cells, cell, trunk):
     return None
 
 
+def _cells_off_path(target, path_cells) -> float:
+    """Distance (cells) from a cell's centre to the path's polyline through its cells' centres."""
+    best = math.inf
+    for a, b in zip(path_cells, path_cells[1:] or path_cells):
+        ab = (b[0] - a[0], b[1] - a[1])
+        length2 = ab[0] ** 2 + ab[1] ** 2
+        t = 0.0 if length2 == 0 else max(0.0, min(1.0, ((target[0] - a[0]) * ab[0]
+                                                        + (target[1] - a[1]) * ab[1]) / length2))
+        best = min(best, math.hypot(target[0] - a[0] - t * ab[0], target[1] - a[1] - t * ab[1]))
+    return best
+
+
 def _kidnap_targets(grid, path_cells, cell, heading):
-    """Return free cells next to the robot's, off the path and from which the goal is reachable, sideways first."""
+    """Return free cells next to the robot's, off the path and from which the goal is reachable, sideways first.
+
+    Off the path means farther from its polyline than steering's ``off_route_cells``
+    (with a margin): a cell beside a diagonal move is only 0.71 cells from it, and
+    steering rightly keeps following from there.
+    """
+    from aco_crawl.locomotion.steering import SteeringParams
     from aco_crawl.planning.exact import reachable
+    far = SteeringParams().off_route_cells + OFF_ROUTE_MARGIN_CELLS
     side = (-math.sin(heading), math.cos(heading))
     around = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if (dx, dy) != (0, 0)]
     # Most sideways first: the largest component across the heading.
@@ -128,7 +148,7 @@ def _kidnap_targets(grid, path_cells, cell, heading):
     for dx, dy in around:
         target = (cell[0] + dx, cell[1] + dy)
         if grid.in_bounds(target) and not grid.occupied[target[1], target[0]] and target not in path_cells \
-                and reachable(grid, target, path_cells[-1], rules()):
+                and _cells_off_path(target, path_cells) > far and reachable(grid, target, path_cells[-1], rules()):
             out.append(target)
     return out
 
