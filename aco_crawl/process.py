@@ -16,6 +16,10 @@ import time
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Union
 
+#: Set in a node's environment by NodeProcess: the pid of the process that started it, which the node
+#: follows (ros_common.run_node: SIGTERM when it dies, even by SIGKILL).
+PARENT_PID_ENV = 'ACO_CRAWL_PARENT_PID'
+
 LOCALHOST_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 #: Bytes read from the end of a log for the error line of a dead node.
 LOG_TAIL = 4096
@@ -79,7 +83,9 @@ class NodeProcess:
     def start(self) -> 'NodeProcess':
         self.run_dir.mkdir(parents=True, exist_ok=True)
         with open(self.log_path, 'ab') as log:          # the child keeps its own copy of the descriptor
-            self.proc = subprocess.Popen(self.cmd, env=self.env, stdin=subprocess.DEVNULL, stdout=log,
+            # The node ends with this process, however it ends (PARENT_PID_ENV): no orphans.
+            env = {**self.env, PARENT_PID_ENV: str(os.getpid())}
+            self.proc = subprocess.Popen(self.cmd, env=env, stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT, start_new_session=True)
         return self
 

@@ -17,6 +17,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
+from aco_crawl.process import PARENT_PID_ENV
+
 #: What rcl raises when an interface is used after the context shut down (rclpy's own modules
 #: reach it the same way; rclpy.exceptions does not re-export it).
 RCLError = _rclpy.RCLError
@@ -261,6 +263,28 @@ def _init(args) -> None:
         sys.stderr.flush()
 
 
+_PR_SET_PDEATHSIG = 1          # linux/prctl.h
+
+
+def _follow_parent() -> None:
+    """SIGTERM this node when the orchestrator that started it dies, even by SIGKILL (Linux prctl).
+
+    Only for a node started by NodeProcess (:data:`PARENT_PID_ENV`); a node run by hand
+    keeps running. The signal ends it as any SIGTERM does: cleanly, the recorder's bag
+    closed. A parent that died before the prctl is seen by its pid.
+    """
+    parent = os.environ.get(PARENT_PID_ENV, '')
+    if not parent.isdigit() or not sys.platform.startswith('linux'):
+        return
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != int(parent):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def _interrupt(signum, frame):
     """SIGTERM handled as SIGINT: KeyboardInterrupt in the main thread, whatever it is doing."""
     raise KeyboardInterrupt
@@ -292,11 +316,13 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`).
 
     A node with an ``on_stop()`` method has it called once the spin ended on a
-    signal, while it can still publish (see :class:`StopRequest`).
+    signal, while it can still publish (see :class:`StopRequest`). A node started by
+    NodeProcess gets SIGTERM when its orchestrator dies (:func:`_follow_parent`).
     """
     label = name or getattr(factory, '__name__', 'node')
     if interrupt_on_sigterm:
         signal.signal(signal.SIGTERM, _interrupt)     # rclpy's handler, installed at init, calls it too
+    _follow_parent()
     try:
         _init(args)
     except ConfigError as error:

@@ -107,3 +107,54 @@ def test_an_existing_output_is_one_line_and_exit_2(tmp_path):
     assert node.wait(30.0) == 2
     lines = [line for line in node.log_text().splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith('recorder: error: output') and 'exists' in lines[0], lines
+
+
+ORCHESTRATOR = '''
+import sys
+import time
+from aco_crawl.process import NodeProcess, ros_env
+node = NodeProcess('recorder', {'discovery_period': 0.2, 'output': sys.argv[1]}, env=ros_env(),
+                   run_dir=sys.argv[2]).start()
+print(node.proc.pid, flush=True)
+time.sleep(120)
+'''
+
+
+def _gone(pid: int) -> bool:
+    """Say whether the process has ended (a zombie nobody reaps counts as ended)."""
+    try:
+        with open(f'/proc/{pid}/stat') as stat:
+            return stat.read().rsplit(')', 1)[1].split()[0] == 'Z'
+    except FileNotFoundError:
+        return True
+
+
+def test_an_orchestrator_killed_by_sigkill_leaves_no_orphan_and_the_bag_is_closed(tmp_path):
+    """A node started by NodeProcess follows the process that started it (PR_SET_PDEATHSIG): SIGTERM when it dies."""
+    import subprocess
+    import sys
+    import time
+    bag = tmp_path / 'orphan'
+    parent = subprocess.Popen([sys.executable, '-c', ORCHESTRATOR, str(bag), str(tmp_path)], env=ros_env(domain()),
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        pid = int(parent.stdout.readline())
+        log = tmp_path / 'recorder.log'
+        with RosClient('orphan_test_client', domain()) as client:
+            stream = client.publisher(Twist, '/twist_stream', STREAM_QOS)
+            assert client.wait_for_subscribers(stream, 20.0), log.read_text()
+            for i in range(STREAM):
+                stream.publish(Twist())
+                client.spin_once(0.01)
+            client.spin_until(lambda: False, 0.5)
+        parent.kill()                                   # SIGKILL: no chance to stop its nodes
+        parent.wait(5.0)
+        deadline = time.monotonic() + 15.0
+        while not _gone(pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _gone(pid), 'the recorder outlived its orchestrator'
+    finally:
+        parent.kill()
+        parent.wait(5.0)
+    assert 'closed' in log.read_text(), log.read_text()[-1500:]
+    assert bag_info(bag)['topics']['/twist_stream']['count'] == STREAM
