@@ -181,3 +181,15 @@ def test_collision_with_a_box_is_detected_and_counted(world):
 def test_render_gives_an_rgb_image(world):
     image = world.render(64, 48)
     assert image.shape == (48, 64, 3) and image.dtype == np.uint8 and image.std() > 1.0
+
+
+def test_a_gif_is_written_from_arrays_and_from_frames_kept_on_a_palette(world, tmp_path):
+    from PIL import Image
+
+    from aco_crawl.sim.world import gif_frame, save_gif
+    rgb = world.render(64, 48)
+    kept = gif_frame(255 - rgb)                             # another picture: Pillow merges identical frames
+    assert kept.mode == 'P' and kept.size == (64, 48)
+    save_gif([rgb, kept, rgb], str(tmp_path / 'run.gif'), fps=4.0)
+    with Image.open(tmp_path / 'run.gif') as gif:
+        assert gif.n_frames == 3 and gif.size == (64, 48)

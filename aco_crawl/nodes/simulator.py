@@ -354,8 +354,9 @@ class Simulator(Node):
         if not self.gif_path or self.sim_time < self._next_frame:
             return
         self._next_frame += 1.0 / self.gif_fps
+        from aco_crawl.sim.world import gif_frame
         render = self.world.render_board if self.gif_view == 'board' else self.world.render
-        self.frames.append(render(*self.gif_size))
+        self.frames.append(gif_frame(render(*self.gif_size)))      # 1 byte a pixel while the run goes on
 
     def destroy_node(self) -> None:
         if self.gif_path and self.frames:

@@ -537,10 +537,15 @@ class World:
         self.close()
 
 
-def save_gif(frames: Sequence[np.ndarray], path: str, fps: float = 10.0) -> None:
-    """Write RGB frames to an animated GIF (Pillow)."""
+def gif_frame(rgb: np.ndarray):
+    """Return one GIF frame: the RGB array on a 128-colour adaptive palette (Pillow), a third of its memory."""
     from PIL import Image
-    images = [Image.fromarray(f).convert('P', palette=Image.ADAPTIVE, colors=128) for f in frames]
+    return Image.fromarray(rgb).convert('P', palette=Image.ADAPTIVE, colors=128)
+
+
+def save_gif(frames: Sequence, path: str, fps: float = 10.0) -> None:
+    """Write frames (RGB arrays, or :func:`gif_frame` images taken as they came) to an animated GIF."""
+    images = [gif_frame(f) if isinstance(f, np.ndarray) else f for f in frames]
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
                    optimize=True)
 
