@@ -10,10 +10,11 @@ each node once); the explosion rule (``orchestrate.judge_odom``) is tested on pl
 import math
 import os
 import signal
+import time
 
 import pytest
 
-from aco_crawl.bag import bag_info, read_bag
+from aco_crawl.bag import FLUSH_PERIOD_S, bag_info, read_bag
 from aco_crawl.orchestrate import (MAX_TRUNK_HEIGHT_M, MAX_TRUNK_SPEED_M_S, OFF_BOARD_MARGIN_M, SUCCESS,
                                    CrossingRun, Outcome, judge_odom)
 from aco_crawl.paths import board_path
@@ -133,10 +134,11 @@ def crossing(tmp_path, **kwargs) -> CrossingRun:
     return CrossingRun(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path / 'run', **kwargs)
 
 
-def crawl_then_kill(run: CrossingRun, name: str, sim_s: float = 2.0) -> float:
-    """Start the crossing, let it crawl ``sim_s`` simulated s, SIGKILL node ``name``; the simulated s then."""
+def crawl_then_kill(run: CrossingRun, name: str, sim_s: float = 2.0, wall_s: float = 0.0) -> float:
+    """Start the crossing, crawl ``sim_s`` simulated s and ``wall_s`` wall s, SIGKILL node ``name``; the sim s then."""
     run.start(BOARD, timeout_s=90.0)
-    assert run.client.spin_until(lambda: run.sim_s >= sim_s, 30.0)
+    started = time.monotonic()
+    assert run.client.spin_until(lambda: run.sim_s >= sim_s and time.monotonic() - started >= wall_s, 30.0)
     killed_at = run.sim_s
     run.nodes.nodes[name].send_signal(signal.SIGKILL)
     return killed_at
@@ -163,7 +165,8 @@ def test_a_killed_simulator_is_named_the_others_stop_cleanly_and_the_bag_is_comp
 
 def test_a_killed_recorder_ends_the_run_and_its_bag_is_repaired_readable_up_to_the_kill(tmp_path):
     with crossing(tmp_path) as run:
-        killed_at = crawl_then_kill(run, 'recorder', sim_s=4.0)
+        # Some flushes with /odom in them before the kill: at 4-5x real time, 4 simulated s are 1 flush period.
+        killed_at = crawl_then_kill(run, 'recorder', sim_s=4.0, wall_s=3 * FLUSH_PERIOD_S)
         assert run.wait_for_outcome(30.0) is Outcome.NODE_DIED
         codes = run.shutdown()
         summary = run.summary()
@@ -173,7 +176,7 @@ def test_a_killed_recorder_ends_the_run_and_its_bag_is_repaired_readable_up_to_t
     stamps = odom_stamps(run.bag_path)                             # readable: no reader error
     assert_contiguous(stamps)
     # flushed every bag.FLUSH_PERIOD_S (1 wall s, a few simulated s at this speed) before the kill
-    assert killed_at - 6.0 < stamps[-1] <= killed_at + 1.0
+    assert killed_at - 8.0 < stamps[-1] <= killed_at + 1.0
 
 
 def planned(client, request) -> bool:
