@@ -310,9 +310,10 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     with one line on stderr and exit status 2, never a traceback. A signal that
     arrives while the node is still starting up also ends it cleanly.
 
-    SIGTERM shuts the context down, which ends the spin but not a callback or a
-    constructor busy in C code; with ``interrupt_on_sigterm`` it also raises
-    KeyboardInterrupt in the main thread, as SIGINT does, so a long build ends at once.
+    While the node is being built, SIGTERM shuts the context down (rclpy's handler),
+    which does not end a constructor busy in C code; with ``interrupt_on_sigterm`` it
+    also raises KeyboardInterrupt in the main thread, as SIGINT does, so a long build
+    ends at once. Once it spins, SIGINT and SIGTERM are a :class:`StopRequest`.
     ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`).
 
     A node with an ``on_stop()`` method has it called once the spin ended on a

@@ -118,18 +118,6 @@ def _click_target(grid, path_cells, cell, trunk):
     return None
 
 
-def _cells_off_path(target, path_cells) -> float:
-    """Distance (cells) from a cell's centre to the path's polyline through its cells' centres."""
-    best = math.inf
-    for a, b in zip(path_cells, path_cells[1:] or path_cells):
-        ab = (b[0] - a[0], b[1] - a[1])
-        length2 = ab[0] ** 2 + ab[1] ** 2
-        t = 0.0 if length2 == 0 else max(0.0, min(1.0, ((target[0] - a[0]) * ab[0]
-                                                        + (target[1] - a[1]) * ab[1]) / length2))
-        best = min(best, math.hypot(target[0] - a[0] - t * ab[0], target[1] - a[1] - t * ab[1]))
-    return best
-
-
 def _kidnap_targets(grid, path_cells, cell, heading):
     """Return free cells next to the robot's, off the path and from which the goal is reachable, sideways first.
 
@@ -137,7 +125,7 @@ def _kidnap_targets(grid, path_cells, cell, heading):
     (with a margin): a cell beside a diagonal move is only 0.71 cells from it, and
     steering rightly keeps following from there.
     """
-    from aco_crawl.locomotion.steering import SteeringParams
+    from aco_crawl.locomotion.steering import SteeringParams, distance_to_polyline
     from aco_crawl.planning.exact import reachable
     far = SteeringParams().off_route_cells + OFF_ROUTE_MARGIN_CELLS
     side = (-math.sin(heading), math.cos(heading))
@@ -148,7 +136,7 @@ def _kidnap_targets(grid, path_cells, cell, heading):
     for dx, dy in around:
         target = (cell[0] + dx, cell[1] + dy)
         if grid.in_bounds(target) and not grid.occupied[target[1], target[0]] and target not in path_cells \
-                and _cells_off_path(target, path_cells) > far and reachable(grid, target, path_cells[-1], rules()):
+                and distance_to_polyline(target, path_cells) > far and reachable(grid, target, path_cells[-1], rules()):
             out.append(target)
     return out
 

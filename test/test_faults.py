@@ -176,7 +176,7 @@ def test_a_killed_recorder_ends_the_run_and_its_bag_is_repaired_readable_up_to_t
     stamps = odom_stamps(run.bag_path)                             # readable: no reader error
     assert_contiguous(stamps)
     # flushed every bag.FLUSH_PERIOD_S (1 wall s, a few simulated s at this speed) before the kill
-    assert killed_at - 8.0 < stamps[-1] <= killed_at + 1.0
+    assert killed_at - 6.0 < stamps[-1] <= killed_at + 1.0
 
 
 def planned(client, request) -> bool:

@@ -121,6 +121,13 @@ def _project(p: Point, a: Point, b: Point) -> Tuple[float, float]:
     return t, math.hypot(p[0] - (ax + t * dx), p[1] - (ay + t * dy))
 
 
+def distance_to_polyline(p: Point, points: Sequence[Point]) -> float:
+    """Distance from p to the polyline through ``points`` (to the point itself when there is one)."""
+    if len(points) == 1:
+        return math.hypot(p[0] - points[0][0], p[1] - points[0][1])
+    return min(_project(p, a, b)[1] for a, b in zip(points, points[1:]))
+
+
 def _along(p: Point, a: Point, b: Point) -> float:
     """Unclamped position of p's projection along a-b (1 = at b)."""
     dx, dy = b[0] - a[0], b[1] - a[1]
@@ -268,11 +275,7 @@ class PathFollower:
         """Distance (m) from the robot to the rest of the path (from the current segment on)."""
         if self.pose is None or not self.points:
             return 0.0
-        p = (self.pose[0], self.pose[1])
-        rest = self.points[self.segment:]
-        if len(rest) == 1:
-            return math.hypot(p[0] - rest[0][0], p[1] - rest[0][1])
-        return min(_project(p, a, b)[1] for a, b in zip(rest, rest[1:]))
+        return distance_to_polyline((self.pose[0], self.pose[1]), self.points[self.segment:])
 
     # -- decisions for the node ---------------------------------------------------------
     def remaining_cells(self) -> List[Cell]:

@@ -110,6 +110,12 @@ class BuildCancelled(Exception):
     """A board build ended early because its ``cancelled`` callable said so."""
 
 
+def _unless_cancelled(cancelled: Callable[[], bool]) -> None:
+    """Raise BuildCancelled when ``cancelled()`` says so: a build asks between bodies."""
+    if cancelled():
+        raise BuildCancelled('the build of the board was cancelled')
+
+
 @dataclass
 class TrunkState:
     """The trunk (base_link) in the map frame."""
@@ -436,8 +442,7 @@ class World:
             vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.3, 0.2, 1], **self._p)
             orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
             for x, y in new:
-                if cancelled():
-                    raise BuildCancelled('the build of the board was cancelled')
+                _unless_cancelled(cancelled)
                 cx, cy = board.to_map((x + 0.5) * resolution, (y + 0.5) * resolution)
                 self._boxes[(x, y)] = p.createMultiBody(0, col, vis, [cx, cy, BOX_HEIGHT / 2], orn, **self._p)
         self.grid = board
@@ -482,8 +487,7 @@ class World:
         dark = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.25, 0.25, 0.3, 1], **self._p)
         light = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.85, 0.85, 0.8, 1], **self._p)
         for y in range(rows):
-            if cancelled():
-                raise BuildCancelled('the build of the board was cancelled')
+            _unless_cancelled(cancelled)
             for x in range(cols):
                 cx, cy = board.to_map((x + 0.5) * res, (y + 0.5) * res)
                 self._tiles.append(p.createMultiBody(0, -1, dark if (x + y) % 2 == 0 else light,
