@@ -57,8 +57,9 @@ from rclpy.qos import QoSProfile
 
 from aco_crawl.analysis.crawl_metrics import Way
 from aco_crawl.locomotion.fall import has_fallen
-from aco_crawl.nodes.conversions import quaternion_to_rpy
-from aco_crawl.process import LOCALHOST_ENV, NodeGroup, NodeProcess, default_domain_id, ros_env
+from aco_crawl.msgs.conversions import quaternion_to_rpy
+from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, ros_env
+from aco_crawl.process import NodeGroup, NodeProcess
 from aco_crawl.topics import QOS, STREAM_QOS
 
 
@@ -232,7 +233,7 @@ class Session:
 
 def odom_sample(msg) -> dict:
     """Return a crawl_metrics sample (t, x, y, z, roll, pitch, yaw) of a nav_msgs/Odometry."""
-    from aco_crawl.nodes.conversions import quaternion_to_rpy, stamp_seconds
+    from aco_crawl.msgs.conversions import quaternion_to_rpy, stamp_seconds
     p = msg.pose.pose.position
     roll, pitch, yaw = quaternion_to_rpy(msg.pose.pose.orientation)
     return {'t': stamp_seconds(msg.header.stamp), 'x': p.x, 'y': p.y, 'z': p.z,
@@ -279,7 +280,7 @@ class CrawlRun(Session):
         from nav_msgs.msg import Odometry
         from std_msgs.msg import UInt32
 
-        from aco_crawl.nodes.diagnostics import GROUND_TRUTH_NAME
+        from aco_crawl.msgs.diagnostics import GROUND_TRUTH_NAME
         from aco_crawl.topics import CMD_VEL, COLLISION_COUNT, DIAGNOSTICS, ODOM
         client = self.client
         self.samples: List[dict] = []
@@ -293,7 +294,7 @@ class CrawlRun(Session):
                 self.samples.append(sample)
 
         def on_diagnostics(msg):
-            from aco_crawl.nodes.conversions import stamp_seconds
+            from aco_crawl.msgs.conversions import stamp_seconds
             for status in msg.status:
                 if status.name == GROUND_TRUTH_NAME:
                     self.ground_truth_status = status
@@ -341,7 +342,7 @@ class CrawlRun(Session):
         there is none, and the summary has only the odometry's figures).
         """
         from aco_crawl.analysis.crawl_metrics import ground_truth_figures, summarise
-        from aco_crawl.nodes.diagnostics import status_values
+        from aco_crawl.msgs.diagnostics import status_values
         samples = self.samples
         result = summarise(samples, self._wall_s, self._collisions[-1].data if self._collisions else 0)
         if not self.reports_ground_truth:
@@ -663,7 +664,7 @@ class CrossingRun(Session):
         from nav_msgs.srv import GetPlan
         from std_msgs.msg import String, UInt32
 
-        from aco_crawl.nodes.conversions import stamp_seconds
+        from aco_crawl.msgs.conversions import stamp_seconds
         from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
         client = self.client
         self.states: List[Tuple[str, float]] = []       # (state, simulated s)

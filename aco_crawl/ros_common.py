@@ -17,7 +17,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-from aco_crawl.process import PARENT_PID_ENV
+from aco_crawl.environment import PARENT_PID_ENV
 
 #: What rcl raises when an interface is used after the context shut down (rclpy's own modules
 #: reach it the same way; rclpy.exceptions does not re-export it).

@@ -174,7 +174,7 @@ def crossing(spec: dict) -> dict:
     from geometry_msgs.msg import PointStamped, PoseStamped
     from nav_msgs.msg import Odometry, Path as PathMsg
 
-    from aco_crawl.nodes.conversions import quaternion_to_yaw
+    from aco_crawl.msgs.conversions import quaternion_to_yaw
     from aco_crawl.orchestrate import CrossingRun, Outcome, RunFailed
     from aco_crawl.topics import CLICKED_POINT, ODOM, PLANNED_PATH, TELEPORT
     name, domain = spec['name'], _DOMAIN

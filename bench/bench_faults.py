@@ -38,7 +38,9 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from aco_crawl.process import LOCALHOST_ENV, default_domain_id, new_run_dir
+from aco_crawl.environment import LOCALHOST_ENV, default_domain_id
+
+from aco_crawl.process import new_run_dir
 
 os.environ.update(LOCALHOST_ENV)
 os.environ.setdefault('ROS_DOMAIN_ID', str(default_domain_id()))

@@ -49,11 +49,12 @@ from geometry_msgs.msg import PointStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from nav_msgs.srv import GetPlan  # noqa: E402
 
-from aco_crawl.nodes.conversions import msg_to_grid  # noqa: E402
+from aco_crawl.msgs.conversions import msg_to_grid  # noqa: E402
 from aco_crawl.orchestrate import RosClient  # noqa: E402
 from aco_crawl.paths import board_path  # noqa: E402
 from aco_crawl.planning.grid import MoveRules, load_map  # noqa: E402
-from aco_crawl.process import NodeProcess, new_run_dir, ros_env  # noqa: E402
+from aco_crawl.environment import ros_env  # noqa: E402
+from aco_crawl.process import NodeProcess, new_run_dir  # noqa: E402
 from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_QOS  # noqa: E402
 
 BOARD_NAME = 'board8'

@@ -23,7 +23,8 @@ from nav_msgs.srv import GetPlan  # noqa: E402
 from aco_crawl.paths import board_path  # noqa: E402
 from aco_crawl.planning.grid import load_map  # noqa: E402
 from aco_crawl.orchestrate import RosClient  # noqa: E402
-from aco_crawl.process import NodeProcess, ros_env  # noqa: E402
+from aco_crawl.environment import ros_env  # noqa: E402
+from aco_crawl.process import NodeProcess  # noqa: E402
 from aco_crawl.topics import MAP, PLAN  # noqa: E402
 
 

@@ -14,7 +14,7 @@ from aco_crawl.analysis.bag_report import CPG_FIELDS, PLOT_FILES, analyze, load_
 from aco_crawl.bag import BagError, BagWriter
 from aco_crawl.locomotion.icub import LIMB_LOAD
 from aco_crawl.nodes.cpg_gait import STATE_FIELDS
-from aco_crawl.nodes.diagnostics import ground_truth_array
+from aco_crawl.msgs.diagnostics import ground_truth_array
 
 LATCHED = [{'history': 'keep_last', 'depth': 1, 'reliability': 'reliable', 'durability': 'transient_local'}]
 TYPES = {'/map': 'nav_msgs/msg/OccupancyGrid', '/planned_path': 'nav_msgs/msg/Path',

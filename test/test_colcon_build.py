@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from aco_crawl.process import ros_env
+from aco_crawl.environment import ros_env
 
 REPO = Path(__file__).resolve().parent.parent
 NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder', 'orchestrate')

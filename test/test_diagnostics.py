@@ -1,4 +1,4 @@
-"""The ground truth as diagnostic_msgs (nodes/diagnostics) and as crawl figures (analysis/crawl_metrics), no ROS."""
+"""The ground truth as diagnostic_msgs (msgs/diagnostics) and as crawl figures (analysis/crawl_metrics), no ROS."""
 import math
 
 import pybullet as p
@@ -7,8 +7,8 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from aco_crawl.analysis.crawl_metrics import GROUND_TRUTH_FIGURES, ground_truth_figures
-from aco_crawl.nodes.diagnostics import (GROUND_TRUTH_NAME, HARDWARE_ID, flatten, ground_truth_array,
-                                         ground_truth_status, status_values, unflatten)
+from aco_crawl.msgs.diagnostics import (GROUND_TRUTH_NAME, HARDWARE_ID, flatten, ground_truth_array,
+                                        ground_truth_status, status_values, unflatten)
 from aco_crawl.sim.ground_truth import GroundTruth
 
 #: Shaped like GroundTruth.summary(): floats, ints, a list, dicts per limb and per joint, a nested record.

@@ -427,7 +427,7 @@ def check_node_plan(grid: Grid, start, goal, tolerance, start_frame, goal_frame,
 def check_quaternion(quaternion) -> str:
     from geometry_msgs.msg import Quaternion
 
-    from aco_crawl.nodes.conversions import quaternion_to_yaw
+    from aco_crawl.msgs.conversions import quaternion_to_yaw
     yaw = quaternion_to_yaw(Quaternion(x=quaternion[0], y=quaternion[1], z=quaternion[2], w=quaternion[3]))
     assert yaw is None or (math.isfinite(yaw) and -math.pi <= yaw <= math.pi)
     return 'no heading' if yaw is None else 'yaw'

@@ -19,7 +19,8 @@ from nav_msgs.srv import GetPlan
 
 from aco_crawl.orchestrate import RosClient
 from aco_crawl.paths import config_dir
-from aco_crawl.process import NodeProcess, ros_env, wait_until
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess, wait_until
 from aco_crawl.topics import CLICKED_POINT, MAP, PLAN
 
 pytestmark = pytest.mark.timeout(120)

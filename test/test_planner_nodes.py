@@ -6,12 +6,13 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import OccupancyGrid, Path
 from nav_msgs.srv import GetPlan
 
-from aco_crawl.nodes.conversions import msg_to_grid
+from aco_crawl.msgs.conversions import msg_to_grid
 from aco_crawl.paths import board_path, config_dir
 from aco_crawl.planning import exact
 from aco_crawl.planning.grid import MoveRules, load_map
 from aco_crawl.orchestrate import RosClient
-from aco_crawl.process import NodeProcess, ros_env, wait_until
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess, wait_until
 from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, PLANNED_PATH
 
 pytestmark = pytest.mark.timeout(120)

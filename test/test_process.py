@@ -4,7 +4,9 @@ import sys
 
 import pytest
 
-from aco_crawl.process import NodeGroup, NodeProcess, default_domain_id, ros_env
+from aco_crawl.environment import default_domain_id, ros_env
+
+from aco_crawl.process import NodeGroup, NodeProcess
 
 pytestmark = pytest.mark.timeout(60)
 

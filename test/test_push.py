@@ -4,7 +4,9 @@ from contextlib import contextmanager
 
 import pytest
 
-from aco_crawl.process import NodeProcess, ros_env
+from aco_crawl.environment import ros_env
+
+from aco_crawl.process import NodeProcess
 
 pytestmark = pytest.mark.timeout(120)
 

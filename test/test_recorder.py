@@ -8,7 +8,8 @@ from nav_msgs.msg import OccupancyGrid
 
 from aco_crawl.bag import BagError, bag_info, read_bag, receive_times, repair
 from aco_crawl.orchestrate import RosClient
-from aco_crawl.process import NodeProcess, ros_env
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess
 from aco_crawl.topics import LATCHED_QOS, STREAM_QOS
 
 pytestmark = pytest.mark.timeout(60)
@@ -112,7 +113,8 @@ def test_an_existing_output_is_one_line_and_exit_2(tmp_path):
 ORCHESTRATOR = '''
 import sys
 import time
-from aco_crawl.process import NodeProcess, ros_env
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess
 node = NodeProcess('recorder', {'discovery_period': 0.2, 'output': sys.argv[1]}, env=ros_env(),
                    run_dir=sys.argv[2]).start()
 print(node.proc.pid, flush=True)

@@ -6,7 +6,7 @@ from geometry_msgs.msg import Twist
 from sensor_msgs.msg import JointState
 
 from aco_crawl.locomotion import icub
-from aco_crawl.nodes.conversions import seconds_to_stamp
+from aco_crawl.msgs.conversions import seconds_to_stamp
 
 pytestmark = pytest.mark.timeout(120)
 SHOULDER = icub.JOINTS.index('l_shoulder_pitch')
@@ -16,7 +16,8 @@ SHOULDER = icub.JOINTS.index('l_shoulder_pitch')
 def gait(tmp_path_factory):
     """cpg_gait alone (no input sync), fed /joint_states by the test at 40 Hz of stamps."""
     from aco_crawl.orchestrate import RosClient
-    from aco_crawl.process import NodeProcess, ros_env
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess
     from aco_crawl.topics import CMD_VEL, JOINT_COMMANDS, JOINT_STATES
     node = NodeProcess('cpg_gait', {'sync_inputs': False, 'cmd_vel_timeout': 0.5}, env=ros_env(),
                        run_dir=tmp_path_factory.mktemp('logs')).start()
@@ -94,7 +95,7 @@ class _FakeRun:
 def test_crawl_runs_on_a_private_domain_unless_told_and_says_which(monkeypatch, capsys, argv, domain):
     from aco_crawl import orchestrate
     from aco_crawl.cli import main
-    from aco_crawl.process import default_domain_id
+    from aco_crawl.environment import default_domain_id
     monkeypatch.setattr(orchestrate, 'CrawlRun', _FakeRun)
     monkeypatch.setenv('ROS_DOMAIN_ID', '5')          # the shell's domain is not used
     assert main(['crawl', '--json', *argv]) == 0

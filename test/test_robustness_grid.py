@@ -6,10 +6,10 @@ import pytest
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import OccupancyGrid
 
-from aco_crawl.nodes.grid_publisher import load_board
 from aco_crawl.paths import board_path, config_dir
+from aco_crawl.planning.board import load_board
+from aco_crawl.planning.grid import MapError
 from aco_crawl.planning.scenario import scenario_path
-from aco_crawl.ros_common import ConfigError
 
 pytestmark = pytest.mark.timeout(120)
 SCENARIO = str(config_dir() / 'scenarios' / 'board8_block.yaml')
@@ -25,12 +25,12 @@ def test_a_scenario_is_found_by_its_name_in_config_scenarios():
 
 def test_a_scenario_written_for_another_map_is_refused_with_the_reason():
     other = next(p.stem for p in sorted(board_path('board8').parent.glob('*.txt')) if p.stem != 'board8')
-    with pytest.raises(ConfigError, match=f"written for map 'board8', not '{other}'"):
+    with pytest.raises(MapError, match=f"written for map 'board8', not '{other}'"):
         load_board(other, 1.0, 'map', SCENARIO)
 
 
 def test_an_empty_frame_is_refused():
-    with pytest.raises(ConfigError, match='frame_id must not be empty'):
+    with pytest.raises(MapError, match='frame_id must not be empty'):
         load_board('board8', 1.0, '', '')
 
 
@@ -38,7 +38,8 @@ def test_an_empty_frame_is_refused():
 @pytest.fixture(scope='module')
 def publisher(tmp_path_factory):
     from aco_crawl.orchestrate import RosClient
-    from aco_crawl.process import NodeProcess, ros_env
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess
     from aco_crawl.topics import CLICKED_POINT, MAP
     node = NodeProcess('grid_publisher', env=ros_env(), run_dir=tmp_path_factory.mktemp('logs')).start()
     client = RosClient('robustness_grid_client')
@@ -113,7 +114,8 @@ def test_a_run_time_scenario_for_another_map_is_refused(publisher):
 
 
 def test_an_empty_frame_at_start_exits_2_with_one_line(tmp_path):
-    from aco_crawl.process import NodeProcess, ros_env
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess
     node = NodeProcess('grid_publisher', {'frame_id': "''"}, env=ros_env(), run_dir=tmp_path).start()
     assert node.wait(30) == 2
     assert node.error_line() == "grid_publisher: error: frame_id must not be empty (a /map needs a frame, e.g. 'map')"

@@ -14,7 +14,7 @@ import pytest
 from nav_msgs.msg import OccupancyGrid
 from nav_msgs.srv import GetPlan
 
-from aco_crawl.nodes.conversions import grid_to_msg, quaternion_to_yaw, seconds_to_stamp
+from aco_crawl.msgs.conversions import grid_to_msg, quaternion_to_yaw, seconds_to_stamp
 from aco_crawl.paths import board_path, config_dir
 from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan
 from aco_crawl.planning.endpoints import check_request, goal_within_tolerance, nonfinite_pose
@@ -131,7 +131,8 @@ def request(start, goal, tolerance=0.0, frames=('map', 'map'), orientation=(0.0,
 @pytest.fixture(scope='module')
 def planner(tmp_path_factory):
     from aco_crawl.orchestrate import RosClient
-    from aco_crawl.process import NodeProcess, ros_env, wait_until
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess, wait_until
     from aco_crawl.topics import MAP
     node = NodeProcess('aco_planner', {'seed': 3, 'time_limit_s': 1.0}, params_file=PARAMS, env=ros_env(),
                        run_dir=tmp_path_factory.mktemp('logs')).start()
@@ -196,7 +197,8 @@ def test_the_node_answers_within_its_time_limit_whatever_the_ants(planner):
 
 @pytest.mark.timeout(60)
 def test_preset_thesis_wins_over_the_params_files_switches(tmp_path):
-    from aco_crawl.process import NodeProcess, default_domain_id, ros_env
+    from aco_crawl.environment import default_domain_id, ros_env
+    from aco_crawl.process import NodeProcess
     from aco_crawl.orchestrate import RosClient
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python

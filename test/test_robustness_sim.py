@@ -41,7 +41,8 @@ def test_names_and_positions_of_different_length_are_refused():
 def sim(tmp_path_factory):
     """One simulator under use_sim_time (the usual ROS habit), as fast as possible, empty floor."""
     from aco_crawl.orchestrate import RosClient
-    from aco_crawl.process import NodeProcess, ros_env
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess
     from aco_crawl.topics import CLOCK, JOINT_COMMANDS, MAP, ODOM
     node = NodeProcess('simulator', {'use_sim_time': True, 'real_time_factor': 0.0, 'default_board': 'none'},
                        env=ros_env(), run_dir=tmp_path_factory.mktemp('logs')).start()
@@ -111,7 +112,8 @@ def test_a_map_over_max_map_cells_is_refused_with_the_reason(sim):
 
 
 def test_a_gif_path_in_a_missing_folder_is_refused_at_start(tmp_path):
-    from aco_crawl.process import NodeProcess, ros_env
+    from aco_crawl.environment import ros_env
+    from aco_crawl.process import NodeProcess
     node = NodeProcess('simulator', {'record_gif': '/nonexistent/dir/x.gif', 'default_board': 'none'},
                        env=ros_env(), run_dir=tmp_path).start()
     assert node.wait(60) == 2

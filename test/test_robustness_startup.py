@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from nav_msgs.msg import OccupancyGrid
 
-from aco_crawl.process import NodeProcess, ros_env, wait_until
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess, wait_until
 from aco_crawl.ros_common import params_file_problem, params_files
 
 pytestmark = pytest.mark.timeout(120)

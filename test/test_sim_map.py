@@ -5,7 +5,8 @@ import pytest
 from geometry_msgs.msg import PointStamped
 
 from aco_crawl.orchestrate import RosClient
-from aco_crawl.process import NodeProcess, ros_env, wait_until
+from aco_crawl.environment import ros_env
+from aco_crawl.process import NodeProcess, wait_until
 from aco_crawl.topics import CLICKED_POINT
 
 pytestmark = pytest.mark.timeout(120)

@@ -155,7 +155,7 @@ def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
     from nav_msgs.msg import OccupancyGrid
     from rclpy.time import Time
 
-    from aco_crawl.nodes.conversions import grid_to_msg
+    from aco_crawl.msgs.conversions import grid_to_msg
     from aco_crawl.topics import QOS
     with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
         client = session.client

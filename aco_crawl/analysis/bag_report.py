@@ -50,7 +50,7 @@ CPG_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
 TOPICS = {'map': 'map', 'path': 'planned_path', 'odom': 'odom', 'cpg': 'cpg_state', 'state': 'steering_state',
           'collisions': 'collisions', 'collision_count': 'collision_count', 'diagnostics': 'diagnostics',
           'convergence': 'planner_convergence', **{limb: f'load/{limb}' for limb in LIMB_LOAD}}
-#: The simulator's ground-truth status on /diagnostics (nodes.diagnostics.GROUND_TRUTH_NAME).
+#: The simulator's ground-truth status on /diagnostics (msgs.diagnostics.GROUND_TRUTH_NAME).
 GROUND_TRUTH_NAME = 'simulator: crawl ground truth'
 #: Plot files written by :func:`write_plots`.
 PLOT_FILES = {'board': 'board.png', 'gait': 'gait.png', 'convergence': 'convergence.png'}

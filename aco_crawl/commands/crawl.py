@@ -64,7 +64,7 @@ def _check(args) -> None:
 
 def run(args) -> int:
     from aco_crawl.orchestrate import CrawlRun, RunFailed
-    from aco_crawl.process import default_domain_id
+    from aco_crawl.environment import default_domain_id
     _check(args)
     extra = {'gait': args.gait} if args.gait else {}
     domain = args.domain if args.domain is not None else default_domain_id()

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from aco_crawl.nodes.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
+from aco_crawl.msgs.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
 from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan, warm_up
 from aco_crawl.planning.endpoints import check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules

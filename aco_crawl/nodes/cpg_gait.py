@@ -12,7 +12,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
-from aco_crawl.nodes.conversions import quaternion_to_yaw, stamp_seconds
+from aco_crawl.msgs.conversions import quaternion_to_yaw, stamp_seconds
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, load_topic
 

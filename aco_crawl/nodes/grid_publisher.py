@@ -10,7 +10,6 @@ key) is refused. A non-finite /clicked_point is ignored with a warning (the
 first, then one per WARN_EVERY).
 """
 import math
-from dataclasses import replace
 from pathlib import Path
 from typing import List, Tuple
 
@@ -19,10 +18,10 @@ from nav_msgs.msg import OccupancyGrid
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from aco_crawl.nodes.conversions import grid_to_msg
-from aco_crawl.paths import board_path
-from aco_crawl.planning.grid import Grid, MapError, load_map
-from aco_crawl.planning.scenario import ObstacleEvent, Scenario, load_scenario, scenario_path
+from aco_crawl.msgs.conversions import grid_to_msg
+from aco_crawl.planning import board
+from aco_crawl.planning.grid import Grid, MapError
+from aco_crawl.planning.scenario import ObstacleEvent, Scenario
 from aco_crawl.ros_common import ConfigError, declare, run_node
 from aco_crawl.topics import CLICKED_POINT, MAP, QOS
 
@@ -32,35 +31,12 @@ MAP_PARAMS = ('map', 'resolution', 'frame_id', 'scenario')
 WARN_EVERY = 100
 
 
-def map_file(name: str) -> Path:
-    """Return the file of a map: a path, or a board name in config/boards; ConfigError if neither exists."""
-    path = Path(name) if Path(name).is_file() else board_path(name)
-    if not path.is_file():
-        raise ConfigError(f'map {name!r} not found (neither a file nor a board in config/boards)')
-    return path
-
-
 def load_board(map_name: str, resolution: float, frame_id: str, scenario: str) -> Tuple[Path, Grid, Scenario]:
-    """Load the map and its scenario as the parameters say; ConfigError with one line if they do not fit.
-
-    A scenario whose ``map:`` names another map than ``map_name`` is refused.
-    """
-    if not frame_id:
-        raise ConfigError("frame_id must not be empty (a /map needs a frame, e.g. 'map')")
-    path = map_file(map_name)
+    """planning.board.load_board with its MapError as the node's ConfigError (one line, exit 2 at start-up)."""
     try:
-        grid = load_map(path)
-        events = load_scenario(scenario_path(scenario)) if scenario else Scenario(())
-        if events.map is not None:
-            written_for = Path(events.map) if Path(events.map).is_file() else board_path(events.map)
-            if written_for.resolve() != path.resolve():
-                raise ConfigError(f'scenario {scenario!r} was written for map {events.map!r}, not {map_name!r}')
-        events.check(grid, scenario)
+        return board.load_board(map_name, resolution, frame_id, scenario)
     except MapError as error:
         raise ConfigError(str(error)) from None
-    if path.suffix.lower() not in ('.yaml', '.yml'):
-        grid = replace(grid, resolution=resolution)
-    return path, replace(grid, frame_id=frame_id), events
 
 
 class GridPublisher(Node):

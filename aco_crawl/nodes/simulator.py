@@ -16,8 +16,8 @@ from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.joint_commands import command_problem
-from aco_crawl.nodes.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
-from aco_crawl.nodes.diagnostics import ground_truth_array
+from aco_crawl.msgs.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
+from aco_crawl.msgs.diagnostics import ground_truth_array
 from aco_crawl.planning.grid import LETHAL_THRESHOLD
 from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node, stop_requested
 from aco_crawl.sim.pacer import Decision, Pacer
@@ -240,7 +240,7 @@ class Simulator(Node):
         120 N for 1 s or 60 N for 3 s roll it), so a displacement off the route is made
         here, kinematically.
         """
-        from aco_crawl.nodes.conversions import quaternion_to_yaw
+        from aco_crawl.msgs.conversions import quaternion_to_yaw
         where, q = msg.pose.position, msg.pose.orientation
         if msg.header.frame_id not in ('', 'map'):
             self.get_logger().warning(f'ignoring a teleport in frame {msg.header.frame_id!r}: poses are in the map '

@@ -34,7 +34,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from aco_crawl.locomotion.steering import MOVING, PathFollower, State, SteeringParams
-from aco_crawl.nodes.conversions import msg_to_grid, quaternion_to_yaw, yaw_to_quaternion
+from aco_crawl.msgs.conversions import msg_to_grid, quaternion_to_yaw, yaw_to_quaternion
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
 from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_STATE
