@@ -29,6 +29,17 @@ class Endpoints:
     goal: Optional[Cell] = None
 
 
+def check_cells(grid: Grid, start: Cell, goal: Cell) -> Endpoints:
+    """Return both cells when each lies on a free cell of ``grid``; else the Nav2 code and one line why."""
+    for name, cell in (('start', start), ('goal', goal)):
+        if not grid.in_bounds(cell):
+            return Endpoints(f'{name.upper()}_OUTSIDE_MAP',
+                             f'the {name} {list(cell)} is outside the {grid.width}x{grid.height} map')
+        if not grid.is_free(cell):
+            return Endpoints(f'{name.upper()}_OCCUPIED', f'the {name} cell {list(cell)} is an obstacle')
+    return Endpoints(None, '', tuple(start), tuple(goal))
+
+
 def _xy(x: float, y: float) -> str:
     """Format a point for a message: three significant digits, so 1e300 stays short."""
     return f'({x:.3g}, {y:.3g})'
