@@ -6,7 +6,7 @@
 The default trot crawls 60 s over DDS (the real simulator and cpg_gait nodes,
 lockstep, as fast as possible; the figures are the simulator's ground truth from
 /diagnostics). Every other trial runs the same cores in one process at the
-nodes' rates (``aco_crawl.sim.trial``), deterministic, two at a time. Each
+nodes' rates (``aco_crawl.analysis.trial``), deterministic, two at a time. Each
 target is printed with its figure and whether it is met; ``--figures DIR``
 also writes the footfall diagrams of the trot and the walk and a side-view GIF.
 """
@@ -33,7 +33,7 @@ TURN_COMMANDS = (0.15, 0.3, 0.5)
 def trial(spec: dict) -> dict:
     """Run one trial described by a plain dict (picklable for the process pool)."""
     from aco_crawl.locomotion.cpg import GaitParams, LoadFeedback
-    from aco_crawl.sim.trial import Trial, run_trial, turn_circle_m
+    from aco_crawl.analysis.trial import Trial, run_trial, turn_circle_m
     if spec.get('kind') == 'turn90':
         seconds, radius = turn_circle_m(seconds=spec['seconds'], forward=spec['forward'])
         return {'name': spec['name'], 'done_s': seconds, 'radius_m': round(radius, 3)}

@@ -1,4 +1,4 @@
-"""In-process crawl trials (sim.trial): the nodes' figures from one process, deterministic."""
+"""In-process crawl trials (analysis.trial): the nodes' figures from one process, deterministic."""
 import json
 
 import pytest
@@ -7,7 +7,7 @@ pytestmark = pytest.mark.timeout(120)
 
 
 def test_a_short_trial_crawls_forward_supported_and_repeats_exactly():
-    from aco_crawl.sim.trial import Trial, run_trial
+    from aco_crawl.analysis.trial import Trial, run_trial
     runs = [run_trial(Trial(seconds=5.0)) for _ in range(2)]
     first = runs[0]
     assert not first['fell'] and first['distance_m'] > 0.05, first
