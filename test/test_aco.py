@@ -157,7 +157,7 @@ def test_thesis_ants_die_in_a_dead_end_and_ours_back_out():
     start, goal = POCKET.start, POCKET.goal
     greedy = dict(q0=1.0, ants=5, generations=3)
     thesis = plan(POCKET, start, goal, AcoParams.from_preset('thesis', **greedy))
-    assert not thesis.found and thesis.reason == 'no_valid_path' and thesis.generations == 3
+    assert not thesis.found and thesis.reason == 'NO_VALID_PATH' and thesis.generations == 3
     assert all(math.isnan(v) for v in thesis.history_best)
     ours = plan(POCKET, start, goal, AcoParams.from_preset('default', **greedy))
     assert ours.found and MoveRules().path_problem(POCKET, ours.path) is None
@@ -317,20 +317,20 @@ def test_progress_is_called_after_every_generation():
 def test_unreachable_goal_is_answered_without_running_the_colony():
     grid = random_grid(20, 0.2, seed=0).with_occupied([(18, 0), (18, 1), (19, 1)])
     result = plan(grid, (0, 19), (19, 0), AcoParams(ants=1000, generations=1000))
-    assert not result.found and result.reason == 'no_valid_path' and result.generations == 0
+    assert not result.found and result.reason == 'NO_VALID_PATH' and result.generations == 0
     assert result.elapsed_s < 0.5 and result.path == []
 
 
 def test_goal_unreachable_only_because_of_the_heading_limit():
     corridor = Grid(np.array([[False, False, False]]))    # 3x1: facing +x, the goal is behind
     rules = MoveRules('strict', 90.0)
-    assert plan(corridor, (1, 0), (0, 0), SMALL, rules, start_heading_deg=0.0).reason == 'no_valid_path'
+    assert plan(corridor, (1, 0), (0, 0), SMALL, rules, start_heading_deg=0.0).reason == 'NO_VALID_PATH'
     assert plan(corridor, (1, 0), (0, 0), SMALL, rules).found
 
 
 @pytest.mark.parametrize('start, goal, reason', [
-    ((-1, 0), (4, 4), 'start_outside_map'), ((0, 0), (5, 4), 'goal_outside_map'),
-    ((2, 2), (4, 4), 'start_occupied'), ((0, 0), (2, 2), 'goal_occupied'),
+    ((-1, 0), (4, 4), 'START_OUTSIDE_MAP'), ((0, 0), (5, 4), 'GOAL_OUTSIDE_MAP'),
+    ((2, 2), (4, 4), 'START_OCCUPIED'), ((0, 0), (2, 2), 'GOAL_OCCUPIED'),
 ])
 def test_bad_endpoints_use_the_nav2_vocabulary(start, goal, reason):
     grid = Grid(np.zeros((5, 5), bool)).with_occupied([(2, 2)])
@@ -348,7 +348,7 @@ def test_time_limit_ends_the_search():
     result = plan(grid, (0, 39), (39, 0), AcoParams(generations=100000, time_limit_s=0.2))
     assert result.found and 0 < result.generations < 100000 and result.elapsed_s < 1.0
     none = plan(grid, (0, 39), (39, 0), AcoParams(time_limit_s=1e-9))
-    assert not none.found and none.reason == 'timeout'
+    assert not none.found and none.reason == 'TIMEOUT'
 
 
 def test_time_limit_is_shared_by_the_executions():

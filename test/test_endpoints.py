@@ -1,11 +1,12 @@
 """planning.endpoints: a plan request's start and goal as cells, or Nav2's reason why not (no ROS)."""
+import json
 import math
 
 import numpy as np
 import pytest
 
 from aco_crawl.planning import aco, endpoints
-from aco_crawl.planning.endpoints import check_request, goal_within_tolerance
+from aco_crawl.planning.endpoints import PlanError, check_cells, check_request, goal_within_tolerance
 from aco_crawl.planning.grid import Grid
 
 # 4x3 cells of 1 m; obstacles at (1, 1) and (3, 2)
@@ -14,10 +15,18 @@ OCC[1, 1] = OCC[2, 3] = True
 GRID = Grid(OCC)
 
 
-def test_the_codes_are_the_planners_reasons_in_nav2_spelling():
-    codes = {endpoints.START_OUTSIDE_MAP, endpoints.GOAL_OUTSIDE_MAP, endpoints.START_OCCUPIED,
-             endpoints.GOAL_OCCUPIED}
-    assert {code.lower() for code in codes} <= set(aco.REASONS)
+def test_the_codes_are_nav2_strings_one_spelling_for_the_check_the_colony_and_the_cli():
+    assert [str(code) for code in PlanError] == ['START_OUTSIDE_MAP', 'GOAL_OUTSIDE_MAP', 'START_OCCUPIED',
+                                                 'GOAL_OCCUPIED', 'NO_VALID_PATH', 'TIMEOUT', 'NO_MAP']
+    assert f'{PlanError.GOAL_OCCUPIED}' == 'GOAL_OCCUPIED' and json.dumps(PlanError.TIMEOUT) == '"TIMEOUT"'
+    assert endpoints.GOAL_OCCUPIED is PlanError.GOAL_OCCUPIED
+
+
+def test_the_colony_reports_the_cell_checks_code_and_message():
+    result = aco.plan(GRID, (0, 0), (3, 2))
+    assert (result.reason, result.message) == (check_cells(GRID, (0, 0), (3, 2)).code,
+                                               'the goal cell [3, 2] is an obstacle')
+    assert result.reason is PlanError.GOAL_OCCUPIED and result.to_json()['reason'] == 'GOAL_OCCUPIED'
 
 
 def test_a_free_start_and_goal_become_their_cells():

@@ -107,7 +107,7 @@ def test_explicit_start_and_goal_override_the_markers(aco_crawl, map_file):
 
 def test_no_path_exits_3(aco_crawl, map_file):
     proc = aco_crawl(map_file(WALLED))
-    assert proc.returncode == 3 and 'no_valid_path' in proc.stdout
+    assert proc.returncode == 3 and 'NO_VALID_PATH' in proc.stdout
     proc = aco_crawl(map_file(WALLED), '--json')
     assert proc.returncode == 3 and json.loads(proc.stdout)['found'] is False
 
@@ -196,6 +196,6 @@ def test_the_aco_crawl_entry_point_exits_0_found_3_no_path_2_bad_input(map_file)
     code, out, err = status(map_file(MAP), '--ants', 20, '--generations', 20)
     assert code == 0 and 'steps' in out.splitlines()[-1], err
     code, out, _ = status(map_file(WALLED, 'walled.txt'))
-    assert code == 3 and 'no_valid_path' in out
+    assert code == 3 and 'NO_VALID_PATH' in out
     code, out, err = status(map_file(MAP), '--rho', 0)
     assert code == 2 and out == '' and len(err.strip().splitlines()) == 1 and 'Traceback' not in err

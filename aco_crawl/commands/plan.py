@@ -65,6 +65,7 @@ def run(args) -> int:
 
     from aco_crawl.commands import InputError
     from aco_crawl.planning import aco
+    from aco_crawl.planning.endpoints import ENDPOINT_ERRORS
     from aco_crawl.planning.grid import MapError, MoveRules, load_map
 
     try:
@@ -88,7 +89,7 @@ def run(args) -> int:
 
     aco.warm_up()           # compiling / loading the kernels is start-up, not planning
     result = aco.plan(grid, start, goal, params, rules, args.start_heading, args.seed)
-    if result.reason in ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied'):
+    if result.reason in ENDPOINT_ERRORS:
         raise InputError(result.message)
     if args.plot:
         _plot(grid, result, args)

@@ -167,7 +167,7 @@ class AcoPlanner(Node):
         result = plan(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed)
         self.publish_convergence(result.history_best)
         if not result.found:
-            self.get_logger().error(f'planning failed: {result.reason.upper()}: {result.message}')
+            self.get_logger().error(f'planning failed: {result.reason}: {result.message}')
             return response
         response.plan = path_to_msg(grid, result.path, stamp)
         self.path_pub.publish(response.plan)

@@ -67,10 +67,8 @@ from typing import Callable, List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from .aco_choices import OBJECTIVES, PRESETS
+from .endpoints import PlanError, check_cells
 from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps
-
-REASONS = ('start_outside_map', 'goal_outside_map', 'start_occupied', 'goal_occupied',
-           'no_valid_path', 'timeout')
 
 # ---------------------------------------------------------------------------
 # Compilation: numba when available, the same code in Python otherwise.
@@ -224,7 +222,7 @@ class PlanResult:
     elapsed_s: float               # planning time only
     history_best: List[float]      # generation-best objective per generation (nan: no ant arrived)
     history_mean: List[float]      # mean objective of the arriving ants per generation
-    reason: str = ''               # '' on success, else one of REASONS
+    reason: str = ''               # '' on success, else a PlanError (Nav2's code)
     message: str = ''
     objective: str = 'steps'
     colony_steps: int = -1         # steps of the colony's best before the output optimisations
@@ -245,7 +243,7 @@ class PlanResult:
             'best_generation': self.best_generation,
             'elapsed_s': round(self.elapsed_s, 6),
             'history': {'best': clean(self.history_best), 'mean': clean(self.history_mean)},
-            'reason': self.reason,
+            'reason': str(self.reason),
             'message': self.message,
             'objective': self.objective,
             'colony_steps': self.colony_steps,
@@ -692,16 +690,6 @@ def _failure(reason: str, message: str, t0: float, params: AcoParams, seed: int,
                       seed=seed)
 
 
-def _check_endpoints(grid: Grid, start: Cell, goal: Cell) -> Optional[Tuple[str, str]]:
-    for name, cell in (('start', start), ('goal', goal)):
-        if not grid.in_bounds(cell):
-            return (f'{name}_outside_map',
-                    f'{name} {cell} is outside the {grid.width}x{grid.height} map')
-        if not grid.is_free(cell):
-            return f'{name}_occupied', f'{name} {cell} is on an obstacle'
-    return None
-
-
 def _as_cell(value, name: str) -> Cell:
     try:
         x, y = value
@@ -793,9 +781,9 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
     start, goal = _as_cell(start, 'start'), _as_cell(goal, 'goal')
     if start_heading_deg is not None and not math.isfinite(start_heading_deg):
         raise ValueError(f'start heading must be a finite angle, not {start_heading_deg!r}')
-    problem = _check_endpoints(grid, start, goal)
-    if problem:
-        return _failure(*problem, t0, params, seed)
+    ends = check_cells(grid, start, goal)
+    if ends.code:
+        return _failure(ends.code, ends.message, t0, params, seed)
     if start == goal:
         return PlanResult(True, [start], 0, 0.0, 0, 0, time.perf_counter() - t0, [], [], '',
                           'start is the goal', params.objective, 0, 0, 0, seed)
@@ -807,7 +795,7 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
     live = _live_moves(nbr, turn_ok, g)
     turns = turn_masks(turn_ok)
     if not live[s] & turns[START_HEADING]:
-        return _failure('no_valid_path', f'no path from {start} to {goal} under the move rules '
+        return _failure(PlanError.NO_VALID_PATH, f'no path from {start} to {goal} under the move rules '
                         f'(corner rule {rules.corner_rule}, max turn {rules.max_turn_deg:g} deg)',
                         t0, params, seed)
     steps = plain_moves(nbr)
@@ -852,16 +840,16 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                 timer.cancel()
 
     if not executions:
-        return _failure('timeout', f'the time limit of {params.time_limit_s:g} s ended before planning',
+        return _failure(PlanError.TIMEOUT, f'the time limit of {params.time_limit_s:g} s ended before planning',
                         t0, params, seed)
     best = min(executions, key=lambda e: e.best_key)
     restarts = int(sum(e.ints[RESTARTS] for e in executions))
     history = (best.hist_best[:best.done].tolist(), best.hist_mean[:best.done].tolist())
     if best.ints[BEST_SIZE] == 0:
         if timed_out:
-            return _failure('timeout', f'no path found within the time limit of {params.time_limit_s:g} s',
+            return _failure(PlanError.TIMEOUT, f'no path found within the time limit of {params.time_limit_s:g} s',
                             t0, params, seed, best.done, history)
-        return _failure('no_valid_path', f'no ant reached the goal in {best.done} generations',
+        return _failure(PlanError.NO_VALID_PATH, f'no ant reached the goal in {best.done} generations',
                         t0, params, seed, best.done, history)
     path = best.best_cells(width)
     colony_steps = path_steps(path)

@@ -1,10 +1,13 @@
-"""Start and goal of a plan request (map-frame points) turned into cells, or Nav2's reason why not.
+"""Start and goal of a plan turned into cells, or Nav2's reason why not; the one vocabulary of plan errors.
 
-The planner's own check (``aco._check_endpoints``) works on cells; this one
-works on what a nav_msgs/srv/GetPlan request carries: frames, points and a
-goal tolerance. The codes are Nav2's planner vocabulary (the upper-case form
-of ``aco.REASONS``). No ROS here.
+:class:`PlanError` holds Nav2's planner error codes, the one spelling every
+planner failure uses (``aco.PlanResult.reason``, the node's log lines,
+``aco-crawl plan``). :func:`check_cells` is the one cell-level start/goal
+check (the colony's, the crossing's); :func:`check_request` works on what a
+nav_msgs/srv/GetPlan request carries (frames, points and a goal tolerance)
+and ends in :func:`check_cells`. No ROS here.
 """
+import enum
 import math
 from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
@@ -13,17 +16,32 @@ import numpy as np
 
 from .grid import Cell, Grid
 
-START_OUTSIDE_MAP = 'START_OUTSIDE_MAP'
-GOAL_OUTSIDE_MAP = 'GOAL_OUTSIDE_MAP'
-START_OCCUPIED = 'START_OCCUPIED'
-GOAL_OCCUPIED = 'GOAL_OCCUPIED'
+
+class PlanError(enum.StrEnum):
+    """Why a plan failed, in Nav2's planner vocabulary (nav2_msgs ComputePathToPose error codes)."""
+
+    START_OUTSIDE_MAP = 'START_OUTSIDE_MAP'
+    GOAL_OUTSIDE_MAP = 'GOAL_OUTSIDE_MAP'
+    START_OCCUPIED = 'START_OCCUPIED'
+    GOAL_OCCUPIED = 'GOAL_OCCUPIED'
+    NO_VALID_PATH = 'NO_VALID_PATH'
+    TIMEOUT = 'TIMEOUT'
+    NO_MAP = 'NO_MAP'
+
+
+START_OUTSIDE_MAP = PlanError.START_OUTSIDE_MAP
+GOAL_OUTSIDE_MAP = PlanError.GOAL_OUTSIDE_MAP
+START_OCCUPIED = PlanError.START_OCCUPIED
+GOAL_OCCUPIED = PlanError.GOAL_OCCUPIED
+#: The codes that are the request's fault (bad input), not the map's.
+ENDPOINT_ERRORS = (START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED, GOAL_OCCUPIED)
 
 
 @dataclass(frozen=True)
 class Endpoints:
     """Both cells when ``code`` is None; else the Nav2 code and a one-line message."""
 
-    code: Optional[str]
+    code: Optional[PlanError]
     message: str = ''
     start: Optional[Cell] = None
     goal: Optional[Cell] = None
@@ -33,10 +51,10 @@ def check_cells(grid: Grid, start: Cell, goal: Cell) -> Endpoints:
     """Return both cells when each lies on a free cell of ``grid``; else the Nav2 code and one line why."""
     for name, cell in (('start', start), ('goal', goal)):
         if not grid.in_bounds(cell):
-            return Endpoints(f'{name.upper()}_OUTSIDE_MAP',
+            return Endpoints(PlanError[f'{name.upper()}_OUTSIDE_MAP'],
                              f'the {name} {list(cell)} is outside the {grid.width}x{grid.height} map')
         if not grid.is_free(cell):
-            return Endpoints(f'{name.upper()}_OCCUPIED', f'the {name} cell {list(cell)} is an obstacle')
+            return Endpoints(PlanError[f'{name.upper()}_OCCUPIED'], f'the {name} cell {list(cell)} is an obstacle')
     return Endpoints(None, '', tuple(start), tuple(goal))
 
 
@@ -50,7 +68,7 @@ def nonfinite_pose(name: str, position: Sequence[float], orientation: Sequence[f
     for label, values in (('position', position), ('orientation', orientation)):
         for axis, value in zip('xyzw' if label == 'orientation' else 'xyz', values):
             if not math.isfinite(value):
-                return Endpoints(f'{name.upper()}_OUTSIDE_MAP',
+                return Endpoints(PlanError[f'{name.upper()}_OUTSIDE_MAP'],
                                  f'{name} {label}.{axis} is {value}, not a finite number')
     return None
 
@@ -101,22 +119,23 @@ def check_request(grid: Grid, start: Tuple[float, float], goal: Tuple[float, flo
 
     A frame other than the map's (or '') is outside the map (there is no tf
     here); an occupied goal moves to the nearest free cell within ``tolerance``.
+    The cells are then checked by :func:`check_cells` (the start first); a point
+    outside the map is named by its coordinates, not its cell.
     """
     for frame, name in ((start_frame, 'start'), (goal_frame, 'goal')):
         if frame not in ('', grid.frame_id):
-            return Endpoints(f'{name.upper()}_OUTSIDE_MAP', f'{name} is in frame {frame!r}, plans are in '
-                             f'{grid.frame_id!r} (no tf here)')
+            return Endpoints(PlanError[f'{name.upper()}_OUTSIDE_MAP'], f'{name} is in frame {frame!r}, plans are '
+                             f'in {grid.frame_id!r} (no tf here)')
     (sx, sy), (gx, gy) = start, goal
-    start_cell = _cell(grid, sx, sy)
-    if start_cell is None or not grid.in_bounds(start_cell):
+    outside = (-1, -1)                   # a point that is not finite has no cell: outside the map
+    start_cell = _cell(grid, sx, sy) or outside
+    goal_cell = goal_within_tolerance(grid, gx, gy, max(float(tolerance), 0.0)) or _cell(grid, gx, gy) or outside
+    ends = check_cells(grid, start_cell, goal_cell)
+    if ends.code is START_OUTSIDE_MAP:
         return Endpoints(START_OUTSIDE_MAP, f'start {_xy(sx, sy)} is outside the map')
-    if not grid.is_free(start_cell):
-        return Endpoints(START_OCCUPIED, f'start cell {list(start_cell)} is an obstacle')
-    goal_cell = goal_within_tolerance(grid, gx, gy, max(float(tolerance), 0.0))
-    if goal_cell is None:
-        under = _cell(grid, gx, gy)
-        if under is None or not grid.in_bounds(under):
-            return Endpoints(GOAL_OUTSIDE_MAP, f'goal {_xy(gx, gy)} is outside the map')
-        return Endpoints(GOAL_OCCUPIED, f'goal cell {list(under)} is an obstacle and no free cell lies '
-                         f'within the tolerance of {tolerance:.3g} m')
-    return Endpoints(None, '', start_cell, goal_cell)
+    if ends.code is GOAL_OUTSIDE_MAP:
+        return Endpoints(GOAL_OUTSIDE_MAP, f'goal {_xy(gx, gy)} is outside the map')
+    if ends.code is GOAL_OCCUPIED:
+        return Endpoints(GOAL_OCCUPIED, f'{ends.message} and no free cell lies within the tolerance of '
+                         f'{tolerance:.3g} m')
+    return ends
