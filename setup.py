@@ -38,6 +38,6 @@ setup(
         'console_scripts': [f'{name} = {target}' for name, target in NODES.items()]
         + ['aco-crawl = aco_crawl.cli:main',
            # `ros2 run aco_crawl orchestrate ...`: the same as `aco-crawl demo ...`
-           'orchestrate = aco_crawl.commands.demo:main'],
+           'orchestrate = aco_crawl.cli:orchestrate'],
     },
 )

@@ -48,5 +48,13 @@ def main(argv=None) -> int:
     return int(status or 0)
 
 
+def orchestrate(argv=None) -> int:
+    """``ros2 run aco_crawl orchestrate [--board FILE] ...``: the same as ``aco-crawl demo``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' in argv:                      # ros2 run may append --ros-args ...: not ours
+        argv = argv[:argv.index('--ros-args')]
+    return main(['demo', *argv])
+
+
 if __name__ == '__main__':
     sys.exit(main())

@@ -24,41 +24,40 @@ the experiment it runs::
   and summarises the odometry and the simulator's ground truth from
   /diagnostics (``analysis.crawl_metrics``).
 - ``CrossingRun``: a ``Session`` that makes the iCub cross a board (thesis ch. 4):
-  grid_publisher, aco_planner, simulator, cpg_gait, steering and the recorder,
-  ``wait_for_outcome`` (an ``Outcome``: reached, trapped, collided, timed out,
-  node died, fell, exploded, off the board) with progress callbacks, ``shutdown``
-  (the recorder last; a killed recorder's bag is repaired) and ``summary`` (what
-  ``aco-crawl demo`` writes to summary.json)::
+  grid_publisher, aco_planner, simulator, cpg_gait, steering and the recorder;
+  ``start`` (a board, cells), ``poll`` (non-blocking: an ``Outcome`` once it has
+  ended), ``progress``, ``wait_for_outcome``, ``shutdown`` (the recorder last; a
+  killed recorder's bag is repaired) and ``summary`` (a ``crossing.Summary``:
+  what ``aco-crawl demo`` writes to summary.json)::
 
     with CrossingRun(run_dir='out/board8', restart={'aco_planner': 3}) as run:
-        run.start('board8')                      # S to G of the board, 1.2 m cells
+        run.start('board8', goal=(7, 7))           # from the board's S, 1.2 m cells
         outcome = run.wait_for_outcome(300.0, on_progress=print)
         run.shutdown()
         summary = run.summary()
 
-Faults: a node that ends during a crossing ends it NODE_DIED, named with its exit
-and the last line of its log, unless the restart policy (``restart``: node name ->
-most restarts) starts it again with the same command line; the trunk's /odom is
-judged on every message (:func:`judge_odom`: non-finite or impossibly fast is
-EXPLODED, beyond the board OFF_BOARD, fallen FELL), none of them a success.
+What a crossing is and how it ends, without rclpy, is aco_crawl.crossing: the
+outcomes, the board and its ends, the judge of every /odom, the monitor. Here
+are the processes and DDS: a node that ends during a crossing ends it NODE_DIED,
+named with its exit and the last line of its log, unless the restart policy
+(``restart``: node name -> most restarts) starts it again with the same command line.
 """
 import math
 import os
 import time
-from dataclasses import dataclass
-from enum import Enum
 from pathlib import Path
-from types import SimpleNamespace
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
-from aco_crawl.analysis.crawl_metrics import Way
-from aco_crawl.locomotion.fall import has_fallen
-from aco_crawl.msgs.conversions import quaternion_to_rpy
+from aco_crawl.crossing import (CROSSING_CELL_M, TRAPPED_S, Crossing, CrossingMonitor, Outcome, Progress, Summary,
+                                odom_values, resolve_crossing, restart_policy_of)
 from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, ros_env
+from aco_crawl.locomotion.steering import State
+from aco_crawl.paths import config_dir
+from aco_crawl.planning.grid import Cell
 from aco_crawl.process import NodeGroup, NodeProcess
 from aco_crawl.topics import QOS, STREAM_QOS
 
@@ -174,11 +173,14 @@ class RosClient:
         rclpy.try_shutdown(context=self.context)
 
 
-def default_params_file() -> Optional[str]:
-    """config/params.yaml when it is there (a source tree or an install)."""
-    from aco_crawl.paths import config_dir
+def package_params_file() -> Optional[str]:
+    """Return the package's config/params.yaml (a source tree or an install), or None when it has none."""
     path = config_dir() / 'params.yaml'
     return str(path) if path.is_file() else None
+
+
+#: Every node's parameters as the package ships them: the params file a Session uses unless told otherwise.
+PACKAGE_PARAMS = package_params_file()
 
 
 class Session:
@@ -192,11 +194,10 @@ class Session:
     client_name = 'aco_crawl_orchestrator'
 
     def __init__(self, domain_id: Optional[int] = None, run_dir: Union[str, Path, None] = None,
-                 params_file: Optional[str] = 'default'):
+                 params_file: Optional[str] = PACKAGE_PARAMS):
         if domain_id is None:
             domain_id = int(os.environ.get('ROS_DOMAIN_ID') or default_domain_id())
         self.domain_id = domain_id
-        params_file = default_params_file() if params_file == 'default' else params_file
         self.nodes = NodeGroup(ros_env(domain_id), run_dir, params_file)
         self.client: Optional[RosClient] = None
 
@@ -364,164 +365,8 @@ class CrawlRun(Session):
 
 
 # --- the crossing of thesis ch. 4 ------------------------------------------------------
-class Outcome(str, Enum):
-    """How a crossing ended (:meth:`CrossingRun.wait_for_outcome`)."""
-
-    REACHED = 'REACHED'          # steering reached the goal cell, no collision
-    TRAPPED = 'TRAPPED'          # steering found no path and stayed TRAPPED for ``trapped_s`` simulated s
-    COLLIDED = 'COLLIDED'        # the goal reached after a collision (or any collision with stop_on_collision)
-    TIMED_OUT = 'TIMED_OUT'      # none of these within the wall-clock timeout
-    NODE_DIED = 'NODE_DIED'      # a node process ended (CrossingRun.dead_node names it)
-    FELL = 'FELL'                # the robot fell (locomotion.fall.has_fallen on /odom): never a success
-    EXPLODED = 'EXPLODED'        # the simulation diverged: non-finite or impossibly fast /odom (judge_odom)
-    OFF_BOARD = 'OFF_BOARD'      # the trunk thrown off the board: beyond its edge or high above it (judge_odom)
-
-
-#: Outcomes that are a success of the crossing; every other one is a failure.
-SUCCESS = frozenset({Outcome.REACHED})
-
-# --- judging the trunk: a simulator explosion is never a success -----------------------------
-#: The trunk beyond the board's edge by more than this (m) has left it: the wall around the board
-#: keeps a crawling trunk (its centre) about 0.3 m inside the edge.
-OFF_BOARD_MARGIN_M = 0.5
-#: A trunk higher than this (m) has been thrown: it crawls at about 0.3 m, the standing iCub is 1.04 m tall.
-MAX_TRUNK_HEIGHT_M = 2.0
-#: A trunk faster than this (m/s) means the physics diverged: the crawl moves about 0.1 m/s, the largest
-#: /push (700 N for the default 0.2 s on 33 kg) about 4 m/s.
-MAX_TRUNK_SPEED_M_S = 10.0
-#: The fields of an /odom sample judge_odom reads (:func:`odom_values`).
-ODOM_FIELDS = ('x', 'y', 'z', 'qx', 'qy', 'qz', 'qw', 'vx', 'vy', 'vz', 'wx', 'wy', 'wz')
-
-
-def odom_values(msg) -> Dict[str, float]:
-    """Return the numbers of a nav_msgs/Odometry that judge_odom reads: position, orientation, twist."""
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    v, w = msg.twist.twist.linear, msg.twist.twist.angular
-    return dict(zip(ODOM_FIELDS, (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)))
-
-
-def distance_off_board(grid, x: float, y: float) -> float:
-    """Return how far (m) the point lies outside the board ``grid`` (0 on it), in the board's own axes."""
-    ox, oy, yaw = grid.origin
-    c, s = math.cos(yaw), math.sin(yaw)
-    lx, ly = c * (x - ox) + s * (y - oy), -s * (x - ox) + c * (y - oy)
-    return max(0.0, -lx, lx - grid.width * grid.resolution, -ly, ly - grid.height * grid.resolution)
-
-
-def judge_odom(values: Mapping[str, float], grid=None,
-               margin: float = OFF_BOARD_MARGIN_M) -> Optional[Tuple[Outcome, str]]:
-    """Judge one /odom sample (:func:`odom_values`): None while the crawl is sound, else (outcome, one line).
-
-    In this order: any non-finite number is EXPLODED (the simulation diverged); a trunk
-    faster than MAX_TRUNK_SPEED_M_S too; a trunk higher than MAX_TRUNK_HEIGHT_M or more
-    than ``margin`` m outside the board ``grid`` (None: not checked) is OFF_BOARD; a trunk
-    past locomotion.fall's limits is FELL.
-    """
-    bad = [name for name in ODOM_FIELDS if not math.isfinite(values[name])]
-    if bad:
-        return Outcome.EXPLODED, f'the simulation diverged: /odom {", ".join(bad)} not finite'
-    speed = math.sqrt(values['vx'] ** 2 + values['vy'] ** 2 + values['vz'] ** 2)
-    if speed > MAX_TRUNK_SPEED_M_S:
-        return Outcome.EXPLODED, f'the simulation diverged: the trunk moves at {speed:.3g} m/s'
-    x, y, z = values['x'], values['y'], values['z']
-    if z > MAX_TRUNK_HEIGHT_M:
-        return Outcome.OFF_BOARD, f'the trunk was thrown {z:.3g} m high'
-    off = distance_off_board(grid, x, y) if grid is not None else 0.0
-    if off > margin:
-        return Outcome.OFF_BOARD, f'the trunk at ({x:.3g}, {y:.3g}) is {off:.3g} m off the board'
-    norm = math.sqrt(sum(values[k] ** 2 for k in ('qx', 'qy', 'qz', 'qw')))
-    if norm < 1e-6:
-        return Outcome.EXPLODED, 'the simulation diverged: /odom orientation is not a rotation (zero quaternion)'
-    q = SimpleNamespace(**{k[1]: values[k] / norm for k in ('qx', 'qy', 'qz', 'qw')})
-    roll, pitch, _ = quaternion_to_rpy(q)
-    if has_fallen(roll, pitch, z):
-        return Outcome.FELL, f'the robot fell: roll {roll:.2f} rad, pitch {pitch:.2f} rad, trunk {z:.2f} m high'
-    return None
-
-
-@dataclass(frozen=True)
-class Progress:
-    """What a crossing's progress callback gets: once per ``progress_period_s`` and on every state change."""
-
-    sim_s: float                 # simulated s of the newest /odom
-    cell: Optional[Tuple[int, int]]   # the trunk's cell (None before the first /odom)
-    state: str                   # the steering state ('' before the first)
-    replans: int                 # stops to replan so far (REPLANNING entries)
-    collisions: int              # the simulator's /collision_count
-    wall_s: float                # wall s since start()
-
-
-@dataclass(frozen=True)
-class Crossing:
-    """A board and its resolved endpoints: start and goal in metres (map frame) at cell centres."""
-
-    path: Path
-    grid: Any                    # planning.grid.Grid at the run's cell size
-    start_xy: Tuple[float, float]
-    goal_xy: Tuple[float, float]
-    scenario: str = ''
-
-    @property
-    def start_cell(self) -> Tuple[int, int]:
-        return self.grid.cell_at(*self.start_xy)
-
-    @property
-    def goal_cell(self) -> Tuple[int, int]:
-        return self.grid.cell_at(*self.goal_xy)
-
-
-#: The crossing's default cell size (m). The crawling iCub (0.92 m long, 0.57 m wide) reaches
-#: 0.47 m from its trunk at most (hands ahead, knees behind), and a 90 degree turn on the spot
-#: pivots about a point near the hips, so the trunk moves about 0.15 m: in 1.2 m cells that turn
-#: keeps at least 0.08 m from the boxes ahead, behind and beside the robot (left and right turns,
-#: measured); in 1 m cells it leaves 0.03 m at rest and touches the box ahead (random boards 6, 7
-#: and 9 of bench/bench_crossing.py, whose start cell has a box beside it).
-CROSSING_CELL_M = 1.2
-
-
-class BoardError(ValueError):
-    """A board, endpoint or scenario that cannot make a crossing; the message is one line."""
-
-
-def resolve_crossing(board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
-                     goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None,
-                     cell: float = CROSSING_CELL_M) -> Crossing:
-    """Load ``board`` as grid_publisher will (a path or a name in config/boards) and check the endpoints.
-
-    S and G of a text board are the default start and goal; ``cell`` is the cell size
-    (m) of a text board (a map_server YAML brings its own). Endpoints in metres, map
-    frame; each must lie on a free cell and they must differ. BoardError otherwise.
-    """
-    from dataclasses import replace as replace_fields
-
-    from aco_crawl.nodes.grid_publisher import load_board
-    from aco_crawl.ros_common import ConfigError
-    if not (isinstance(cell, (int, float)) and math.isfinite(cell) and 0.05 <= cell <= 100.0):
-        raise BoardError(f'the cell size must be a number between 0.05 and 100 m, not {cell!r}')
-    try:
-        path, grid, _ = load_board(str(board), float(cell), 'map', scenario or '')
-    except ConfigError as error:
-        raise BoardError(str(error)) from None
-    grid = replace_fields(grid, frame_id='map')
-    ends = {}
-    for name, xy, marker in (('start', start_xy, grid.start), ('goal', goal_xy, grid.goal)):
-        if xy is None:
-            if marker is None:
-                raise BoardError(f'{path.name} has no {"S" if name == "start" else "G"}: give a {name}')
-            xy = grid.cell_center(marker)
-        x, y = (float(v) for v in xy)
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise BoardError(f'the {name} ({x:g}, {y:g}) is not finite')
-        at = grid.world_to_cell(x, y)
-        if at is None:
-            raise BoardError(f'the {name} ({x:g}, {y:g}) m is outside the {grid.width}x{grid.height} board '
-                             f'of {grid.resolution:g} m cells')
-        if not grid.is_free(at):
-            raise BoardError(f'the {name} cell {list(at)} is an obstacle')
-        ends[name] = grid.cell_center(at)
-    if grid.cell_at(*ends['start']) == grid.cell_at(*ends['goal']):
-        raise BoardError(f'start and goal are the same cell {list(grid.cell_at(*ends["start"]))}')
-    return Crossing(path, grid, ends['start'], ends['goal'], scenario or '')
+#: Wall s for every node of a crossing to come up.
+STARTUP_TIMEOUT_S = 90.0
 
 
 class CrossingRun(Session):
@@ -531,179 +376,158 @@ class CrossingRun(Session):
 
         with CrossingRun(run_dir='out/board8') as run:
             run.start('board8', seed=0)                 # S to G; the bag in out/board8/bag
-            outcome = run.wait_for_outcome(300.0, on_progress=print)
+            while run.poll() is None:                   # an Outcome once the crossing has ended
+                print(run.progress())
             run.shutdown()                              # the recorder last: the bag is complete
-            summary = run.summary()
+            print(run.summary().to_dict())              # what summary.json holds
 
     ``start`` runs grid_publisher (the board, the scenario), aco_planner (the seed),
     the simulator (lockstep, as fast as it can unless ``gui``, on the same board,
     starting on the start cell), cpg_gait, steering (the goal) and the recorder
-    (``<run_dir>/bag``), each a process with config/params.yaml and a log
-    ``<run_dir>/<node>.log``, and waits until each one is up (the simulator is started
-    last, once aco_planner subscribes to /map: steering's first /plan comes with the
-    first simulated steps). The simulator holds
-    its first step until the gait, steering, the recorder and this client all
-    listen to /odom, so the bag has the whole crossing.
+    (``<run_dir>/bag`` unless ``record`` is False), each a process with the params
+    file and a log ``<run_dir>/<node>.log``, and waits until each one is up (the
+    simulator last, once aco_planner subscribes to /map: steering's first /plan comes
+    with the first simulated steps). The simulator holds its first step until the
+    gait, steering, the recorder and this client all listen to /odom, so the bag has
+    the whole crossing. What the crossing is and how it ends is decided by a
+    ``crossing.CrossingMonitor`` (``monitor``) fed from the topics.
 
     ``restart`` is the restart policy: {node: most restarts} (or node names, each
-    DEFAULT_MAX_RESTARTS times), only nodes of RESTARTABLE. A node of the policy
-    that ends during the crossing is started again with the same command line (the
-    same parameters) and the crossing goes on; ``restarts`` lists each restart. Any
-    other node that ends, or one past its restarts, ends the crossing NODE_DIED.
+    DEFAULT_MAX_RESTARTS times), only nodes of crossing.RESTARTABLE. A node of the
+    policy that ends during the crossing is started again with the same command line
+    (the same parameters) and the crossing goes on; ``restarts`` lists each restart.
+    Any other node that ends, or one past its restarts, ends the crossing NODE_DIED.
     ``node_params`` adds or overrides parameters of a node ({'simulator': {...}}).
     """
 
     client_name = 'crossing_orchestrator'
     #: Start order; shutdown goes the other way round, so the recorder stops last.
     NODE_ORDER = ('recorder', 'grid_publisher', 'aco_planner', 'cpg_gait', 'steering', 'simulator')
-    #: Nodes a restart policy may name. The planner holds nothing of the crossing (the latched /map
-    #: comes back to it, steering asks again: TRAPPED_GRACE_S); a restarted simulator would lose the
-    #: world, the recorder its bag, grid_publisher the clicked cells and the scenario's clock,
-    #: steering its path and cpg_gait its oscillators' phase.
-    RESTARTABLE = ('aco_planner',)
-    DEFAULT_MAX_RESTARTS = 3
-    #: Wall s after a restart in which TRAPPED does not end the crossing: steering waits plan_timeout_s
-    #: (10 s in config/params.yaml) for the answer lost with the dead planner, is TRAPPED, and asks
-    #: again within its 2 s TRAPPED retry, of the restarted planner.
-    TRAPPED_GRACE_S = 20.0
 
     def __init__(self, domain_id: Optional[int] = None, run_dir: Union[str, Path, None] = None,
-                 params_file: Optional[str] = 'default', trapped_s: float = 5.0, stop_on_collision: bool = False,
+                 params_file: Optional[str] = PACKAGE_PARAMS, *, gui: bool = False, record: bool = True,
+                 trapped_s: float = TRAPPED_S, stop_on_collision: bool = False,
                  restart: Union[Mapping[str, int], Sequence[str]] = (),
                  node_params: Optional[Mapping[str, Mapping[str, object]]] = None):
-        self.restart_policy = self.restart_policy_of(restart)
+        self.restart_policy = restart_policy_of(restart)
         super().__init__(domain_id, run_dir, params_file)
-        #: Simulated s in TRAPPED (no new /map opening a path) before the run ends TRAPPED.
-        self.trapped_s = trapped_s
-        self.stop_on_collision = stop_on_collision
+        self.gui, self.record = bool(gui), bool(record)
         self.node_params = {name: dict(values) for name, values in (node_params or {}).items()}
+        #: The crossing's events and the rule of its end (pure: crossing.CrossingMonitor).
+        self.monitor = CrossingMonitor(None, trapped_s, stop_on_collision)
         self.crossing: Optional[Crossing] = None
+        self.seed: Optional[int] = None
         self.outcome: Optional[Outcome] = None
+        #: Why the crossing failed, one line (a dead node's exit and log line, the monitor's reason).
+        self.reason: Optional[str] = None
         self.dead_node: Optional[str] = None
         self.error: Optional[str] = None
-        #: Why the crossing failed, one line (a dead node's exit and log line, judge_odom's verdict).
-        self.reason: Optional[str] = None
         #: Every restart: node, exit (how it ended), its last log line, simulated and wall s.
         self.restarts: List[Dict[str, Any]] = []
         #: Messages recovered by repairing the bag of a recorder that was killed (None: not needed).
         self.bag_repaired: Optional[int] = None
         self.bag_error: Optional[str] = None
         self.exit_codes: Dict[str, Optional[int]] = {}
-        self.record = False
-        self._wall0 = self._wall_end = self._startup_s = None
-        self._restarted_at = -math.inf
-
-    @classmethod
-    def restart_policy_of(cls, restart: Union[Mapping[str, int], Sequence[str]]) -> Dict[str, int]:
-        """Return the policy {node: most restarts} of ``restart``; ValueError naming what is wrong."""
-        policy = dict(restart) if isinstance(restart, Mapping) else \
-            {name: cls.DEFAULT_MAX_RESTARTS for name in restart}
-        for name, most in policy.items():
-            if name not in cls.RESTARTABLE:
-                raise ValueError(f'cannot restart {name!r}: only {", ".join(cls.RESTARTABLE)} can be restarted '
-                                 'during a crossing')
-            if isinstance(most, bool) or not isinstance(most, int) or most < 0:
-                raise ValueError(f'the restarts of {name} must be a whole number >= 0, not {most!r}')
-        return policy
+        #: Wall s from start() until every node was up (None before that).
+        self.startup_s: Optional[float] = None
+        self._wall0: Optional[float] = None
+        self._wall_end: Optional[float] = None
+        self._plan_client = None
 
     @property
     def bag_path(self) -> Path:
         return self.run_dir / 'bag'
 
-    # -- start ----------------------------------------------------------------------------
-    def start(self, board: Union[str, Path], start_xy: Optional[Tuple[float, float]] = None,
-              goal_xy: Optional[Tuple[float, float]] = None, scenario: Optional[str] = None, seed: int = 0,
-              gui: bool = False, record: bool = True, cell: float = CROSSING_CELL_M, start_heading: float = 0.0,
-              timeout_s: float = 90.0) -> Crossing:
-        """Start every node of the crossing and wait (``timeout_s`` wall s at most) until each is up.
+    @property
+    def wall_s(self) -> float:
+        """Wall s since start() (until the end, once the crossing has ended); 0 before start()."""
+        if self._wall0 is None:
+            return 0.0
+        return (self._wall_end if self._wall_end is not None else time.monotonic()) - self._wall0
 
-        BoardError for a board or endpoint that does not fit (nothing started);
-        RunFailed naming the node that died or did not come up in time.
+    # -- start ----------------------------------------------------------------------------
+    def start(self, board: Union[str, Path, Crossing], start: Optional[Cell] = None, goal: Optional[Cell] = None,
+              *, scenario: Optional[str] = None, seed: int = 0, cell: float = CROSSING_CELL_M,
+              start_heading: float = 0.0, timeout: float = STARTUP_TIMEOUT_S) -> Crossing:
+        """Start every node of the crossing and wait (``timeout`` wall s at most) until each is up.
+
+        ``board`` is a board file or a name in config/boards (or a ``crossing.Crossing``
+        from ``resolve_crossing``); ``start`` and ``goal`` are cells (x, y), by default the
+        board's S and G; ``cell`` is the cell size (m) of a text board; ``start_heading``
+        the robot's yaw at the start (rad, map frame). Returns the crossing.
+
+        BoardError for a board, cell or end that does not fit (nothing started);
+        FileExistsError if the run folder holds a bag already (a bag is never
+        overwritten); RunFailed naming the node that died or did not come up in time.
         """
-        crossing = resolve_crossing(board, start_xy, goal_xy, scenario, cell)
-        if record and self.bag_path.exists():
-            raise BoardError(f'{self.bag_path} exists already (a bag is never overwritten)')
-        self.crossing, self.record = crossing, record
+        if self.crossing is not None:
+            raise RuntimeError('a CrossingRun runs one crossing: make a new one for the next')
+        crossing = board if isinstance(board, Crossing) else resolve_crossing(board, start, goal, scenario, cell)
+        if self.record and self.bag_path.exists():
+            raise FileExistsError(f'{self.bag_path} exists already (a bag is never overwritten)')
+        self.crossing, self.seed = crossing, int(seed)
+        self.monitor.grid = crossing.grid
         self._wall0 = time.monotonic()
         self._watch()
-        board_file = str(crossing.path)
-        text_board = crossing.path.suffix.lower() not in ('.yaml', '.yml')
-        subscribers = 3 + int(record)              # cpg_gait, steering, this client (+ the recorder)
-        params = {
-            'recorder': {'output': str(self.bag_path), 'use_sim_time': True},
-            # Under simulated time the scenario's event times count from the crossing's t = 0.
-            'grid_publisher': {'map': board_file, 'resolution': float(crossing.grid.resolution),
-                               'use_sim_time': True, **({'scenario': crossing.scenario} if crossing.scenario else {})},
-            'aco_planner': {'seed': int(seed)},
-            'cpg_gait': {},
-            'steering': {'goal_x': crossing.goal_xy[0], 'goal_y': crossing.goal_xy[1], 'use_sim_time': True},
-            # The simulator's default board is read at 1 m cells: another cell size waits for /map.
-            'simulator': {'lockstep': True, 'real_time_factor': 1.0 if gui else 0.0, 'lockstep_timeout': 0.0,
-                          'gui': bool(gui), 'wait_for_subscribers': subscribers,
-                          'default_board': board_file if text_board and crossing.grid.resolution == 1.0 else 'none',
-                          'start_at_map_start': False, 'start_x': crossing.start_xy[0],
-                          'start_y': crossing.start_xy[1], 'start_heading': float(start_heading)},
-        }
-        names = [name for name in self.NODE_ORDER if record or name != 'recorder']
+        names = [name for name in self.NODE_ORDER if self.record or name != 'recorder']
+        params = self._node_params(crossing, start_heading)
         for name in names:
             self.add_node(name, {**params[name], **self.node_params.get(name, {})})
         # The simulator last, once the planner listens to /map: steering asks for its first path
         # at the first simulated steps, and an aco_planner without the map would answer NO_MAP.
-        deadline = time.monotonic() + timeout_s
-        for name in names[:-1]:
-            self.start_node(name)
-        self._wait_until_up(names[:-1], deadline)
-        self.start_node(names[-1])
+        deadline = self._wall0 + timeout
+        try:
+            for name in names[:-1]:
+                self.start_node(name)
+            self._wait_until_up(names[:-1], deadline)
+            self.start_node(names[-1])
+        except OSError as error:              # a run folder that cannot hold the node logs
+            self._end(Outcome.NODE_DIED, reason=f'cannot start the nodes in {self.run_dir}: {error.strerror}')
+            raise RunFailed(self.reason) from None
         self._wait_until_up(names, deadline)
-        self._startup_s = time.monotonic() - self._wall0
+        self.startup_s = time.monotonic() - self._wall0
         return crossing
 
+    def _node_params(self, crossing: Crossing, start_heading: float) -> Dict[str, Dict[str, object]]:
+        """Each node's parameters for ``crossing`` (before ``node_params``)."""
+        board_file = str(crossing.path)
+        subscribers = 3 + int(self.record)           # cpg_gait, steering, this client (+ the recorder)
+        (sx, sy), (gx, gy) = crossing.start_xy, crossing.goal_xy
+        return {
+            'recorder': {'output': str(self.bag_path), 'use_sim_time': True},
+            # Under simulated time the scenario's event times count from the crossing's t = 0.
+            'grid_publisher': {'map': board_file, 'resolution': float(crossing.grid.resolution),
+                               'use_sim_time': True, **({'scenario': crossing.scenario} if crossing.scenario else {})},
+            'aco_planner': {'seed': self.seed},
+            'cpg_gait': {},
+            'steering': {'goal_x': gx, 'goal_y': gy, 'use_sim_time': True},
+            # The simulator's default board is read at 1 m cells: another cell size waits for /map.
+            'simulator': {'lockstep': True, 'real_time_factor': 1.0 if self.gui else 0.0, 'lockstep_timeout': 0.0,
+                          'gui': self.gui, 'wait_for_subscribers': subscribers,
+                          'default_board': board_file if crossing.text_board and crossing.grid.resolution == 1.0
+                          else 'none',
+                          'start_at_map_start': False, 'start_x': sx, 'start_y': sy,
+                          'start_heading': float(start_heading)},
+        }
+
     def _watch(self) -> None:
-        """Subscribe the client to what decides and describes the outcome."""
+        """Subscribe the client to what decides and describes the outcome, feeding the monitor."""
         from nav_msgs.msg import Odometry, Path as PathMsg
         from nav_msgs.srv import GetPlan
         from std_msgs.msg import String, UInt32
 
         from aco_crawl.msgs.conversions import stamp_seconds
         from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
-        client = self.client
-        self.states: List[Tuple[str, float]] = []       # (state, simulated s)
-        self.plans: List[int] = []                       # cells of every /planned_path
-        self.sim_s = 0.0
-        self.trunk: Optional[Tuple[float, float]] = None
-        self.way = Way()                 # the trunk's way (its sway left out)
-        self.collisions = 0
-
-        self.fell_at: Optional[float] = None             # simulated s of the first fallen /odom
-        #: The first bad /odom: (outcome, one line, simulated s), from judge_odom.
-        self.verdict: Optional[Tuple[Outcome, str, float]] = None
-        grid = self.crossing.grid if self.crossing is not None else None
+        if self._plan_client is not None:
+            return
+        monitor, client = self.monitor, self.client
 
         def on_odom(msg):
-            self.sim_s = stamp_seconds(msg.header.stamp)
-            verdict = judge_odom(odom_values(msg), grid)
-            if verdict is not None and self.verdict is None:
-                self.verdict = (*verdict, self.sim_s)
-                if verdict[0] is Outcome.FELL:
-                    self.fell_at = self.sim_s
-            if verdict is not None and verdict[0] is Outcome.EXPLODED:
-                return                                   # no way nor cell of a diverged state
-            p = msg.pose.pose.position
-            self.trunk = (p.x, p.y)
-            self.way.add(p.x, p.y)
-
-        def on_state(msg):
-            self.states.append((msg.data, self.sim_s))
-
-        def on_path(msg):
-            self.plans.append(len(msg.poses))
-
-        def on_collisions(msg):
-            self.collisions = max(self.collisions, int(msg.data))
+            monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
         client.subscribe(Odometry, ODOM, callback=on_odom)
-        client.subscribe(String, STEERING_STATE, callback=on_state)
-        client.subscribe(PathMsg, PLANNED_PATH, callback=on_path)
-        client.subscribe(UInt32, COLLISION_COUNT, callback=on_collisions)
+        client.subscribe(String, STEERING_STATE, callback=lambda msg: monitor.on_state(msg.data))
+        client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
+        client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))
         self._plan_client = client.node.create_client(GetPlan, 'plan')
 
     def _node_is_up(self, name: str) -> bool:
@@ -724,7 +548,7 @@ class CrossingRun(Session):
         if name == 'cpg_gait':
             return subscribes('cmd_vel')
         if name == 'steering':
-            return publishes('steering_state') and bool(self.states)
+            return publishes('steering_state') and self.monitor.state is not None
         return publishes('odom')                          # the simulator: its world is built
 
     def _wait_until_up(self, names: List[str], deadline: float) -> None:
@@ -736,25 +560,69 @@ class CrossingRun(Session):
                 raise RunFailed(f'{dead[0]} died while starting: {self.error}')
             waiting = [n for n in waiting if not self._node_is_up(n)]
             if waiting and time.monotonic() > deadline:
-                self._end(Outcome.TIMED_OUT)
-                raise RunFailed(f'not up within {time.monotonic() - self._wall0:.0f} s: {", ".join(waiting)}')
+                self._end(Outcome.TIMED_OUT, reason=f'not up within {self.wall_s:.0f} s: {", ".join(waiting)}')
+                raise RunFailed(self.reason)
             self.client.spin_once(0.05)
 
-    # -- the outcome ----------------------------------------------------------------------
+    # -- while it runs ----------------------------------------------------------------------
     @property
-    def state(self) -> str:
-        return self.states[-1][0] if self.states else ''
+    def state(self) -> Optional[State]:
+        """Steering's newest state (None before the first)."""
+        return self.monitor.state
 
     @property
     def replans(self) -> int:
-        """Return the stops to replan so far (REPLANNING entries: a blocked path, off route)."""
-        return sum(1 for state, _ in self.states if state == 'REPLANNING')
+        return self.monitor.replans
+
+    @property
+    def sim_s(self) -> float:
+        return self.monitor.sim_s
 
     def progress(self) -> Progress:
-        crossing = self.crossing
-        cell = crossing.grid.cell_at(*self.trunk) if self.trunk is not None and crossing else None
-        return Progress(self.sim_s, cell, self.state, self.replans, self.collisions,
-                        time.monotonic() - self._wall0 if self._wall0 is not None else 0.0)
+        """The crossing's feedback now: simulated s, the trunk's cell, steering's state, replans, collisions."""
+        return self.monitor.progress(self.wall_s)
+
+    def poll(self, timeout: float = 0.05) -> Optional[Outcome]:
+        """Handle what arrived (waiting ``timeout`` s at most) and return the outcome once the crossing has ended.
+
+        None while it goes on. A node that died is restarted under the restart
+        policy, or ends the crossing NODE_DIED.
+        """
+        if self.outcome is None:
+            self.client.spin_once(timeout)
+            self._decide()
+        return self.outcome
+
+    def is_done(self) -> bool:
+        """Whether the crossing has ended (:attr:`outcome` is set)."""
+        return self.outcome is not None
+
+    def wait_for_outcome(self, timeout: float, on_progress: Optional[Callable[[Progress], None]] = None,
+                         progress_period: float = 1.0) -> Outcome:
+        """Poll until the crossing ends (an :class:`Outcome`) or ``timeout`` wall s pass (TIMED_OUT).
+
+        ``on_progress`` gets a :class:`Progress` every ``progress_period`` wall s and on
+        every steering state change, and once more at the end.
+        """
+        deadline = time.monotonic() + timeout
+        told, told_state = -math.inf, None
+        outcome = self.outcome
+        while outcome is None:
+            outcome = self.poll()
+            if outcome is None and time.monotonic() > deadline:
+                outcome = self._end(Outcome.TIMED_OUT, reason=f'not ended within {timeout:g} wall s')
+            if on_progress is not None and (outcome is not None or self.state is not told_state
+                                            or time.monotonic() - told >= progress_period):
+                told, told_state = time.monotonic(), self.state
+                on_progress(self.progress())
+        return outcome
+
+    def _decide(self) -> Optional[Outcome]:
+        for node in self.nodes.dead():
+            if not self._restart(node):
+                return self._end(Outcome.NODE_DIED, node.name)
+        decision = self.monitor.decide(time.monotonic())
+        return self._end(*decision) if decision is not None else None
 
     def _end(self, outcome: Outcome, dead: Optional[str] = None, reason: Optional[str] = None) -> Outcome:
         self.outcome, self._wall_end = outcome, time.monotonic()
@@ -772,49 +640,10 @@ class CrossingRun(Session):
         if node.restarts >= self.restart_policy.get(node.name, 0):
             return False
         self.restarts.append({'node': node.name, 'exit': node.exit_text(), 'error': node.error_line(),
-                              'sim_s': round(self.sim_s, 3), 'wall_s': round(time.monotonic() - self._wall0, 2)})
-        self._restarted_at = time.monotonic()
+                              'sim_s': round(self.sim_s, 3), 'wall_s': round(self.wall_s, 2)})
+        self.monitor.restarted(time.monotonic())
         self.nodes.restart(node.name)
         return True
-
-    def _decide(self) -> Optional[Outcome]:
-        for node in self.nodes.dead():
-            if not self._restart(node):
-                return self._end(Outcome.NODE_DIED, node.name)
-        if self.verdict is not None:
-            return self._end(self.verdict[0], reason=self.verdict[1])
-        if self.collisions and self.stop_on_collision:
-            return self._end(Outcome.COLLIDED)
-        state = self.state
-        if state == 'REACHED':
-            return self._end(Outcome.COLLIDED if self.collisions else Outcome.REACHED)
-        if state == 'TRAPPED' and self.sim_s - self.states[-1][1] >= self.trapped_s \
-                and time.monotonic() - self._restarted_at >= self.TRAPPED_GRACE_S:
-            return self._end(Outcome.TRAPPED)
-        return None
-
-    def wait_for_outcome(self, timeout_s: float, on_progress: Optional[Callable[[Progress], None]] = None,
-                         progress_period_s: float = 1.0) -> Outcome:
-        """Spin until the crossing ends (an :class:`Outcome`) or ``timeout_s`` wall s pass (TIMED_OUT).
-
-        ``on_progress`` gets a :class:`Progress` every ``progress_period_s`` wall s and on
-        every steering state change, and once more at the end.
-        """
-        if self.outcome is not None:
-            return self.outcome
-        deadline = time.monotonic() + timeout_s
-        told, told_state = -math.inf, None
-        outcome = None
-        while outcome is None:
-            self.client.spin_once(0.05)
-            outcome = self._decide()
-            if outcome is None and time.monotonic() > deadline:
-                outcome = self._end(Outcome.TIMED_OUT)
-            if on_progress is not None and (outcome is not None or self.state != told_state
-                                            or time.monotonic() - told >= progress_period_s):
-                told, told_state = time.monotonic(), self.state
-                on_progress(self.progress())
-        return outcome
 
     # -- the end --------------------------------------------------------------------------
     def shutdown(self, timeout: float = 10.0) -> Dict[str, Optional[int]]:
@@ -839,39 +668,22 @@ class CrossingRun(Session):
         self.shutdown()
         super().__exit__(*exc)
 
-    def summary(self) -> Dict[str, Any]:
-        """Return what summary.json holds: outcome, collisions, replans, times, the path, the bag."""
-        crossing = self.crossing
-        end = self._wall_end if self._wall_end is not None else time.monotonic()
-        outcome = self.outcome.value if self.outcome is not None else None
-        result = {
-            'reached_goal': any(state == 'REACHED' for state, _ in self.states),
-            'outcome': outcome,
-            'collisions': self.collisions,
-            'replans': self.replans,
-            'sim_s': round(self.sim_s, 3),
-            'wall_s': round(end - self._wall0, 2) if self._wall0 is not None else 0.0,
-            'startup_s': round(self._startup_s, 2) if self._startup_s is not None else None,
-            'planned_cells': self.plans[0] if self.plans else 0,
-            'plans': len(self.plans),
-            'trajectory_length_m': round(self.way.length, 3),
-            'bag': str(self.bag_path) if self.record else None,
-        }
+    def summary(self) -> Summary:
+        """Return the crossing's summary (``Summary.to_dict()`` is what summary.json holds); at any time."""
+        monitor, crossing = self.monitor, self.crossing
+        summary = Summary(
+            outcome=self.outcome, reached_goal=monitor.reached, collisions=monitor.collisions,
+            replans=monitor.replans, sim_s=round(monitor.sim_s, 3), wall_s=round(self.wall_s, 2),
+            startup_s=round(self.startup_s, 2) if self.startup_s is not None else None,
+            planned_cells=monitor.plans[0] if monitor.plans else 0, plans=len(monitor.plans),
+            trajectory_length_m=round(monitor.way.length, 3),
+            bag=str(self.bag_path) if self.record else None, states=[state for state, _ in monitor.states],
+            seed=self.seed, domain_id=self.domain_id, reason=self.reason, dead_node=self.dead_node,
+            error=self.error, restarts=list(self.restarts) if self.restart_policy else None,
+            bag_repaired=self.bag_repaired, bag_error=self.bag_error, exit_codes=dict(self.exit_codes))
         if crossing is not None:
-            result.update(board=str(crossing.path), cell_m=crossing.grid.resolution,
-                          start_cell=list(crossing.start_cell), goal_cell=list(crossing.goal_cell),
-                          final_cell=list(crossing.grid.cell_at(*self.trunk)) if self.trunk else None,
-                          scenario=crossing.scenario or None)
-        result['states'] = [state for state, _ in self.states]
-        if self.reason is not None:
-            result['reason'] = self.reason
-        if self.dead_node is not None:
-            result.update(dead_node=self.dead_node, error=self.error)
-        if self.restart_policy:
-            result['restarts'] = list(self.restarts)
-        if self.bag_repaired is not None:
-            result['bag_repaired'] = self.bag_repaired
-        if self.bag_error is not None:
-            result['bag_error'] = self.bag_error
-        result['exit_codes'] = dict(self.exit_codes)
-        return result
+            summary.board, summary.cell_m = str(crossing.path), crossing.grid.resolution
+            summary.start_cell, summary.goal_cell = list(crossing.start_cell), list(crossing.goal_cell)
+            summary.final_cell = list(monitor.cell) if monitor.cell is not None else None
+            summary.scenario = crossing.scenario or None
+        return summary

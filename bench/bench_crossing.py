@@ -97,7 +97,7 @@ def random_board(k: int):
 
 def board_optimum(board: str, scenario_cells=()) -> int:
     """Return the exact optimum (moves) of a board in config/boards from S heading east (+ extra obstacles)."""
-    from aco_crawl.orchestrate import resolve_crossing
+    from aco_crawl.crossing import resolve_crossing
     from aco_crawl.planning.exact import optimum_steps
     crossing = resolve_crossing(board)
     grid = crossing.grid.with_occupied(scenario_cells)
@@ -175,7 +175,9 @@ def crossing(spec: dict) -> dict:
     from nav_msgs.msg import Odometry, Path as PathMsg
 
     from aco_crawl.msgs.conversions import quaternion_to_yaw
-    from aco_crawl.orchestrate import CrossingRun, Outcome, RunFailed
+    from aco_crawl.crossing import Outcome
+    from aco_crawl.locomotion.steering import State
+    from aco_crawl.orchestrate import CrossingRun, RunFailed
     from aco_crawl.topics import CLICKED_POINT, ODOM, PLANNED_PATH, TELEPORT
     name, domain = spec['name'], _DOMAIN
     run_dir = Path(spec['run_dir'])
@@ -199,16 +201,15 @@ def crossing(spec: dict) -> dict:
                 heading = []
                 run.client.subscribe(Odometry, ODOM, callback=lambda m: heading.append(
                     quaternion_to_yaw(m.pose.pose.orientation)))
-            crossing_ = run.start(spec['board'], scenario=spec.get('scenario'), seed=spec.get('seed', 0),
-                                  record=True)
+            crossing_ = run.start(spec['board'], scenario=spec.get('scenario'), seed=spec.get('seed', 0))
             grid = crossing_.grid
-            say(f'up in {run._startup_s:.1f} s: {crossing_.path.name}, {grid.width}x{grid.height}, '
+            say(f'up in {run.startup_s:.1f} s: {crossing_.path.name}, {grid.width}x{grid.height}, '
                 f'start {list(crossing_.start_cell)}, goal {list(crossing_.goal_cell)}'
                 + (f', scenario {spec["scenario"]}' if spec.get('scenario') else ''))
 
             def on_progress(p):
                 if event_s is not None and 'event_cell' not in result and p.sim_s >= event_s:
-                    result['event_cell'], result['event_state'] = list(p.cell), p.state
+                    result['event_cell'], result['event_state'] = list(p.cell), p.state.value if p.state else None
                 if spec.get('click') and 'clicked_cell' not in result and p.state == 'FOLLOWING' \
                         and p.sim_s >= CLICK_AFTER_S and paths and p.cell is not None:
                     path_cells = [grid.cell_at(x, y) for x, y in paths[-1]]
@@ -247,7 +248,8 @@ def crossing(spec: dict) -> dict:
                 changed = p.state != told['state'] and p.state in ('REPLANNING', 'TRAPPED', 'REACHED')
                 if changed or time.monotonic() - told['wall'] >= PROGRESS_EVERY_S:
                     told['wall'] = time.monotonic()
-                    say(f't={p.sim_s:7.1f} s  cell {list(p.cell) if p.cell else "-"}  {p.state or "-":10s} '
+                    say(f't={p.sim_s:7.1f} s  cell {list(p.cell) if p.cell else "-"}  '
+                        f'{p.state.value if p.state else "-":10s} '
                         f'replans {p.replans}  collisions {p.collisions}  ({p.wall_s:.0f} s wall)')
                 told['state'] = p.state
             outcome = run.wait_for_outcome(spec['timeout'], on_progress=on_progress)
@@ -255,11 +257,11 @@ def crossing(spec: dict) -> dict:
             outcome = run.outcome or Outcome.NODE_DIED
             result['error'] = str(error)
         run.shutdown()
-    summary = run.summary()
+    summary = run.summary().to_dict()
     result.update(outcome=outcome.value, **{k: summary[k] for k in (
         'collisions', 'replans', 'sim_s', 'wall_s', 'startup_s', 'planned_cells', 'plans',
         'trajectory_length_m', 'final_cell', 'states')})
-    result['trapped_at_s'] = next((t for s, t in run.states if s == 'TRAPPED'), None)
+    result['trapped_at_s'] = next((t for s, t in run.monitor.states if s is State.TRAPPED), None)
     if run.dead_node:
         result.update(dead_node=run.dead_node, node_error=run.error)
     result['bag'] = _bag_check(run.bag_path, run.sim_s)

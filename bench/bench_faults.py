@@ -87,7 +87,8 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
     from geometry_msgs.msg import WrenchStamped
 
     from aco_crawl.bag import FLUSH_PERIOD_S, BagError, bag_info, receive_times
-    from aco_crawl.orchestrate import SUCCESS, CrossingRun, Outcome, RunFailed
+    from aco_crawl.crossing import SUCCESS, Outcome
+    from aco_crawl.orchestrate import CrossingRun, RunFailed
     from aco_crawl.topics import PUSH
     run_dir = out / re.sub(r'[^a-z0-9]+', '_', case['name'].lower()).strip('_')
     kill_at = case.get('kill_at', kill_at)
@@ -96,8 +97,8 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
     killed_at, killed_wall, error = None, None, None
     with run:
         try:
-            run.start(board, scenario=case.get('scenario'), timeout_s=90.0)
-            run.client.spin_until(lambda: run.sim_s >= kill_at or run._decide(), 60.0)
+            run.start(board, scenario=case.get('scenario'), timeout=90.0)
+            run.client.spin_until(lambda: run.sim_s >= kill_at or run.poll(), 60.0)
             if run.outcome is None:
                 killed_at, killed_wall = run.sim_s, time.time()
                 if 'kill' in case:
@@ -111,7 +112,7 @@ def run_case(case: dict, board: str, kill_at: float, timeout: float, out: Path) 
         except RunFailed as failed:
             error = str(failed)
         codes = run.shutdown()
-        summary = run.summary()
+        summary = run.summary().to_dict()
     outcome = run.outcome or Outcome.NODE_DIED
     note = (run.error or '').split(':')[0] if run.dead_node else (run.reason or error or '')
     row = {'case': case['name'], 'outcome': outcome.value, 'note': note, 'killed_at_s': killed_at,

@@ -51,7 +51,27 @@ def test_demo_with_the_start_on_an_obstacle_is_bad_input_in_one_line(tmp_path, c
     assert not any(tmp_path.iterdir())                   # nothing started, nothing written
 
 
-def test_the_demo_cell_default_is_the_crossing_cell():
+@pytest.mark.parametrize('out', ['/sys/aco_crawl_demo', '/sys/kernel'])
+def test_demo_into_a_folder_it_cannot_create_or_write_is_bad_input_in_one_line(out, capsys):
+    status = cli.main(['demo', '--board', BOARD, '--out', out])      # sysfs: no new folders, no files
+    err = capsys.readouterr().err
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith('aco-crawl demo: error: cannot ') and f'run folder {out}' in err
+
+
+def test_demo_refuses_cells_the_crawling_robot_does_not_fit(tmp_path, capsys):
+    status = cli.main(['demo', '--board', BOARD, '--cell', '0.05', '--out', str(tmp_path / 'run')])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith('aco-crawl demo: error: a crossing needs cells of 1.2 to 100 m, not 0.05 m')
+    assert not (tmp_path / 'run').exists()
+
+
+def test_demo_takes_a_domain_and_refuses_one_out_of_range(capsys):
     from aco_crawl.commands import demo
-    from aco_crawl.orchestrate import CROSSING_CELL_M
-    assert demo.DEFAULT_CELL_M == CROSSING_CELL_M
+    parser = cli.build_parser()
+    assert parser.parse_args(['demo', '--domain', '42']).domain == 42
+    assert parser.parse_args(['demo']).domain is None          # a private one from the process id
+    with pytest.raises(SystemExit) as stop:
+        parser.parse_args(['demo', '--domain', str(demo.MAX_DOMAIN_ID + 1)])
+    assert stop.value.code == 2 and 'must be between 0 and 101' in capsys.readouterr().err

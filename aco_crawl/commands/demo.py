@@ -8,13 +8,17 @@ board are the default start and goal; cells are X,Y with X the column and Y
 the row from the bottom (as in aco-crawl plan). The cell size defaults to 1.2 m:
 the crawling iCub (0.92 m long, 0.57 m wide) reaches 0.47 m from its trunk and the
 trunk moves about 0.15 m in a turn on the spot, so in 1 m cells a turn next to a box
-touches it (orchestrate.CROSSING_CELL_M).
+touches it (crossing.CROSSING_CELL_M); smaller cells are refused.
 
 A progress line goes to stderr once per second and on every steering state
 change (simulated time, cell, state, replans, collisions). DIR (default a new
 folder under ./out/) gets the bag (DIR/bag, rosbag2 MCAP), summary.json, one
 log per node, the plots of aco-crawl analyze (DIR/plots; --no-plots skips them)
 and with --gif the crossing as DIR/crossing.gif. --json prints summary.json as the last line of stdout.
+
+The nodes run on a ROS domain of their own (--domain, default one from the
+process id, 30-89), with discovery on loopback: a demo never talks to nodes
+started by hand in the shell's domain.
 
 --restart aco_planner restarts the planner when it dies (at most --max-restarts
 times, with the same parameters) and the crossing goes on; any other node that
@@ -32,29 +36,24 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-from aco_crawl.commands import cell_arg, positive_arg
+from aco_crawl.commands import InputError, cell_arg, positive_arg
+from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STATUS, RESTARTABLE, BoardError,
+                                resolve_crossing)
+from aco_crawl.environment import default_domain_id
 
 #: The simulator's GIF of a crossing (--gif): the board from above, 5x faster than simulated time.
 GIF_NAME = 'crossing.gif'
 GIF = {'record_view': 'board', 'record_width': 480, 'record_height': 360, 'record_fps': 2.0, 'record_speed': 5.0}
-#: orchestrate.CROSSING_CELL_M, which says why (not imported: orchestrate imports rclpy, --help stays fast).
-DEFAULT_CELL_M = 1.2
-
-#: Exit statuses by outcome (orchestrate.Outcome's values); 2 is bad input (commands.BAD_INPUT).
-EXIT_STATUS = {'REACHED': 0, 'TRAPPED': 3, 'TIMED_OUT': 4, 'NODE_DIED': 5, 'COLLIDED': 6, 'FELL': 7,
-               'EXPLODED': 8, 'OFF_BOARD': 9}
 DEFAULT_BOARD = 'board8'
 DEFAULT_TIMEOUT_S = 300.0
 #: Wall seconds for every node to come up.
 STARTUP_TIMEOUT_S = 90.0
-
-
-#: Nodes --restart takes (orchestrate.CrossingRun.RESTARTABLE; not imported here: the CLI starts without rclpy).
-RESTARTABLE = ('aco_planner',)
-DEFAULT_MAX_RESTARTS = 3
+#: ROS domain ids a demo takes: with discovery on loopback, 0-101 are safe on every machine.
+MAX_DOMAIN_ID = 101
 
 
 def _int_between(lo: int, hi: int, hi_text: str = ''):
@@ -72,6 +71,7 @@ def _int_between(lo: int, hi: int, hi_text: str = ''):
 
 _seed = _int_between(0, 2**31 - 1, '2^31 - 1')
 _restarts = _int_between(0, 1000)
+_domain = _int_between(0, MAX_DOMAIN_ID)
 
 
 def add_arguments(parser) -> None:
@@ -83,9 +83,12 @@ def add_arguments(parser) -> None:
     parser.add_argument('--scenario', metavar='FILE', default=None,
                         help='scenario YAML with timed obstacle events (a path or a name in config/scenarios)')
     parser.add_argument('--seed', type=_seed, default=0, metavar='N', help='the planner\'s random seed (default 0)')
-    parser.add_argument('--cell', type=positive_arg, default=DEFAULT_CELL_M, metavar='M',
-                        help=f'cell size of a text board in m (default {DEFAULT_CELL_M:g}: in 1 m cells the '
-                             'crawling iCub turning on the spot touches a box beside it)')
+    parser.add_argument('--cell', type=positive_arg, default=CROSSING_CELL_M, metavar='M',
+                        help=f'cell size of a text board in m (default and smallest {CROSSING_CELL_M:g}: in 1 m '
+                             'cells the crawling iCub turning on the spot touches a box beside it)')
+    parser.add_argument('--domain', type=_domain, default=None, metavar='N',
+                        help=f'ROS domain id of the run\'s nodes (0-{MAX_DOMAIN_ID}; default a private one '
+                             'from the process id, never the shell\'s ROS_DOMAIN_ID)')
     parser.add_argument('--gui', action='store_true', help="open PyBullet's viewer and run in real time")
     parser.add_argument('--out', metavar='DIR', default=None,
                         help='folder for the bag, summary.json and the node logs (default: a new one under ./out/)')
@@ -106,7 +109,7 @@ def add_arguments(parser) -> None:
 
 
 def _out_dir(args) -> Path:
-    from aco_crawl.commands import InputError
+    """Return the run folder, created and writable; InputError with one line if it cannot be."""
     if args.out is None:
         stem = Path(args.board).stem or 'board'
         base = Path('out') / f'demo_{stem}_{time.strftime("%Y%m%d-%H%M%S")}'
@@ -114,67 +117,61 @@ def _out_dir(args) -> Path:
         while out.exists():
             n += 1
             out = base.with_name(f'{base.name}_{n}')
-        return out
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f'--out {args.out}: not a folder')
-    if (out / 'bag').exists() or (out / 'summary.json').exists():
-        raise InputError(f'--out {args.out} holds a run already (bag or summary.json): choose a new folder')
+    else:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise InputError(f'--out {args.out}: not a folder')
+        if (out / 'bag').exists() or (out / 'summary.json').exists():
+            raise InputError(f'--out {args.out} holds a run already (bag or summary.json): choose a new folder')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f'cannot create the run folder {out}: {error.strerror}') from None
+    try:                                          # a real write: permissions do not tell root of a read-only mount
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as error:
+        raise InputError(f'cannot write in the run folder {out}: {error.strerror}') from None
     return out
 
 
 def _progress_line(p) -> str:
     cell = f'[{p.cell[0]}, {p.cell[1]}]' if p.cell is not None else '-'
-    return (f't={p.sim_s:7.1f} s  cell {cell:8s}  {p.state or "-":10s}  replans {p.replans}  '
+    return (f't={p.sim_s:7.1f} s  cell {cell:8s}  {p.state.value if p.state else "-":10s}  replans {p.replans}  '
             f'collisions {p.collisions}  ({p.wall_s:.0f} s wall)')
 
 
 def _crossing(args):
-    """Return the crossing the arguments describe (orchestrate.Crossing); InputError with one line if none."""
-    from aco_crawl.commands import InputError
-    from aco_crawl.nodes.grid_publisher import load_board
-    from aco_crawl.orchestrate import BoardError, resolve_crossing
-    from aco_crawl.ros_common import ConfigError
+    """Return the crossing the arguments describe (crossing.Crossing); InputError with one line if none."""
     try:
-        grid = load_board(args.board, args.cell, 'map', args.scenario or '')[1]
-    except ConfigError as error:
-        raise InputError(str(error)) from None
-    ends = []
-    for name, cell in (('start', args.start), ('goal', args.goal)):
-        if cell is not None and not grid.in_bounds(cell):
-            raise InputError(f'--{name} {cell[0]},{cell[1]} is outside the {grid.width}x{grid.height} board')
-        ends.append(grid.cell_center(cell) if cell is not None else None)
-    try:
-        return resolve_crossing(args.board, ends[0], ends[1], args.scenario, args.cell)
+        return resolve_crossing(args.board, args.start, args.goal, args.scenario, args.cell)
     except BoardError as error:
         raise InputError(str(error)) from None
 
 
 def run(args) -> int:
-    from aco_crawl.commands import InputError
-    from aco_crawl.orchestrate import CrossingRun, Outcome, RunFailed
+    from aco_crawl.crossing import Outcome
+    from aco_crawl.orchestrate import CrossingRun, RunFailed
     if args.gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
         raise InputError('--gui needs a display (DISPLAY is not set); run without --gui')
     crossing = _crossing(args)                   # bad input is found before any node starts
     out = _out_dir(args)
-    out.mkdir(parents=True, exist_ok=True)
 
     def tell(progress) -> None:
         print(_progress_line(progress), file=sys.stderr, flush=True)
 
+    domain = args.domain if args.domain is not None else default_domain_id()
     print(f'aco-crawl demo: {crossing.path.name}, {crossing.grid.width}x{crossing.grid.height} cells of '
           f'{crossing.grid.resolution:g} m, start {list(crossing.start_cell)}, goal {list(crossing.goal_cell)}'
-          f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}',
-          file=sys.stderr, flush=True)
+          f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}; ROS domain '
+          f'{domain}', file=sys.stderr, flush=True)
     node_params = {'simulator': {'record_gif': str((out / GIF_NAME).resolve()), **GIF}} if args.gif else None
-    run_ = CrossingRun(run_dir=out, restart={name: args.max_restarts for name in args.restart},
-                       node_params=node_params)
+    run_ = CrossingRun(domain_id=domain, run_dir=out, gui=args.gui,
+                       restart={name: args.max_restarts for name in args.restart}, node_params=node_params)
     with run_:
         try:
-            run_.start(crossing.path, crossing.start_xy, crossing.goal_xy, crossing.scenario or None, args.seed,
-                       args.gui, cell=args.cell, timeout_s=STARTUP_TIMEOUT_S)
-            print(f'aco-crawl demo: every node up in {time.monotonic() - run_._wall0:.1f} s (ROS domain '
-                  f'{run_.domain_id})', file=sys.stderr, flush=True)
+            run_.start(crossing, seed=args.seed, timeout=STARTUP_TIMEOUT_S)
+            print(f'aco-crawl demo: every node up in {run_.startup_s:.1f} s', file=sys.stderr, flush=True)
             outcome = run_.wait_for_outcome(args.timeout, on_progress=tell)
         except RunFailed as error:
             outcome = run_.outcome or Outcome.NODE_DIED
@@ -182,26 +179,34 @@ def run(args) -> int:
                 print(f'aco-crawl demo: {error}', file=sys.stderr)
         run_.shutdown()
     summary = run_.summary()
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    _write_summary(out, summary.to_dict())
     for restart in run_.restarts:
         print(f'aco-crawl demo: {restart["node"]} {restart["exit"]} at t={restart["sim_s"]:.1f} s, restarted'
               + (f' (its last line: {restart["error"]})' if restart['error'] else ''), file=sys.stderr)
-    if outcome is Outcome.NODE_DIED:
+    if outcome is Outcome.NODE_DIED and run_.dead_node is not None:
         print(f'aco-crawl demo: {run_.dead_node} died: {run_.error}', file=sys.stderr)
     elif run_.reason is not None:
         print(f'aco-crawl demo: {run_.reason}', file=sys.stderr)
     if run_.bag_repaired is not None:
         print(f'aco-crawl demo: the recorder did not close its bag: repaired, {run_.bag_repaired} messages',
               file=sys.stderr)
-    print(f'aco-crawl demo: {outcome.value}: {summary["collisions"]} collisions, {summary["replans"]} replans, '
-          f'{summary["sim_s"]:.1f} simulated s in {summary["wall_s"]:.1f} wall s, '
-          f'{summary["trajectory_length_m"]:.2f} m crawled; bag, summary.json and logs in {out}',
+    print(f'aco-crawl demo: {outcome.value}: {summary.collisions} collisions, {summary.replans} replans, '
+          f'{summary.sim_s:.1f} simulated s in {summary.wall_s:.1f} wall s, '
+          f'{summary.trajectory_length_m:.2f} m crawled; bag, summary.json and logs in {out}',
           file=sys.stderr, flush=True)
     if not args.no_plots and run_.record:
         _plots(run_.bag_path, out / 'plots')
     if args.json:
-        print(json.dumps(summary))
-    return EXIT_STATUS[outcome.value]
+        print(json.dumps(summary.to_dict()))
+    return EXIT_STATUS[outcome]
+
+
+def _write_summary(out: Path, summary: dict) -> None:
+    """Write summary.json; a folder that went away or filled up meanwhile is said in one line, not fatal."""
+    try:
+        (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    except OSError as error:
+        print(f'aco-crawl demo: cannot write {out / "summary.json"}: {error.strerror}', file=sys.stderr)
 
 
 def _plots(bag: Path, folder: Path) -> None:
@@ -216,18 +221,3 @@ def _plots(bag: Path, folder: Path) -> None:
     if report.plots:
         print(f'aco-crawl demo: plots in {folder}: ' + ', '.join(p.name for p in report.plots.values()),
               file=sys.stderr, flush=True)
-
-
-def main(argv=None) -> int:
-    """``ros2 run aco_crawl orchestrate [--board FILE] ...``: the same as ``aco-crawl demo``."""
-    from aco_crawl import cli
-    argv = list(sys.argv[1:] if argv is None else argv)
-    try:                                          # ros2 run may append --ros-args ...: not ours
-        argv = argv[:argv.index('--ros-args')]
-    except ValueError:
-        pass
-    return cli.main(['demo', *argv])
-
-
-if __name__ == '__main__':
-    sys.exit(main())
