@@ -41,19 +41,24 @@ aco_planner:
     max_turn_deg: 90.0     # thesis Fig. 4.2: no squares behind
     seed: 0
     use_start_heading: true
+    # a turn on the spot before the first move costs turn / spin_turn_rate_deg_s * crawl_speed_m_s metres
+    spin_cost: true                # weigh it against the best path within the heading limit; false = the limit binds
+    spin_turn_rate_deg_s: 15.0     # cpg_gait turn_full 0.25 rad/s turns 14-16 deg/s on the spot (measured)
+    crawl_speed_m_s: 0.1           # cpg_gait speed_full, ~0.1 m/s (measured)
     lethal_threshold: 65
     unknown_is_obstacle: true
 
 # --- simulator ------------------------------------------------------------
 simulator:
   ros__parameters:
-    time_step: 0.0041666666666667   # 1/240 s: about 6x real time alone on this 2-core machine (DESIGN.md, measured)
+    time_step: 0.0041666666666667   # 1/240 s: about 6x real time alone on a 2-core machine (measured)
     state_rate: 40.0                # Hz (simulated): /joint_states, /odom, /load/*, /clock; the gait answers each.
                                     # 40 Hz: RTF 4.3 over DDS vs 3.7 at 60 Hz, same gait figures (measured)
     real_time_factor: 1.0           # 0 = as fast as possible
     lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
     lockstep_timeout: 2.0           # wall s; 0 = wait for ever
     wait_for_subscribers: 0         # hold the first step until /odom has this many subscribers
+    publish_clock: true             # false: another source owns /clock; several robots: -r /clock:=/<robot>/clock
     gui: false
     start_x: 0.0
     start_y: 0.0
@@ -63,7 +68,7 @@ simulator:
     lethal_threshold: 65
     max_map_cells: 40000            # a larger /map is refused: 2000x2000 cells took minutes and GBs to build (issue 10)
     friction: 0.8                   # lateral friction; PyBullet's default 0.5 lets the hands slip (measured)
-    load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (DESIGN.md, measured)
+    load_filter_tau: 0.03           # s; contact forces have single-step spikes over 1 kN (measured)
     load_spike_cap: 400.0           # N, raw contact force clipped before the filter (about 1.2x body weight)
     position_gain: 0.1              # at a 1/240 s step, rescaled with the step; 0.3 fights the floor: stance slips, motors at their caps (bench_crawl)
     rough_floor_m: 0.0              # m, bumps of a heightfield floor (sim.terrain, 16 m square); 0 = the flat ground plane

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from aco_crawl.planning import aco, exact
-from aco_crawl.planning.aco import AcoParams, plan
-from aco_crawl.planning.grid import Grid, MoveRules, parse_text_map, path_length
+from aco_crawl.paths import board_path
+from aco_crawl.planning.aco import AcoParams, SpinCost, plan, plan_from_heading
+from aco_crawl.planning.grid import Grid, MoveRules, load_map, parse_text_map, path_length, turn_deg
 
 SMALL = AcoParams(ants=20, generations=20)
 THESIS = AcoParams.from_preset('thesis')
@@ -400,3 +401,66 @@ def test_python_fallback_gives_the_same_plans_as_numba():
         numba = plan(grid, (0, 0), (8, 8), AcoParams(ants=10, generations=6), seed=s).to_json()
         for key in ('found', 'path', 'history', 'best_generation'):
             assert python[s][key] == numba[key], key
+
+
+# -- a turn on the spot at the start (plan_from_heading) ------------------------------
+#: board8 at the crossing's 1.2 m cells; at [7, 1] "facing east" is a hair south of it, as the crawl measures.
+BOARD8 = replace(load_map(board_path('board8')), resolution=1.2)
+EAST = -1.0
+
+
+def spin_total(grid, result, heading, spin=SpinCost()):
+    """The objective of an answer with its turn on the spot priced in (cells)."""
+    return result.steps + spin.metres(result.spin_deg) / grid.resolution
+
+
+def test_facing_east_at_7_1_the_planner_turns_on_the_spot_for_the_6_moves_north_not_9_south():
+    within = plan(BOARD8, (7, 1), (7, 7), AcoParams(), MoveRules(), EAST)
+    assert within.steps == 9 and within.path[1] == (7, 0)           # the heading limit alone: south first
+    result = plan_from_heading(BOARD8, (7, 1), (7, 7), AcoParams(), MoveRules(), EAST)
+    assert result.found and result.steps == 6 and result.path[1] == (7, 2)
+    assert result.spin_deg == pytest.approx(91.0) and 'turn on the spot +91 deg' in result.message
+    assert MoveRules().path_problem(BOARD8, result.path) is None
+    spin = SpinCost()
+    reference = exact.shortest_path(BOARD8, (7, 1), (7, 7), MoveRules(), first_move_cost=lambda k: (
+        0.0 if MoveRules().turn_allowed(EAST, k) else spin.metres(turn_deg(EAST, k)) / BOARD8.resolution))
+    assert spin_total(BOARD8, result, EAST) == pytest.approx(
+        len(reference) - 1 + spin.metres(91.0) / BOARD8.resolution)     # the exact optimum of the rule
+
+
+def test_a_turn_on_the_spot_not_worth_its_time_keeps_the_path_within_the_heading_limit():
+    open_floor = Grid(np.zeros((3, 5), bool))        # facing east at (3, 1), the goal (0, 1) 3 moves behind
+    result = plan_from_heading(open_floor, (3, 1), (0, 1), SMALL, MoveRules(), 0.0)
+    assert result.steps == 4 and result.spin_deg == 0.0               # 3 moves + 180 deg (1.2 m) would cost 4.2
+    assert MoveRules().path_problem(open_floor, result.path, start_heading_deg=0.0) is None
+    quick = plan_from_heading(open_floor, (3, 1), (0, 1), SMALL, MoveRules(), 0.0, spin=SpinCost(
+        spin_turn_rate_deg_s=60.0))                                   # 180 deg in 3 s: 0.3 m, worth it
+    assert quick.steps == 3 and abs(quick.spin_deg) == pytest.approx(180.0)
+
+
+def test_a_goal_only_a_turn_on_the_spot_reaches_is_planned_with_it():
+    corridor = Grid(np.array([[False, False, False]]))    # 3x1: facing +x, the goal is behind
+    result = plan_from_heading(corridor, (1, 0), (0, 0), SMALL, MoveRules(), 0.0)
+    assert result.found and result.path == [(1, 0), (0, 0)] and abs(result.spin_deg) == pytest.approx(180.0)
+
+
+def test_with_spin_cost_off_the_heading_limit_binds_the_first_move():
+    result = plan_from_heading(BOARD8, (7, 1), (7, 7), AcoParams(), MoveRules(), EAST,
+                               spin=SpinCost(spin_cost=False))
+    assert result.steps == 9 and result.spin_deg == 0.0
+
+
+def test_a_path_no_turn_could_beat_is_planned_once(monkeypatch):
+    calls = []
+    monkeypatch.setattr(aco, 'plan', lambda *args, **kwargs: calls.append(args) or plan(*args, **kwargs))
+    result = aco.plan_from_heading(Grid(np.zeros((8, 8), bool)), (0, 0), (7, 7), SMALL, MoveRules(), 45.0)
+    assert result.steps == 7 and result.spin_deg == 0.0 and len(calls) == 1
+
+
+def test_the_spin_costs_rates_must_be_positive():
+    assert SpinCost().metres(90.0) == pytest.approx(0.6)          # 90 deg at 15 deg/s: 6 s at 0.1 m/s
+    for bad in (SpinCost(spin_turn_rate_deg_s=0.0), SpinCost(crawl_speed_m_s=math.nan)):
+        with pytest.raises(ValueError, match='must be a positive number'):
+            bad.validate()
+    for f in fields(SpinCost):
+        assert f.metadata['help'] and '\n' not in f.metadata['help'], f.name

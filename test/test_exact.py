@@ -99,3 +99,12 @@ def test_bad_objective_is_refused():
 def test_environment_optima_are_the_thesis_figures(name, optimum):
     grid = load_map(BOARDS / f'{name}.txt')
     assert exact.optimum_steps(grid, grid.start, grid.goal) == optimum
+
+
+def test_a_first_move_cost_replaces_the_start_heading_limit():
+    corridor = Grid(np.zeros((1, 3), bool))           # 3x1: facing +x at (1, 0), the goal (0, 0) behind
+    rules = MoveRules('strict', 90.0)
+    assert exact.shortest_path(corridor, (1, 0), (0, 0), rules, 0.0) is None
+    assert exact.shortest_path(corridor, (1, 0), (0, 0), rules, 0.0, first_move_cost=lambda k: 0.5) == [(1, 0), (0, 0)]
+    refused = exact.shortest_path(corridor, (1, 0), (0, 0), rules, first_move_cost=lambda k: math.inf if k == 4 else 0)
+    assert refused is None                            # direction 4 (-x) refused, and +x leads away for good

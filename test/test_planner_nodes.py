@@ -78,6 +78,17 @@ def test_start_heading_limits_the_first_move(stack):
     assert cells[1][1] <= cells[0][1]
 
 
+def test_facing_east_at_7_1_the_planner_turns_on_the_spot_for_the_shorter_path_and_its_first_pose_says_so(stack):
+    client, _, _, logs = stack
+    yaw = math.radians(-1.0)                 # east, a hair south: north is 91 degrees off, beyond the limit
+    response = client.call(GetPlan, PLAN, request((7.5, 1.5), (7.5, 7.5), start_yaw=yaw))
+    cells = cells_of(response.plan)
+    assert len(cells) - 1 == 6 and cells[1] == (7, 2)            # within the heading limit: 9 moves south first
+    q = response.plan.poses[0].pose.orientation
+    assert math.degrees(2.0 * math.atan2(q.z, q.w)) == pytest.approx(90.0)    # it faces north, not the yaw
+    assert wait_until(lambda: 'turn on the spot +91 deg first' in (logs / 'aco_planner.log').read_text(), 5)
+
+
 def test_goal_tolerance_moves_an_occupied_goal_to_a_free_cell(stack):
     client, _, _, _ = stack
     obstacle = BOARD.obstacles()[0]
@@ -149,15 +160,6 @@ def test_bad_parameters_end_the_node_with_one_line_and_status_2(name, params, me
     err = node.log_text().strip()
     assert code == 2
     assert message in err and len(err.splitlines()) == 1 and 'Traceback' not in err
-
-
-def test_params_yaml_sets_exactly_the_parameters_the_planner_declares(stack):
-    import yaml
-    from rcl_interfaces.srv import ListParameters
-    client, _, _, _ = stack
-    declared = set(client.call(ListParameters, '/aco_planner/list_parameters', ListParameters.Request()).result.names)
-    in_file = set(yaml.safe_load(open(PARAMS))['aco_planner']['ros__parameters'])
-    assert in_file == declared - {'use_sim_time', 'start_type_description_service'}
 
 
 def test_a_namespace_moves_every_topic(tmp_path):

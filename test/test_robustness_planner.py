@@ -1,8 +1,8 @@
 """Robustness of aco_planner (issue 10): bad /plan requests, the time limit inside a generation, preset precedence.
 
-Pure checks are unit tests; the node's own behaviour is tested on one aco_planner
-process per module (a /map published by the test client), plus one start with
-``preset: thesis`` over the README's params file.
+Pure checks are unit tests; that the node translates their answers, and its time
+limit, are tested on one aco_planner process per module (a /map published by the
+test client), plus one start with ``preset: thesis`` over the README's params file.
 """
 import math
 import os
@@ -158,29 +158,12 @@ def _refused(planner, req, code):
     assert f'planning failed: {code}' in node.log_text()
 
 
-@pytest.mark.parametrize('value', BAD)
-def test_the_node_answers_non_finite_positions_and_orientations(planner, value):
-    _refused(planner, request((value, 0.5), (7.5, 7.5)), 'START_OUTSIDE_MAP')
-    _refused(planner, request((0.5, 0.5), (7.5, value)), 'GOAL_OUTSIDE_MAP')
-    _refused(planner, request((0.5, 0.5), (7.5, 7.5), orientation=(0.0, 0.0, value, 1.0)), 'START_OUTSIDE_MAP')
-
-
-@pytest.mark.parametrize('tolerance', [math.inf, math.nan, 1e9])
-def test_the_node_answers_any_tolerance_with_an_occupied_goal(planner, tolerance):
-    client, node = planner
-    response = client.call(GetPlan, 'plan', request((0.5, 0.5), OBSTACLE_CENTRE, tolerance), timeout=10.0)
-    assert bool(response.plan.poses) == (tolerance > 0)      # NaN: no tolerance
-    assert node.alive
-
-
-def test_the_node_refuses_another_frame_with_the_reason(planner):
+def test_the_node_answers_a_refused_request_at_once_empty_with_the_code_and_message_and_stays_up(planner):
+    """The node translates both checks' refusals (the pure tests above hold every case)."""
+    _refused(planner, request((0.5, 0.5), (7.5, 7.5), orientation=(0.0, 0.0, math.nan, 1.0)), 'START_OUTSIDE_MAP')
+    assert 'start orientation.z is nan, not a finite number' in planner[1].log_text()
     _refused(planner, request((0.5, 0.5), (7.5, 7.5), frames=('odom', 'map')), 'START_OUTSIDE_MAP')
     assert "start is in frame 'odom', plans are in 'map'" in planner[1].log_text()
-
-
-def test_the_node_reports_a_far_away_start_briefly(planner):
-    _refused(planner, request((1e300, 0.5), (7.5, 7.5)), 'START_OUTSIDE_MAP')
-    assert 'start (1e+300, 0.5) is outside the map' in planner[1].log_text()
 
 
 def test_the_node_answers_within_its_time_limit_whatever_the_ants(planner):

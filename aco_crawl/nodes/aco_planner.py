@@ -9,6 +9,14 @@ NO_VALID_PATH, TIMEOUT (and NO_MAP before the first /map). Every request that
 reaches the colony also publishes its convergence on /planner_convergence
 (latched std_msgs/Float64MultiArray: the generation-best objective per
 generation, NaN where no ant arrived), found or not.
+
+The start pose's yaw limits the first move (``use_start_heading``) and a turn
+on the spot before it is weighed (``spin_cost``, ``spin_turn_rate_deg_s``,
+``crawl_speed_m_s``): the answer is the cheaper of the best path whose first
+move obeys the heading limit and the best path with any first move plus the
+turn on the spot that faces it, priced at the crawl's speed over the time the
+turn takes (planning.aco.plan_from_heading). The answer's first pose faces its
+first move, and a turn on the spot chosen is logged.
 """
 import math
 from dataclasses import fields, replace
@@ -22,8 +30,8 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from aco_crawl.msgs.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
-from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, plan, warm_up
-from aco_crawl.planning.endpoints import check_request, nonfinite_pose
+from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, SpinCost, plan_from_heading, warm_up
+from aco_crawl.planning.endpoints import PlanError, check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
 from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS
@@ -38,13 +46,19 @@ class AcoPlanner(Node):
         super().__init__('aco_planner')
         self.params = self._declare_aco_params()
         corner = declare(self, 'corner_rule', 'strict',
-                         f'diagonal moves past obstacles: {" or ".join(CORNER_RULES)} (DESIGN.md, thesis Fig. 4.3)')
+                         f'diagonal moves past obstacles: {" or ".join(CORNER_RULES)} (strict: neither side cell may '
+                         'be an obstacle, seed: not both; thesis Fig. 4.3)')
         max_turn = declare(self, 'max_turn_deg', 90.0,
                            'largest turn per step in degrees; 90 excludes the 3 squares behind (thesis Fig. 4.2)',
                            lo=0.0, hi=180.0)
         self.seed = declare(self, 'seed', 0, 'random seed of the colony (same seed, same path)', lo=0)
         self.use_start_heading = declare(self, 'use_start_heading', True,
                                          "limit the first move by the start pose's yaw")
+        try:
+            self.spin = replace(SpinCost(), **declare_fields(self, SpinCost))
+            self.spin.validate()
+        except (TypeError, ValueError) as error:
+            raise ConfigError(str(error)) from None
         self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD,
                               'OccupancyGrid value from which a cell is an obstacle', lo=1, hi=100)
         self.unknown_is_obstacle = declare(self, 'unknown_is_obstacle', True, 'treat unknown cells (-1) as obstacles')
@@ -100,17 +114,20 @@ class AcoPlanner(Node):
     def on_set_parameters(self, changes) -> SetParametersResult:
         aco_names = {f.name for f in fields(AcoParams)}
         aco = {p.name: p.value for p in changes if p.name in aco_names}
+        spin = {p.name: p.value for p in changes if p.name in {f.name for f in fields(SpinCost)}}
         rules = {p.name: p.value for p in changes if p.name in RULE_PARAMS}
         try:
             if 'preset' in aco:
                 raise ValueError('preset is applied at start-up only; set the individual parameters')
             params = replace(self.params, **aco)
             params.validate()
+            new_spin = replace(self.spin, **spin)
+            new_spin.validate()
             new_rules = MoveRules(rules.get('corner_rule', self.rules.corner_rule),
                                   float(rules.get('max_turn_deg', self.rules.max_turn_deg)))
         except (TypeError, ValueError) as error:
             return SetParametersResult(successful=False, reason=str(error))
-        self.params, self.rules = params, new_rules
+        self.params, self.rules, self.spin = params, new_rules, new_spin
         for p in changes:
             if p.name == 'seed':
                 self.seed = p.value
@@ -145,7 +162,7 @@ class AcoPlanner(Node):
         stamp = self.get_clock().now().to_msg()
         response.plan.header.stamp = stamp
         if grid is None:
-            self.get_logger().error('planning failed: NO_MAP: no /map received yet')
+            self.get_logger().error(f'planning failed: {PlanError.NO_MAP}: no /map received yet')
             response.plan.header.frame_id = 'map'
             return response
         response.plan.header.frame_id = grid.frame_id
@@ -164,7 +181,8 @@ class AcoPlanner(Node):
             return response
         yaw = quaternion_to_yaw(start.pose.orientation) if self.use_start_heading else None
         heading = None if yaw is None else math.degrees(yaw - grid.origin[2])
-        result = plan(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed)
+        result = plan_from_heading(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed,
+                                   self.spin)
         self.publish_convergence(result.history_best)
         if not result.found:
             self.get_logger().error(f'planning failed: {result.reason}: {result.message}')

@@ -50,6 +50,20 @@ switches every one of them off (and the output optimisations of §4.1):
 * ``optimise_path``: the returned path gets the thesis Fig. 4.4 optimisations and
   the same shortening (smoothing.optimise), each applied only where it stays legal.
 
+Turning on the spot at the start (:func:`plan_from_heading`, what aco_planner
+answers): the heading limit binds every move, the first one too (from the
+robot's yaw), but the gait can also turn on the spot before it sets off, at
+about ω = 15°/s (cpg_gait's full turn, 14–16°/s measured), and it crawls at about
+v = 0.1 m/s, so a turn of θ on the spot costs θ/ω·v metres of path (in the
+objective's units, metres / cell size: a move counts one cell). The planner weighs
+(a) the best path whose first move obeys the heading limit from the start heading
+against (b) the best path with any first move plus the cost of the turn on the
+spot that faces its first move, and returns the cheaper; a tie goes to (a).
+(b) is not planned when (a) costs no more than any path (b) could be (a first move
+beyond the limit with its turn, then the straight-line rest); it gets what
+remains of ``time_limit_s`` after (a). ``PlanResult.spin_deg`` says which was
+chosen: the turn on the spot (b) needs, 0 for (a).
+
 The ant walk runs compiled with numba (``@njit(cache=True)``); without numba, or
 with ``ACO_CRAWL_NO_NUMBA=1``, the same functions run as plain Python (slow, same
 results). Random numbers come from an MRG32k3a generator carried in the call, so a
@@ -61,14 +75,14 @@ import math
 import os
 import threading
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Callable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from .aco_choices import OBJECTIVES, PRESETS
-from .endpoints import PlanError, check_cells
-from .grid import DIRECTIONS, Cell, Grid, MoveRules, path_length, path_steps
+from .endpoints import ENDPOINT_ERRORS, PlanError, check_cells
+from .grid import DIRECTIONS, Cell, Grid, MoveRules, direction_of, path_length, path_steps, turn_deg
 
 # ---------------------------------------------------------------------------
 # Compilation: numba when available, the same code in Python otherwise.
@@ -229,6 +243,7 @@ class PlanResult:
     executions: int = 0            # executions run
     restarts: int = 0              # stagnation restarts (all executions)
     seed: int = 0
+    spin_deg: float = 0.0          # turn on the spot (deg, + left) before the first move; 0: within the limit
 
     def to_json(self) -> dict:
         """Return a JSON-ready dict (NaN becomes null)."""
@@ -250,6 +265,7 @@ class PlanResult:
             'executions': self.executions,
             'restarts': self.restarts,
             'seed': self.seed,
+            'spin_deg': round(self.spin_deg, 6),
         }
 
 
@@ -863,6 +879,94 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                       f'path of {steps} steps, length {path_length(path):.2f}, found in generation '
                       f'{int(best.ints[BEST_GENERATION])} of {best.done}{note}',
                       params.objective, colony_steps, len(executions), restarts, seed)
+
+
+@dataclass(frozen=True)
+class SpinCost:
+    """What a turn on the spot before the first move costs: θ/ω·v metres of path (module docstring)."""
+
+    spin_cost: bool = field(default=True, metadata=_meta(
+        'weigh a turn on the spot at the start: the best path whose first move obeys the heading limit against '
+        'the best with any first move plus the turn on the spot to face it (false: the limit binds the first move)'))
+    spin_turn_rate_deg_s: float = field(default=15.0, metadata=_meta(   # cpg_gait turn_full: 14-16 deg/s measured
+        'yaw rate of the turn on the spot (deg/s; cpg_gait turn_full 0.25 rad/s turns 14-16 deg/s, measured)',
+        0.1, 360.0))
+    crawl_speed_m_s: float = field(default=0.1, metadata=_meta(        # cpg_gait speed_full: ~0.1 m/s measured
+        'crawling speed that prices the turn on the spot (m/s; cpg_gait speed_full, about 0.1 m/s measured)',
+        0.001, 10.0))
+
+    def validate(self) -> None:
+        """Raise ValueError with a one-line message if a rate or speed is not a positive finite number."""
+        for name in ('spin_turn_rate_deg_s', 'crawl_speed_m_s'):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0.0:
+                raise ValueError(f'{name} must be a positive number, not {value!r}')
+
+    def metres(self, turn_deg: float) -> float:
+        """Path length (m) the crawl would cover in the time a turn of ``turn_deg`` on the spot takes."""
+        return abs(turn_deg) / self.spin_turn_rate_deg_s * self.crawl_speed_m_s
+
+
+def _objective(result: PlanResult) -> float:
+    return float(result.steps) if result.objective == 'steps' else result.length
+
+
+def _first_turn(path: List[Cell], heading_deg: float) -> float:
+    """Signed turn (deg, + left) from ``heading_deg`` to the path's first move."""
+    return (45.0 * direction_of(path[0], path[1]) - heading_deg + 180.0) % 360.0 - 180.0
+
+
+def _cheapest_spin_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules, heading_deg: float,
+                        objective: str, spin: SpinCost) -> float:
+    """Return a lower bound of (b): a first move beyond the heading limit, its turn, the straight-line rest."""
+    bound = math.inf
+    for k in range(8):
+        if rules.turn_allowed(heading_deg, k) or not rules.step_allowed(grid, start, k):
+            continue
+        dx, dy = DIRECTIONS[k]
+        rx, ry = abs(goal[0] - start[0] - dx), abs(goal[1] - start[1] - dy)
+        if objective == 'steps':
+            rest, move = float(max(rx, ry)), 1.0
+        else:
+            rest, move = max(rx, ry) + (math.sqrt(2.0) - 1.0) * min(rx, ry), math.hypot(dx, dy)
+        bound = min(bound, move + rest + spin.metres(turn_deg(heading_deg, k)) / grid.resolution)
+    return bound
+
+
+def plan_from_heading(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
+                      rules: MoveRules = MoveRules(), start_heading_deg: Optional[float] = None,
+                      seed: int = 0, spin: SpinCost = SpinCost()) -> PlanResult:
+    """Plan from a start heading, weighing a turn on the spot first against the heading limit (module docstring).
+
+    Without a heading, with ``spin.spin_cost`` off or without a heading limit
+    this is :func:`plan`. The answer's ``spin_deg`` is the turn on the spot the
+    path needs (0: its first move obeys the limit) and its message says the choice.
+    """
+    spin.validate()
+    limited = plan(grid, start, goal, params, rules, start_heading_deg, seed)
+    if (not spin.spin_cost or start_heading_deg is None or rules.max_turn_deg >= 180.0
+            or limited.reason in ENDPOINT_ERRORS or tuple(start) == tuple(goal)):
+        return limited
+    bound = _cheapest_spin_path(grid, tuple(start), tuple(goal), rules, start_heading_deg, params.objective, spin)
+    if limited.found and _objective(limited) <= bound + 1e-9:
+        return limited
+    left = params.time_limit_s - limited.elapsed_s if params.time_limit_s > 0 else 0.0
+    if params.time_limit_s > 0 and left <= 0.0:
+        return limited
+    free = plan(grid, start, goal, replace(params, time_limit_s=left), rules, None, seed)
+    if not free.found:
+        return limited
+    turn = _first_turn(free.path, start_heading_deg)
+    cost = _objective(free) + spin.metres(turn) / grid.resolution
+    if limited.found and _objective(limited) <= cost + 1e-9:
+        return limited
+    unit = 'steps' if params.objective == 'steps' else 'cells'
+    within = (f'{_objective(limited):.2f} within the heading limit' if limited.found
+              else 'no path within the heading limit')
+    return replace(free, spin_deg=turn, elapsed_s=limited.elapsed_s + free.elapsed_s,
+                   message=f'turn on the spot {turn:+.0f} deg first (costs {spin.metres(turn):.2f} m), then a '
+                           f'{free.message}: {cost:.2f} {unit} in all against {within}')
 
 
 def warm_up() -> None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 from .grid import DIRECTIONS, Cell, Grid, MoveRules
 
@@ -41,12 +41,15 @@ def _unroll(parents: Dict[_State, Optional[_State]], state: _State) -> List[Cell
 
 
 def shortest_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRules(),
-                  start_heading_deg: Optional[float] = None,
-                  objective: str = 'steps') -> Optional[List[Cell]]:
+                  start_heading_deg: Optional[float] = None, objective: str = 'steps',
+                  first_move_cost: Optional[Callable[[int], float]] = None) -> Optional[List[Cell]]:
     """Return an optimal path from ``start`` to ``goal`` under ``rules``, or None if there is none.
 
     ``objective`` is ``steps`` (number of moves, thesis §2.3) or ``length``
-    (Euclidean, a diagonal counts sqrt 2).
+    (Euclidean, a diagonal counts sqrt 2). ``first_move_cost(k)``, when given,
+    is added to a first move in direction k and replaces the start heading's
+    limit (any first move, inf refuses one): the reference for the planner's
+    turn on the spot (aco.plan_from_heading).
     """
     if objective not in ('steps', 'length'):
         raise ValueError(f'objective must be steps or length, not {objective!r}')
@@ -54,10 +57,10 @@ def shortest_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRu
         return None
     # Without a heading limit the direction is irrelevant: one state per cell.
     track_heading = rules.max_turn_deg < 180.0
-    first: _State = (start, START)
-    parents: Dict[_State, Optional[_State]] = {first: None}
-    best: Dict[_State, float] = {first: 0.0}
-    frontier: List[Tuple[float, int, _State]] = [(0.0, 0, first)]
+    origin: _State = (start, START)
+    parents: Dict[_State, Optional[_State]] = {origin: None}
+    best: Dict[_State, float] = {origin: 0.0}
+    frontier: List[Tuple[float, int, _State]] = [(0.0, 0, origin)]
     counter = 0
     while frontier:
         dist, _, state = heapq.heappop(frontier)
@@ -66,10 +69,11 @@ def shortest_path(grid: Grid, start: Cell, goal: Cell, rules: MoveRules = MoveRu
         cell = state[0]
         if cell == goal:
             return _unroll(parents, state)
-        for k in rules.moves(grid, cell, _heading(state, start_heading_deg)):
+        first = state[1] == START and first_move_cost is not None
+        for k in rules.moves(grid, cell, None if first else _heading(state, start_heading_deg)):
             dx, dy = DIRECTIONS[k]
             nxt: _State = ((cell[0] + dx, cell[1] + dy), k if track_heading else 0)
-            nd = dist + _cost(k, objective)
+            nd = dist + _cost(k, objective) + (first_move_cost(k) if first else 0.0)
             if nd < best.get(nxt, math.inf) - 1e-12:
                 best[nxt] = nd
                 parents[nxt] = state
