@@ -1,6 +1,6 @@
 """The grid model every part shares: cells, map IO (text, map_server YAML+PGM, OccupancyGrid) and move rules.
 
-Conventions (DESIGN.md):
+Conventions (every module, node and file of the package follows them):
 
 * A cell is ``(x, y)``: x is the column, y the row counted from the bottom, as in
   nav_msgs/OccupancyGrid (row-major from the origin, the lower-left corner).
