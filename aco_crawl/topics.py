@@ -1,9 +1,21 @@
 """Topic and service names of the aco_crawl nodes, and the QoS of every topic, in one place.
 
-Names are relative, so a namespace or a remap moves them all
-(``ros2 run aco_crawl simulator --ros-args -r __ns:=/icub`` gives /icub/odom, ...).
-/clock stays absolute: rclpy's use_sim_time listens on /clock. A recorder
-subscribes to each topic with ``QOS[topic]``, the profile its publisher uses.
+Which names are relative and which absolute, decided per topic. One node set
+(grid_publisher, aco_planner, simulator, cpg_gait, steering, a recorder) is one
+robot in one world of its own: its simulator builds the boxes of its own /map
+and makes its own simulated time. Everything such a set owns is therefore a
+relative name, so a namespace moves it (``-r __ns:=/r1`` gives /r1/odom,
+/r1/map, /r1/cmd_vel, /r1/plan, /r1/diagnostics, ...): the map, the plan, the
+commands, the state streams, the contacts, the ground truth on diagnostics (not
+the global /diagnostics of diagnostic_updater: each world's ground truth
+belongs to its set; remap ``diagnostics:=/diagnostics`` to feed one aggregator),
+and the inputs from RViz (clicked_point, goal_pose: remap RViz's tool topics to
+the set's, e.g. /r1/clicked_point). Only /clock is absolute, because rclpy's
+use_sim_time listens on /clock whatever the namespace; several sets each get
+their own with the remap ``-r /clock:=/<robot>/clock`` on every node of the set
+(the simulator publishes through the same remap), so no /clock has two
+publishers (see the simulator's docstring). A recorder subscribes to each topic
+with ``QOS[topic]``, the profile its publisher uses.
 """
 from typing import Dict
 
@@ -18,13 +30,14 @@ LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=R
 #: High-rate state and command streams: keep only the newest few samples.
 STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-#: Sparse events (a clicked point, a collision): reliable, a burst of ten is kept (RViz's default depth).
+#: Sparse events (a goal pose, a push): reliable, a burst of ten is kept (RViz's default depth).
 EVENT_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 #: Commands that must each be served, even in a burst faster than the node (a storm of clicked toggles,
 #: 100 /plan requests at once): reliable and KEEP_ALL, so a burst waits in the reader's queue (the
 #: sender is held back when it is full) instead of losing the oldest as KEEP_LAST 10 did: every lost
-#: toggle left a wrong /map, every lost request a client waiting for ever (bench/bench_load.py).
+#: toggle left a wrong /map, every lost request a client waiting for ever (bench/bench_load.py); and
+#: the contacts of /collisions, which come in bursts (43 at once) that /collision_count counts.
 QUEUED_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 #: The /plan service's requests and answers (rclpy's default for services keeps the last 10).
@@ -44,10 +57,10 @@ ODOM = 'odom'                            # nav_msgs/Odometry
 JOINT_STATES = 'joint_states'            # sensor_msgs/JointState
 JOINT_COMMANDS = 'joint_commands'        # sensor_msgs/JointState
 CPG_STATE = 'cpg_state'                  # std_msgs/Float64MultiArray
-COLLISIONS = 'collisions'                # geometry_msgs/PointStamped
+COLLISIONS = 'collisions'                # geometry_msgs/PointStamped, one per new contact (simulator)
 COLLISION_COUNT = 'collision_count'      # std_msgs/UInt32
 DIAGNOSTICS = 'diagnostics'              # diagnostic_msgs/DiagnosticArray (the simulator's ground truth)
-CLOCK = '/clock'                         # rosgraph_msgs/Clock
+CLOCK = '/clock'                         # rosgraph_msgs/Clock: absolute; remap it per robot set
 GOAL_POSE = 'goal_pose'                  # geometry_msgs/PoseStamped (RViz "2D Goal Pose"), to steering
 STEERING_STATE = 'steering_state'        # std_msgs/String, the path follower's state (locomotion.steering.State)
 PLANNER_CONVERGENCE = 'planner_convergence'  # std_msgs/Float64MultiArray, generation-best objective per generation
@@ -63,7 +76,7 @@ def load_topic(limb: str) -> str:
 #: The QoS of every topic above.
 QOS: Dict[str, QoSProfile] = {
     MAP: LATCHED_QOS, PLANNED_PATH: LATCHED_QOS, COLLISION_COUNT: LATCHED_QOS,
-    CLICKED_POINT: QUEUED_QOS, COLLISIONS: EVENT_QOS,
+    CLICKED_POINT: QUEUED_QOS, COLLISIONS: QUEUED_QOS,
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,

@@ -193,3 +193,33 @@ def test_a_gif_is_written_from_arrays_and_from_frames_kept_on_a_palette(world, t
     save_gif([rgb, kept, rgb], str(tmp_path / 'run.gif'), fps=4.0)
     with Image.open(tmp_path / 'run.gif') as gif:
         assert gif.n_frames == 3 and gif.size == (64, 48)
+
+
+def test_every_new_contact_is_taken_once_and_agrees_with_the_count(world):
+    world.set_grid(np.ones((3, 3), bool), 0.5, (0.0, 0.0, 0.0))    # boxes all around and under the robot
+    world.reset_robot(0.75, 0.75, 0.0)
+    world.take_collisions()
+    before = world.collision_count
+    world.step()
+    taken = world.take_collisions()
+    assert len(taken) > 1                                          # many contacts start in one step
+    assert [hit.count for hit in taken] == list(range(before + 1, world.collision_count + 1))
+    assert world.take_collisions() == []                           # each is taken once
+
+
+def test_a_box_on_the_robots_cells_waits_until_the_robot_has_left_them(world):
+    occupied = np.zeros((8, 10), bool)
+    world.set_grid(occupied, 1.0, (0.0, 0.0, 0.0))
+    world.reset_robot(7.5, 5.5, 0.0)
+    world.settle(0.5)
+    occupied[5, 7] = occupied[2, 2] = True                          # one box onto the robot, one far from it
+    assert world.set_grid(occupied, 1.0, (0.0, 0.0, 0.0), spare_robot=True) == [(7, 5)]
+    assert world.boxes == [(2, 2)] and world.deferral.pending == {(7, 5)}
+    world.take_collisions()
+    count = world.collision_count
+    for _ in range(48):
+        world.step()
+    assert world.collision_count == count and world.build_deferred() == []    # still on it: no box
+    world.place_trunk(4.5, 2.5)
+    assert world.build_deferred() == [(7, 5)]
+    assert world.boxes == [(2, 2), (7, 5)] and not world.deferral.pending

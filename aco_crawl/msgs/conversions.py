@@ -6,7 +6,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Quaternion
 from nav_msgs.msg import OccupancyGrid, Path
 
-from aco_crawl.planning.grid import (LETHAL_THRESHOLD, Cell, Grid, direction_of, from_occupancy_values,
+from aco_crawl.planning.grid import (LETHAL_THRESHOLD, Cell, Grid, MapError, direction_of, from_occupancy_values,
                                      to_occupancy_values)
 
 
@@ -45,6 +45,26 @@ def quaternion_to_yaw(q: Quaternion) -> Optional[float]:
     return quaternion_to_rpy(Quaternion(x=x / norm, y=y / norm, z=z / norm, w=w / norm))[2]
 
 
+def requested_heading(q: Quaternion) -> Optional[float]:
+    """Heading (rad) that a pose request's orientation asks for, or None: keep the heading as it is.
+
+    The rule of /teleport (and of any request whose orientation may be left out):
+    an orientation left at the ROS default, the identity quaternion (x, y, z, w) =
+    (0, 0, 0, 1) of a default-constructed geometry_msgs/Pose, or the all-zero
+    quaternion, is *unset*: None. To ask for heading 0 (facing +x, east)
+    explicitly, send the same rotation negated, (0, 0, 0, -1), or any other
+    quaternion of yaw 0 that is not exactly the default. Any other quaternion,
+    normalised or not, asks for its yaw. ValueError for a non-finite quaternion.
+    """
+    values = (q.x, q.y, q.z, q.w)
+    if values in ((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0, 0.0)):
+        return None
+    yaw = quaternion_to_yaw(q)
+    if yaw is None:
+        raise ValueError('the orientation is not a finite quaternion')
+    return yaw
+
+
 def quaternion_to_rpy(q) -> Tuple[float, float, float]:
     """Roll, pitch and yaw (rad, fixed axes x-y-z) of a unit quaternion (anything with x, y, z, w)."""
     roll = math.atan2(2.0 * (q.w * q.x + q.y * q.z), 1.0 - 2.0 * (q.x * q.x + q.y * q.y))
@@ -70,9 +90,16 @@ def grid_to_msg(grid: Grid, stamp: Time) -> OccupancyGrid:
 
 def msg_to_grid(msg: OccupancyGrid, lethal_threshold: int = LETHAL_THRESHOLD,
                 unknown_is_obstacle: bool = True) -> Grid:
-    """Return a Grid from an OccupancyGrid; raise MapError if the data does not match its size."""
+    """Return a Grid from an OccupancyGrid; raise MapError if the data does not match its size.
+
+    An all-zero origin orientation (left unset) is yaw 0, as the identity is; a
+    non-finite origin is a MapError.
+    """
     info = msg.info
-    yaw = quaternion_to_yaw(info.origin.orientation) or 0.0
+    o, q = info.origin.position, info.origin.orientation
+    if not all(math.isfinite(v) for v in (o.x, o.y, q.x, q.y, q.z, q.w)):
+        raise MapError('the map origin is not finite')
+    yaw = quaternion_to_yaw(q) or 0.0
     return from_occupancy_values(msg.data, info.width, info.height, info.resolution,
                                  (info.origin.position.x, info.origin.position.y, yaw),
                                  lethal_threshold, unknown_is_obstacle, msg.header.frame_id or 'map')

@@ -7,23 +7,34 @@ of ``map``, ``resolution``, ``frame_id`` or ``scenario`` loads the new map (its
 scenario's times count from then) and publishes it, or is refused with the
 reason when it does not load; a scenario written for another map (its ``map:``
 key) is refused. A non-finite /clicked_point is ignored with a warning (the
-first, then one per WARN_EVERY).
+first, then one per WARN_EVERY); a point whose frame_id is '' counts as in the
+map's frame.
+
+No obstacle lands on the robot: the node follows the robot on /odom (the
+simulator's, map frame) and, whatever adds an obstacle (a click, a scenario
+event, a newly loaded map), an obstacle on a cell under the robot's footprint
+(sim.footprint: the crawling iCub's 0.92 x 0.57 m, grown by a margin) is kept
+off /map, with one warning, until the robot has left that cell; /map is then
+published with it. The simulator applies the same rule to a /map published by
+hand, so the map and the boxes agree. Clicking a waiting cell again cancels its
+obstacle. Without /odom (no simulator) obstacles are published at once.
 """
 import math
 from pathlib import Path
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 from geometry_msgs.msg import PointStamped
-from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from aco_crawl.msgs.conversions import grid_to_msg
+from aco_crawl.msgs.conversions import grid_to_msg, quaternion_to_yaw
 from aco_crawl.planning import board
 from aco_crawl.planning.grid import Grid, MapError
 from aco_crawl.planning.scenario import ObstacleEvent, Scenario
 from aco_crawl.ros_common import ConfigError, declare, run_node
-from aco_crawl.topics import CLICKED_POINT, MAP, QOS
+from aco_crawl.sim.footprint import ObstacleDeferral, footprint_cells
+from aco_crawl.topics import CLICKED_POINT, MAP, ODOM, QOS
 
 #: The parameters that make the map; each can be set at run time (the map is reloaded and republished).
 MAP_PARAMS = ('map', 'resolution', 'frame_id', 'scenario')
@@ -57,6 +68,10 @@ class GridPublisher(Node):
         self.create_subscription(PointStamped, CLICKED_POINT, self.on_clicked_point, QOS[CLICKED_POINT])
         self.events: List[ObstacleEvent] = []
         self.refused_points = 0
+        self.grid: Optional[Grid] = None
+        self.deferral = ObstacleDeferral()
+        self.robot_pose: Optional[Tuple[float, float, float]] = None   # (x, y, yaw) of /odom, map frame
+        self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self._apply(*load_board(values['map'], values['resolution'], values['frame_id'], values['scenario']))
         self.create_timer(0.05, self.on_scenario_tick)
         self.add_on_set_parameters_callback(self.on_set_parameters)
@@ -64,7 +79,8 @@ class GridPublisher(Node):
 
     def _apply(self, path: Path, grid: Grid, scenario: Scenario) -> None:
         """Publish a newly loaded map; its scenario's times count from now."""
-        self.grid, self.events = grid, list(scenario.events)
+        self._change(grid)
+        self.events = list(scenario.events)
         self.started = self.get_clock().now()
         self.publish()
         self.get_logger().info(f'publishing {path.name} ({grid.width}x{grid.height}, '
@@ -94,7 +110,47 @@ class GridPublisher(Node):
         self._apply(*pending)
 
     def publish(self) -> None:
-        self.publisher.publish(grid_to_msg(self.grid, self.get_clock().now().to_msg()))
+        """Publish the map: the board with its obstacles, but for those waiting for the robot to leave."""
+        grid = self.grid.with_occupied(self.deferral.pending, False) if self.deferral.pending else self.grid
+        self.publisher.publish(grid_to_msg(grid, self.get_clock().now().to_msg()))
+
+    def _robot_cells(self, grid: Grid):
+        if self.robot_pose is None:
+            return frozenset()
+        return footprint_cells(*self.robot_pose, grid.resolution, grid.origin, grid.occupied.shape)
+
+    def _change(self, grid: Grid) -> None:
+        """Make ``grid`` the board; obstacles it adds on the robot's cells wait (ObstacleDeferral)."""
+        before = self.grid
+        same = (before is not None and before.occupied.shape == grid.occupied.shape
+                and before.resolution == grid.resolution and before.origin == grid.origin)
+        added = grid.occupied & ~before.occupied if same else grid.occupied
+        if not same:
+            self.deferral.clear()                  # other cells: what waited was on another board
+        self.grid = grid
+        self.deferral.removed([c for c in self.deferral.pending if grid.is_free(c)])
+        self.deferral.moved(self._robot_cells(grid))
+        for cell in self.deferral.added((int(x), int(y)) for y, x in zip(*added.nonzero())):
+            self.get_logger().warning(f'cell {list(cell)} is under the robot: the box appears once it has left')
+
+    def on_odom(self, msg: Odometry) -> None:
+        """Follow the robot; publish the obstacles it has left."""
+        pose = msg.pose.pose
+        if msg.header.frame_id not in ('', self.grid.frame_id):
+            self.get_logger().warning(f'ignoring /odom in frame {msg.header.frame_id!r}, expected '
+                                      f'{self.grid.frame_id!r}: obstacles are not kept off the robot', once=True)
+            return
+        yaw = quaternion_to_yaw(pose.orientation)
+        if yaw is None or not (math.isfinite(pose.position.x) and math.isfinite(pose.position.y)):
+            return
+        self.robot_pose = (pose.position.x, pose.position.y, yaw)
+        if not self.deferral.pending:
+            return
+        released = self.deferral.moved(self._robot_cells(self.grid))
+        if released:
+            self.get_logger().info(f'the robot has left {", ".join(str(list(c)) for c in released)}: '
+                                   'now obstacles on /map')
+            self.publish()
 
     def on_clicked_point(self, msg: PointStamped) -> None:
         if not (math.isfinite(msg.point.x) and math.isfinite(msg.point.y)):
@@ -111,9 +167,10 @@ class GridPublisher(Node):
         if cell is None:
             self.get_logger().warning(f'ignoring ({msg.point.x:.3g}, {msg.point.y:.3g}): outside the map')
             return
-        self.grid = self.grid.toggled(cell)
+        self._change(self.grid.toggled(cell))
         state = 'obstacle' if not self.grid.is_free(cell) else 'free'
-        self.get_logger().info(f'cell {list(cell)} is now {state}')
+        waiting = ' (waiting for the robot to leave it)' if cell in self.deferral.pending else ''
+        self.get_logger().info(f'cell {list(cell)} is now {state}{waiting}')
         self.publish()
 
     def on_scenario_tick(self) -> None:
@@ -121,7 +178,7 @@ class GridPublisher(Node):
         changed = False
         while self.events and self.events[0].time_s <= elapsed:
             event = self.events.pop(0)
-            self.grid = event.apply(self.grid)
+            self._change(event.apply(self.grid))
             self.get_logger().info(f'scenario event at {event.time_s:g} s: add {list(map(list, event.add))}, '
                                    f'remove {list(map(list, event.remove))}, '
                                    f'toggle {list(map(list, event.toggle))}')

@@ -1,13 +1,67 @@
-"""The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world)."""
+"""The `simulator` node: the iCub crawling in PyBullet on the board of /map (a thin layer over sim.world).
+
+Subscribes to /map (the board: walls and obstacle boxes) and /joint_commands
+(position targets); publishes /odom, /joint_states, /load/*, /clock (unless
+``publish_clock`` is false), /collisions and /collision_count at ``state_rate``,
+and the ground truth measured every physics step (``World.truth``: support, slip,
+floor load, torque caps, clipping, stride, power; since the start of the run,
+the settle excluded; and ``physics_real_time_factor``, the real-time factor of
+pybullet.stepSimulation alone, the yardstick of the machine's speed at the
+moment) on /diagnostics every ``diagnostics_period`` simulated seconds, one
+DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has fallen
+or joint targets were clipped). ``rough_floor_m`` > 0 replaces the ground plane
+with a heightfield of random bumps (``floor_seed``). The parameters are
+:class:`aco_crawl.sim.params.SimulatorParams`.
+
+Contacts: every new contact of a robot link with a wall or a box is one
+geometry_msgs/PointStamped on /collisions (all of a state's, in order), and
+/collision_count (latched) is their number since the start after each state
+that had any, so the two always agree.
+
+A box is never built inside the robot: an obstacle cell of a /map under the
+robot's footprint (sim.footprint, the rule grid_publisher applies before it
+publishes) waits, with a warning, until the robot has left it; the rest of that
+/map is built at once.
+
+Clocks and several robots: each simulator is a world of its own with its own
+simulated time, which it publishes on /clock (an absolute name, where rclpy's
+use_sim_time listens). Two simulators must never share one /clock (it would go
+backwards and every sim-time timer would run at the sum of their rates): start
+each robot's node set in its namespace and with its own clock, e.g. for every
+node of robot r1 ``--ros-args -r __ns:=/r1 -r /clock:=/r1/clock``. The
+simulator then publishes on /r1/clock through the same remap, and that set's
+nodes, use_sim_time included, read their time from it. ``publish_clock:=false``
+leaves /clock to another source.
+
+Requests on /push and /teleport, and their default messages:
+- /push (geometry_msgs/WrenchStamped, map frame; '' counts as map): the force
+  acts on the trunk for ``push_duration`` s. A zero force (the default message)
+  is ignored with a warning, as is a torque (only the force is applied).
+- /teleport (geometry_msgs/PoseStamped, map frame; '' counts as map): the robot
+  is moved rigidly there. An orientation left at the default (the identity
+  quaternion, or all zeros) keeps the heading; to ask for heading 0 explicitly
+  send (x, y, z, w) = (0, 0, 0, -1) (msgs.conversions.requested_heading).
+
+Refused with one line, the node staying up: joint commands that are empty, name
+unknown joints or hold non-finite positions (never integrated; a warning on the
+first, then one per WARN_EVERY of each kind), a /map of more than
+``max_map_cells`` cells, a malformed /map, /push or /teleport. At start (exit 2):
+a parameter out of its range or in conflict with another, a ``record_gif`` whose
+folder does not exist, ``gui`` without a display. The pacing timer runs on
+steady time, so ``use_sim_time:=true`` works: the node makes the simulated time.
+Parameters that are neither read-only nor applied at run time (``LIVE``) are
+refused by ``ros2 param set`` with the reason.
+"""
 import math
 import os
 import sys
 import time
-from pathlib import Path
+from dataclasses import replace
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -16,13 +70,17 @@ from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.joint_commands import command_problem
-from aco_crawl.msgs.conversions import msg_to_grid, seconds_to_stamp, stamp_seconds
+from aco_crawl.msgs.conversions import msg_to_grid, requested_heading, seconds_to_stamp, stamp_seconds
 from aco_crawl.msgs.diagnostics import ground_truth_array
-from aco_crawl.planning.grid import LETHAL_THRESHOLD
-from aco_crawl.ros_common import ConfigError, declare, publishing_guard, run_node, stop_requested
+from aco_crawl.msgs.sim_state import StateMessages, collision_count, collision_points
+from aco_crawl.ros_common import ConfigError, declare_fields, parameter_fields, publishing_guard, run_node, \
+    stop_requested
+from aco_crawl.sim.params import SimulatorParams
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
                               ODOM, PUSH, QOS, TELEPORT, load_topic)
+
+__all__ = ['Simulator', 'command_problem', 'main']
 
 #: The largest push accepted on /push (N): about twice the robot's weight.
 MAX_PUSH_N = 700.0
@@ -32,102 +90,30 @@ WARN_EVERY = 200
 #: Cells from which building a /map's world is logged before it starts (a tile and a box per cell:
 #: 200x200 cells of obstacles, max_map_cells' default, took 12 s).
 BIG_BUILD_CELLS = 10000
+#: Parameters that ``ros2 param set`` changes while the node runs (the others are read at start-up).
+LIVE = ('lockstep_timeout', 'push_duration', 'lethal_threshold', 'max_map_cells')
+#: Contacts named in the log line of a state with several new ones.
+NAMED_CONTACTS = 3
 
 
 class Simulator(Node):
-    """The PyBullet world of the crawling iCub behind ROS topics.
-
-    Subscribes to /map (the board: walls and obstacle boxes) and /joint_commands
-    (position targets); publishes /odom, /joint_states, /load/*, /clock,
-    /collisions and /collision_count at ``state_rate``, and the ground truth
-    measured every physics step (``World.truth``: support, slip, floor load,
-    torque caps, clipping, stride, power; since the start of the run, the settle
-    excluded; and ``physics_real_time_factor``, the real-time factor of
-    pybullet.stepSimulation alone, the yardstick of the machine's speed at the moment)
-    on /diagnostics every ``diagnostics_period`` simulated seconds, one
-    DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has
-    fallen or joint targets were clipped). ``rough_floor_m`` > 0 replaces the
-    ground plane with a heightfield of random bumps (``floor_seed``).
-
-    Refused with one line, the node staying up: joint commands with unknown names
-    or non-finite positions (never integrated; a warning on the first, then one per
-    WARN_EVERY of each kind) and a /map of more than ``max_map_cells`` cells. At start
-    (exit 2): a ``record_gif`` whose folder does not exist. The pacing timer runs
-    on steady time, so ``use_sim_time:=true`` works: the node publishes /clock itself.
-    """
+    """The PyBullet world of the crawling iCub behind ROS topics (see the module's docstring)."""
 
     def __init__(self):
         super().__init__('simulator')
-        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        self.time_step = d('time_step', 1.0 / 240.0, 'physics step (s)', lo=1e-4, hi=0.02, read_only=True)
-        self.state_rate = d('state_rate', 40.0, 'rate of /joint_states, /odom, loads and /clock (Hz of '
-                            'simulated time); the gait answers each /joint_states', lo=1.0, hi=1000.0,
-                            read_only=True)
-        self.rtf = d('real_time_factor', 1.0, 'simulated s per wall s; 0 = as fast as possible', lo=0.0, hi=100.0)
-        self.lockstep = d('lockstep', False, 'wait for the joint command answering each state before '
-                          'stepping on (deterministic runs)', read_only=True)
-        self.lockstep_timeout = d('lockstep_timeout', 2.0, 'in lockstep, step on anyway after this many '
-                                  'wall seconds without a command (0 = wait for ever)', lo=0.0, hi=3600.0)
-        self.wait_for_subscribers = d('wait_for_subscribers', 0, 'hold the first step until /odom has this '
-                                      'many subscribers (the gait, a recorder, a monitor: nobody misses '
-                                      'the start)', lo=0, hi=100)
-        gui = d('gui', False, "open PyBullet's viewer", read_only=True)
-        self.start = (d('start_x', 0.0, 'start position x (m, map frame)', lo=-1000.0, hi=1000.0),
-                      d('start_y', 0.0, 'start position y (m, map frame)', lo=-1000.0, hi=1000.0),
-                      d('start_heading', 0.0, 'start heading (rad, map frame)', lo=-7.0, hi=7.0))
-        self.start_cell = d('start_at_map_start', True, "when the default board has a start cell S, "
-                            "start there (overrides start_x/start_y)", read_only=True)
-        self.board = d('default_board', 'board8', 'board of config/boards used until /map arrives '
-                       "('none' = an empty floor)", read_only=True)
-        self.lethal = d('lethal_threshold', LETHAL_THRESHOLD, 'OccupancyGrid value from which a cell holds a box',
-                        lo=1, hi=100)
-        self.gif_path = d('record_gif', '', 'write the run to this GIF when the node stops (\'\' = no; its '
-                          'folder must exist)', read_only=True)
-        if self.gif_path and not os.access(Path(self.gif_path).resolve().parent, os.W_OK):
-            raise ConfigError(f'record_gif: folder {str(Path(self.gif_path).resolve().parent)!r} does not exist '
-                              'or is not writable')
-        self.max_map_cells = d('max_map_cells', 40000, 'largest /map (width x height cells) the world is built '
-                               'for; a larger one is refused (building takes minutes and gigabytes)', lo=1,
-                               hi=10**8)
-        self.gif_fps = d('record_fps', 8.0, 'frames per simulated second in the GIF', lo=0.5, hi=30.0,
-                         read_only=True)
-        self.gif_size = (d('record_width', 320, 'GIF width (px)', lo=64, hi=1920, read_only=True),
-                         d('record_height', 240, 'GIF height (px)', lo=48, hi=1080, read_only=True))
-        self.gif_speed = d('record_speed', 1.0, 'playback speed of the GIF (1 = real time; 5 plays a 100 s run '
-                           'in 20 s)', lo=0.1, hi=100.0, read_only=True)
-        self.gif_view = d('record_view', 'follow', "GIF camera: 'follow' (beside the robot) or 'board' (the whole "
-                          'board from above)', read_only=True)
-        if self.gif_view not in ('follow', 'board'):
-            raise ConfigError(f"record_view must be 'follow' or 'board', not {self.gif_view!r}")
-        world_args = dict(
-            friction=d('friction', 0.8, 'lateral friction of the robot and the floor', lo=0.05, hi=3.0,
-                       read_only=True),
-            load_filter_tau=d('load_filter_tau', 0.03, 'time constant of the load sensors\' low-pass '
-                              'filter (s)', lo=0.0, hi=1.0, read_only=True),
-            load_spike_cap=d('load_spike_cap', 400.0, 'raw contact force clipped to this before '
-                             'filtering (N): single-step spikes exceed 1 kN', lo=1.0, hi=1e5, read_only=True),
-            position_gain=d('position_gain', 0.1, 'position-control gain of the joint motors at a 1/240 s step '
-                            '(rescaled to time_step)',
-                            lo=0.01, hi=1.0, read_only=True),
-            rough_floor_m=d('rough_floor_m', 0.0, 'bump height of a rough heightfield floor (m); 0 = flat',
-                            lo=0.0, hi=0.1, read_only=True),
-            floor_seed=d('floor_seed', 0, 'random seed of the rough floor\'s bumps', lo=0, hi=2**31 - 1,
-                         read_only=True),
-            ground_truth=d('ground_truth', True, 'measure the ground truth every physics step (support, '
-                           'slip, floor load, torque caps, clipping, power) for /diagnostics', read_only=True))
-        self.push_duration = d('push_duration', 0.2, 'simulated s a force received on /push acts on the trunk',
-                               lo=0.001, hi=10.0)
-        self.diagnostics_period = d('diagnostics_period', 1.0, 'publish the ground truth on /diagnostics every '
-                                    'this many simulated seconds (0 = never)', lo=0.0, hi=3600.0,
-                                    read_only=True)
-        self.floor = (f'a rough floor (bumps ±{world_args["rough_floor_m"]:g} m, seed {world_args["floor_seed"]})'
-                      if world_args['rough_floor_m'] > 0.0 else 'a flat floor')
-        self.steps_per_state = max(1, int(round(1.0 / (self.state_rate * self.time_step))))
-        from aco_crawl.sim.world import World
-        if gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
-            raise ConfigError('gui needs a display (DISPLAY is not set); run headless with gui:=false')
+        built_in = set(self.get_parameters_by_prefix(''))     # use_sim_time, ...: rclpy's own
+        params = SimulatorParams(**declare_fields(self, SimulatorParams))
         try:
-            self.world = World(time_step=self.time_step, gui=gui, **world_args)
+            params.validate()
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        if params.gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+            raise ConfigError('gui needs a display (DISPLAY is not set); run headless with gui:=false')
+        self.params = params
+        self.start = (params.start_x, params.start_y, params.start_heading)
+        from aco_crawl.sim.world import World
+        try:
+            self.world = World(gui=params.gui, **params.world_kwargs())
         except Exception as error:   # pybullet.error or a missing model: one line, exit 2
             raise ConfigError(f'cannot build the world: {error}') from error
         self._load_default_board()
@@ -136,74 +122,101 @@ class Simulator(Node):
         self.sim_offset = self.world.sim_time      # /clock starts at 0 after the settle
         self.frames = []
         self._next_frame = 0.0
+        self.messages = StateMessages(icub.JOINTS, icub.LOAD_LINKS)
 
         self.pub_odom = self.create_publisher(Odometry, ODOM, QOS[ODOM])
         self.pub_joints = self.create_publisher(JointState, JOINT_STATES, QOS[JOINT_STATES])
-        self.pub_clock = self.create_publisher(Clock, CLOCK, QOS[CLOCK])
+        self.pub_clock = self.create_publisher(Clock, CLOCK, QOS[CLOCK]) if params.publish_clock else None
         self.pub_loads = {name: self.create_publisher(WrenchStamped, load_topic(name), QOS[load_topic(name)])
                           for name in icub.LOAD_LINKS}
         self.pub_collision = self.create_publisher(PointStamped, COLLISIONS, QOS[COLLISIONS])
         self.pub_collision_count = self.create_publisher(UInt32, COLLISION_COUNT, QOS[COLLISION_COUNT])
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, QOS[DIAGNOSTICS])
-        reporting = self.world.truth is not None and self.diagnostics_period > 0.0
-        self._next_report = self.diagnostics_period if reporting else math.inf
+        reporting = self.world.truth is not None and params.diagnostics_period > 0.0
+        self._next_report = params.diagnostics_period if reporting else math.inf
         self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self.create_subscription(WrenchStamped, PUSH, self.on_push, QOS[PUSH])
         self.create_subscription(PoseStamped, TELEPORT, self.on_teleport, QOS[TELEPORT])
         self.push = None                  # a sim.terrain.Push on the trunk, while one acts
-        self._collisions_seen = 0
+        self._refused = {}
+        self.pub_collision_count.publish(collision_count(self.world.collision_count))
         self.publish_state()
-        self.pacer = Pacer(time.monotonic(), lockstep=self.lockstep, lockstep_timeout=self.lockstep_timeout,
-                           real_time_factor=self.rtf, wait_for_subscribers=self.wait_for_subscribers)
-        self.pub_collision_count.publish(UInt32(data=0))
+        self.pacer = Pacer(time.monotonic(), lockstep=params.lockstep, lockstep_timeout=params.lockstep_timeout,
+                           real_time_factor=params.real_time_factor,
+                           wait_for_subscribers=params.wait_for_subscribers)
         # Lockstep at full speed steps from on_command (no polling); the timer only re-sends the
         # state nobody answered. Otherwise the timer paces the simulation.
-        if self.rtf == 0.0:
-            period = 0.02 if self.lockstep else 0.0005
+        if params.real_time_factor == 0.0:
+            period = 0.02 if params.lockstep else 0.0005
         else:
-            period = min(0.01, self.steps_per_state * self.time_step / self.rtf / 2)
+            period = min(0.01, params.steps_per_state * params.time_step / params.real_time_factor / 2)
         # The pacer runs on wall (steady) time: this node makes the simulated time, so a timer on the
         # node's clock under use_sim_time would wait for a /clock that only it publishes.
         self.create_timer(period, self.tick, clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        self._refused = {}
-        self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg) on {self.floor}, '
-                               f'step {self.time_step:.5f} s, '
-                               f'real-time factor {self.rtf or "max"}, lockstep {self.lockstep}, ground truth '
-                               + (f'on /diagnostics every {self.diagnostics_period:g} s' if reporting else 'off'))
+        #: This node's parameters read once at start-up: a change would be silently ignored, so it is refused.
+        self.fixed = {name for name, _ in parameter_fields(SimulatorParams)} - set(LIVE) - built_in
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg) on {params.floor}, '
+                               f'step {params.time_step:.5f} s, '
+                               f'real-time factor {params.real_time_factor or "max"}, lockstep {params.lockstep}, '
+                               'ground truth '
+                               + (f'on /diagnostics every {params.diagnostics_period:g} s' if reporting else 'off')
+                               + ('' if params.publish_clock else ', /clock not published'))
 
     @property
     def sim_time(self) -> float:
         return self.world.sim_time - self.sim_offset
 
     def _load_default_board(self) -> None:
-        if self.board in ('', 'none'):
+        board = self.params.default_board
+        if board in ('', 'none'):
             return
         from aco_crawl.paths import board_path
         from aco_crawl.planning.grid import MapError, load_map
-        path = board_path(self.board)
+        path = board_path(board)
         if not path.is_file():
-            self.get_logger().info(f'no board {self.board!r} in config/boards: an empty floor until /map')
+            self.get_logger().info(f'no board {board!r} in config/boards: an empty floor until /map')
             return
         try:
             grid = load_map(path)
         except MapError as error:
             raise ConfigError(str(error)) from error
         self.world.set_map(grid)
-        if self.start_cell and grid.start is not None:
+        if self.params.start_at_map_start and grid.start is not None:
             x, y = grid.cell_center(grid.start)
             self.start = (x, y, self.start[2])
+
+    def on_set_parameters(self, parameters) -> SetParametersResult:
+        """Apply the LIVE parameters (checked against the others); refuse those read at start-up only."""
+        changes = {}
+        for parameter in parameters:
+            if parameter.name in self.fixed:
+                hint = ': move the robot on /teleport' if parameter.name.startswith('start_') else ''
+                return SetParametersResult(successful=False, reason=f'{parameter.name} is read at start-up '
+                                           f'only: restart the simulator to change it{hint}')
+            if parameter.name in LIVE:
+                changes[parameter.name] = parameter.value
+        if changes:
+            try:
+                params = replace(self.params, **changes)
+                params.validate()
+            except (TypeError, ValueError) as error:
+                return SetParametersResult(successful=False, reason=str(error))
+            self.params = params
+            self.pacer.lockstep_timeout = params.lockstep_timeout
+        return SetParametersResult(successful=True)
 
     # ----------------------------------------------------------- callbacks
     def on_map(self, msg: OccupancyGrid) -> None:
         from aco_crawl.planning.grid import MapError
         cells = msg.info.width * msg.info.height
-        if cells > self.max_map_cells:
+        if cells > self.params.max_map_cells:
             self.get_logger().error(f'ignoring /map: {msg.info.width}x{msg.info.height} = {cells} cells, more '
-                                    f'than max_map_cells {self.max_map_cells}')
+                                    f'than max_map_cells {self.params.max_map_cells}')
             return
         try:
-            grid = msg_to_grid(msg, lethal_threshold=self.lethal)
+            grid = msg_to_grid(msg, lethal_threshold=self.params.lethal_threshold)
         except MapError as error:
             self.get_logger().error(f'ignoring /map: {error}')
             return
@@ -212,16 +225,19 @@ class Simulator(Node):
                                    f'{int(grid.occupied.sum())} obstacle boxes (SIGINT/SIGTERM end the build)')
         from aco_crawl.sim.world import BuildCancelled
         try:
-            self.world.set_map(grid, cancelled=stop_requested)
+            deferred = self.world.set_map(grid, cancelled=stop_requested, spare_robot=True)
         except BuildCancelled:              # SIGINT/SIGTERM: the node is stopping
             return
+        for cell in deferred:
+            self.get_logger().warning(f'/map: cell {list(cell)} is under the robot: its box is built once the '
+                                      'robot has left it')
         self.get_logger().info(f'/map: {grid.width}x{grid.height} cells of {grid.resolution:g} m, '
                                f'{len(self.world.boxes)} boxes')
 
     def on_push(self, msg: WrenchStamped) -> None:
         """Push the trunk with ``wrench.force`` (N, map frame) for ``push_duration`` simulated s."""
         from aco_crawl.sim.terrain import Push
-        f = msg.wrench.force
+        f, torque = msg.wrench.force, msg.wrench.torque
         force = (f.x, f.y, f.z)
         if msg.header.frame_id not in ('', 'map'):
             self.get_logger().warning(f'ignoring a push in frame {msg.header.frame_id!r}: pushes are in the map frame')
@@ -229,26 +245,33 @@ class Simulator(Node):
         if not all(math.isfinite(v) for v in force) or math.hypot(*force) > MAX_PUSH_N:
             self.get_logger().warning(f'ignoring a push that is not finite or over {MAX_PUSH_N:g} N')
             return
-        self.push = Push(self.world.client, self.world.robot, force, self.world.sim_time, self.push_duration)
-        self.get_logger().info(f'push of ({f.x:.3g}, {f.y:.3g}, {f.z:.3g}) N for {self.push_duration:g} s')
+        if force == (0.0, 0.0, 0.0):
+            self.get_logger().warning('ignoring a push of zero force (wrench.force is unset)')
+            return
+        if (torque.x, torque.y, torque.z) != (0.0, 0.0, 0.0):
+            self.get_logger().warning('a push acts by its force only: its torque is ignored')
+        duration = self.params.push_duration
+        self.push = Push(self.world.client, self.world.robot, force, self.world.sim_time, duration)
+        self.get_logger().info(f'push of ({f.x:.3g}, {f.y:.3g}, {f.z:.3g}) N for {duration:g} s')
 
     def on_teleport(self, msg: PoseStamped) -> None:
         """Move the robot rigidly to the pose (map frame), posture kept: a kidnapped-robot test.
 
-        A push that shoves the crawling robot off its route rolls it over first (the
-        support is 0.37 m wide under a trunk 0.3 m up: 60-80 N for 1 s move it < 5 cm,
-        120 N for 1 s or 60 N for 3 s roll it), so a displacement off the route is made
-        here, kinematically.
+        An orientation left at the ROS default keeps the heading; (0, 0, 0, -1)
+        asks for heading 0 (msgs.conversions.requested_heading). A push that
+        shoves the crawling robot off its route rolls it over first (the support
+        is 0.37 m wide under a trunk 0.3 m up: 60-80 N for 1 s move it < 5 cm, 120
+        N for 1 s or 60 N for 3 s roll it), so a displacement off the route is
+        made here, kinematically.
         """
-        from aco_crawl.msgs.conversions import quaternion_to_yaw
-        where, q = msg.pose.position, msg.pose.orientation
+        where = msg.pose.position
         if msg.header.frame_id not in ('', 'map'):
             self.get_logger().warning(f'ignoring a teleport in frame {msg.header.frame_id!r}: poses are in the map '
                                       'frame')
             return
-        unset = (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0)          # no orientation: keep the heading
-        yaw = None if unset else quaternion_to_yaw(q)
-        if not unset and yaw is None:
+        try:
+            yaw = requested_heading(msg.pose.orientation)
+        except ValueError:
             self.get_logger().warning('ignoring a teleport whose orientation is not finite')
             return
         try:
@@ -260,7 +283,7 @@ class Simulator(Node):
         self.get_logger().info(f'teleported to ({where.x:.3g}, {where.y:.3g}), heading {heading:.1f} deg')
 
     def on_command(self, msg: JointState) -> None:
-        problem = command_problem(msg.name, msg.position)
+        problem = ('empty', 'no joints named') if not msg.name else command_problem(msg.name, msg.position)
         if problem is not None:
             kind, reason = problem
             count = self._refused[kind] = self._refused.get(kind, 0) + 1
@@ -285,58 +308,51 @@ class Simulator(Node):
             return
         if decision is Decision.STEP_UNANSWERED:
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
-        for _ in range(self.steps_per_state):
+        for _ in range(self.params.steps_per_state):
             if self.push is not None and not self.push.apply(self.world.sim_time):
                 self.push = None                 # its window (from its arrival) has passed
             self.world.step()
         with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
+            self.build_deferred()
             self.publish_state()
             self.publish_diagnostics()
             self.record_frame()
+
+    def build_deferred(self) -> None:
+        """Build the boxes a /map put under the robot, once it has left their cells."""
+        if not self.world.deferral.pending:
+            return
+        for cell in self.world.build_deferred():
+            self.get_logger().info(f'cell {list(cell)}: the robot has left it, its box is built')
 
     # ------------------------------------------------------------- outputs
     def publish_state(self) -> None:
         """Publish the state: the gait's inputs first (it answers once it has them all), /clock last."""
         stamp = seconds_to_stamp(self.sim_time)
-        for name, force in self.world.loads.items():
-            msg = WrenchStamped()
-            msg.header.stamp = stamp
-            msg.header.frame_id = icub.LOAD_LINKS[name]
-            msg.wrench.force.z = float(force)
-            self.pub_loads[name].publish(msg)
-        trunk = self.world.trunk()
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = 'map'
-        odom.child_frame_id = 'base_link'
-        pose = odom.pose.pose
-        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in trunk.position)
-        q = pose.orientation
-        q.x, q.y, q.z, q.w = (float(v) for v in trunk.orientation)
-        # Twist in the child frame (base_link), as nav_msgs/Odometry specifies.
-        rot = trunk.rotation
-        lin, ang = rot.T @ trunk.linear, rot.T @ trunk.angular
-        t = odom.twist.twist
-        t.linear.x, t.linear.y, t.linear.z = (float(v) for v in lin)
-        t.angular.x, t.angular.y, t.angular.z = (float(v) for v in ang)
-        self.pub_odom.publish(odom)
-        pos, vel, eff = self.world.joint_states()
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = list(icub.JOINTS)
-        js.position, js.velocity, js.effort = pos.tolist(), vel.tolist(), eff.tolist()
-        self.pub_joints.publish(js)
-        self.pub_clock.publish(Clock(clock=stamp))
-        if self.world.collision_count != self._collisions_seen:
-            self._collisions_seen = self.world.collision_count
-            hit = self.world.last_collision
-            point = PointStamped()
-            point.header.stamp = stamp
-            point.header.frame_id = 'map'
-            point.point.x, point.point.y, point.point.z = (float(v) for v in hit.point)
+        m = self.messages
+        m.fill(stamp, self.world.trunk(), self.world.joint_states(), self.world.loads)
+        for name, pub in self.pub_loads.items():
+            pub.publish(m.loads[name])
+        self.pub_odom.publish(m.odom)
+        self.pub_joints.publish(m.joints)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(m.clock)
+        self.publish_collisions(stamp)
+
+    def publish_collisions(self, stamp) -> None:
+        """Publish every new contact on /collisions, then /collision_count, and log them in one line."""
+        hits = self.world.take_collisions()
+        if not hits:
+            return
+        for point in collision_points(stamp, (hit.point for hit in hits)):
             self.pub_collision.publish(point)
-            self.pub_collision_count.publish(UInt32(data=self.world.collision_count))
-            self.get_logger().info(f'collision {hit.count}: {hit.link} with the {hit.obstacle}')
+        self.pub_collision_count.publish(collision_count(self.world.collision_count))
+        if len(hits) == 1:
+            self.get_logger().info(f'collision {hits[0].count}: {hits[0].link} with the {hits[0].obstacle}')
+        else:
+            named = ', '.join(f'{hit.link} with the {hit.obstacle}' for hit in hits[:NAMED_CONTACTS])
+            more = f' and {len(hits) - NAMED_CONTACTS} more' if len(hits) > NAMED_CONTACTS else ''
+            self.get_logger().info(f'collisions {hits[0].count}-{hits[-1].count}: {named}{more}')
 
     def publish_diagnostics(self) -> None:
         """Publish the ground truth since the start on /diagnostics when a report is due (simulated time)."""
@@ -344,25 +360,27 @@ class Simulator(Node):
         if now + 1e-9 < self._next_report:
             return
         while self._next_report <= now + 1e-9:
-            self._next_report += self.diagnostics_period
+            self._next_report += self.params.diagnostics_period
         summary = {**self.world.truth.summary(),
                    'physics_real_time_factor': round(self.world.physics_real_time_factor, 3)}
         msg = ground_truth_array(summary, self.world.fallen(), seconds_to_stamp(now))
         self.pub_diagnostics.publish(msg)
 
     def record_frame(self) -> None:
-        if not self.gif_path or self.sim_time < self._next_frame:
+        params = self.params
+        if not params.record_gif or self.sim_time < self._next_frame:
             return
-        self._next_frame += 1.0 / self.gif_fps
+        self._next_frame += 1.0 / params.record_fps
         from aco_crawl.sim.world import gif_frame
-        render = self.world.render_board if self.gif_view == 'board' else self.world.render
-        self.frames.append(gif_frame(render(*self.gif_size)))      # 1 byte a pixel while the run goes on
+        render = self.world.render_board if params.record_view == 'board' else self.world.render
+        self.frames.append(gif_frame(render(params.record_width, params.record_height)))  # 1 byte a pixel
 
     def destroy_node(self) -> None:
-        if self.gif_path and self.frames:
+        params = getattr(self, 'params', None)
+        if params is not None and params.record_gif and getattr(self, 'frames', None):
             from aco_crawl.sim.world import save_gif
-            save_gif(self.frames, self.gif_path, fps=self.gif_fps * self.gif_speed)
-            message = f'wrote {len(self.frames)} frames to {self.gif_path}'
+            save_gif(self.frames, params.record_gif, fps=params.record_fps * params.record_speed)
+            message = f'wrote {len(self.frames)} frames to {params.record_gif}'
             if self.context.ok():
                 self.get_logger().info(message)
             else:                           # stopping on a signal: /rosout is gone

@@ -25,6 +25,7 @@ import pybullet as p
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.fall import has_fallen
+from aco_crawl.sim.footprint import Cell, ObstacleDeferral, footprint_cells
 from aco_crawl.sim.ground_truth import GroundTruth
 from aco_crawl.sim.terrain import rough_floor
 
@@ -47,6 +48,9 @@ REFERENCE_STEP = 1.0 / 240.0
 
 #: Side (m) of the rough floor, centred on the origin: room for a minute of crawling.
 ROUGH_FLOOR_SIZE = 16.0
+
+#: New contacts kept for :meth:`World.take_collisions` until taken (the oldest go first beyond it).
+MAX_PENDING_COLLISIONS = 10000
 
 WALL_HEIGHT = 0.30
 BOX_HEIGHT = 0.30
@@ -203,6 +207,10 @@ class World:
         self.physics_wall_s = 0.0
         self.collision_count = 0
         self.last_collision: Optional[Collision] = None
+        #: Every new contact since the last :meth:`take_collisions`, in order.
+        self.new_collisions: List[Collision] = []
+        #: Obstacle cells of the board whose box waits for the robot to leave them (``spare_robot``).
+        self.deferral = ObstacleDeferral()
         self.grid: Optional[Board] = None
         self._boxes: Dict[Tuple[int, int], int] = {}
         self._walls: List[int] = []
@@ -336,7 +344,21 @@ class World:
                     self.collision_count += 1
                     self.last_collision = Collision(self.collision_count, self._link_names.get(c[3], '?'),
                                                     tuple(c[6]), what)
+                    self.new_collisions.append(self.last_collision)
+        if len(self.new_collisions) > MAX_PENDING_COLLISIONS:
+            del self.new_collisions[:-MAX_PENDING_COLLISIONS]
         self._touching = now
+
+    def take_collisions(self) -> List[Collision]:
+        """Return every new contact since the last call, in order (their ``count`` runs on), and forget them.
+
+        A step can start many contacts at once (43 when a box was built inside the
+        robot); each is one :class:`Collision`, so a caller that publishes them all
+        stays consistent with :attr:`collision_count`. At most
+        MAX_PENDING_COLLISIONS wait: a caller that never takes them loses the oldest.
+        """
+        taken, self.new_collisions = self.new_collisions, []
+        return taken
 
     def trunk(self) -> TrunkState:
         """Pose and twist of base_link in the map frame."""
@@ -404,12 +426,16 @@ class World:
         return sorted(self._link_names.get(i, '?') for i in links)
 
     # ------------------------------------------------------------------ grid
-    def set_map(self, grid, cancelled: Optional[Callable[[], bool]] = None) -> None:
-        """Build the world of an :class:`aco_crawl.planning.grid.Grid` (obstacles, cell size, origin)."""
-        self.set_grid(grid.occupied, grid.resolution, grid.origin, cancelled)
+    def set_map(self, grid, cancelled: Optional[Callable[[], bool]] = None, spare_robot: bool = False) -> List[Cell]:
+        """Build the world of an :class:`aco_crawl.planning.grid.Grid` (obstacles, cell size, origin).
+
+        See :meth:`set_grid` (``spare_robot``, the cells returned).
+        """
+        return self.set_grid(grid.occupied, grid.resolution, grid.origin, cancelled, spare_robot)
 
     def set_grid(self, occupied: np.ndarray, resolution: float,
-                 origin: Sequence[float] = (0.0, 0.0, 0.0), cancelled: Optional[Callable[[], bool]] = None) -> None:
+                 origin: Sequence[float] = (0.0, 0.0, 0.0), cancelled: Optional[Callable[[], bool]] = None,
+                 spare_robot: bool = False) -> List[Cell]:
         """Build the board, the wall and a box on every obstacle cell; update only what changed.
 
         ``occupied[y, x]`` is a bool array with y counted from the bottom (row 0
@@ -417,6 +443,13 @@ class World:
         size (m) and ``origin`` the map pose (x, y[, yaw]) of the lower-left corner.
         ``cancelled`` is asked between bodies: when it says True the build stops
         with :class:`BuildCancelled`, the world half built (a node that is stopping).
+
+        ``spare_robot``: a new obstacle on a cell under the robot's footprint
+        (:func:`aco_crawl.sim.footprint.footprint_cells` of the trunk now) gets no box
+        yet, since a box built inside the robot throws it through the wall; the cell
+        waits in :attr:`deferral` until :meth:`build_deferred` finds the robot gone.
+        Returns the cells deferred by this call (sorted), and builds those deferred
+        before that the robot has left.
         """
         cancelled = cancelled or (lambda: False)
         occupied = np.asarray(occupied, bool)
@@ -430,22 +463,55 @@ class World:
                       and self.grid.resolution == board.resolution and self.grid.origin == board.origin)
         if not same_frame:
             self._clear_grid()
+            self.deferral.clear()
             self._build_board(board, cancelled)
         wanted = {(int(x), int(y)) for y, x in zip(*np.nonzero(occupied))}
         for cell in list(self._boxes):
             if cell not in wanted:
                 p.removeBody(self._boxes.pop(cell), **self._p)
-        new = sorted(wanted - set(self._boxes))
-        if new:
-            half = [resolution / 2, resolution / 2, BOX_HEIGHT / 2]
-            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **self._p)
-            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.3, 0.2, 1], **self._p)
-            orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
-            for x, y in new:
-                _unless_cancelled(cancelled)
-                cx, cy = board.to_map((x + 0.5) * resolution, (y + 0.5) * resolution)
-                self._boxes[(x, y)] = p.createMultiBody(0, col, vis, [cx, cy, BOX_HEIGHT / 2], orn, **self._p)
+        self.deferral.removed(self.deferral.pending - wanted)
+        new = wanted - set(self._boxes) - self.deferral.pending
+        deferred: List[Cell] = []
+        if spare_robot:
+            new |= set(self.deferral.moved(self.robot_cells(board)))      # left since: built now
+            deferred = self.deferral.added(new)
+            new -= set(deferred)
+        else:
+            new |= self.deferral.pending
+            self.deferral.clear()
+        self._add_boxes(board, sorted(new), cancelled)
         self.grid = board
+        return deferred
+
+    def robot_cells(self, board: Optional[Board] = None) -> frozenset:
+        """Cells of the board (now built, or ``board``) under the robot's footprint now (sim.footprint)."""
+        board = board or self.grid
+        if board is None:
+            return frozenset()
+        trunk = self.trunk()
+        return footprint_cells(float(trunk.position[0]), float(trunk.position[1]), trunk.heading,
+                               board.resolution, board.origin, board.occupied.shape)
+
+    def build_deferred(self) -> List[Cell]:
+        """Build the boxes of deferred cells (``spare_robot`` of :meth:`set_grid`) the robot has left; return them."""
+        if not self.deferral.pending or self.grid is None:
+            return []
+        cells = self.deferral.moved(self.robot_cells())
+        self._add_boxes(self.grid, cells, lambda: False)
+        return cells
+
+    def _add_boxes(self, board: Board, cells: Sequence[Cell], cancelled: Callable[[], bool]) -> None:
+        if not cells:
+            return
+        resolution = board.resolution
+        half = [resolution / 2, resolution / 2, BOX_HEIGHT / 2]
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, **self._p)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.75, 0.3, 0.2, 1], **self._p)
+        orn = p.getQuaternionFromEuler([0, 0, board.origin[2]])
+        for x, y in cells:
+            _unless_cancelled(cancelled)
+            cx, cy = board.to_map((x + 0.5) * resolution, (y + 0.5) * resolution)
+            self._boxes[(x, y)] = p.createMultiBody(0, col, vis, [cx, cy, BOX_HEIGHT / 2], orn, **self._p)
 
     @property
     def boxes(self) -> List[Tuple[int, int]]:
