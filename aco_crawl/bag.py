@@ -258,15 +258,21 @@ class BackgroundBagWriter:
 
 # --- reading ------------------------------------------------------------------------
 def _open_reader(path: Union[str, Path]) -> Reader:
+    """Open a bag (its folder or its .mcap file); BagError saying what is wrong and, if it can, how to mend it."""
     path = Path(path)
+    folder = path.parent if path.suffix == '.mcap' and path.is_file() else path
+    repair_hint = f'`python -m aco_crawl.bag repair {folder}` recovers every message that was flushed'
+    if folder.is_dir() and not (folder / 'metadata.yaml').exists():
+        raise BagError(f'{folder / "metadata.yaml"} is missing: the bag was not closed (its recorder killed?); '
+                       + repair_hint)
     try:
-        reader = Reader(path)
+        reader = Reader(folder)
         reader.open()
-    except (ReaderError, FileNotFoundError) as error:
-        hint = ''
-        if path.is_dir() and not (path / 'metadata.yaml').exists():
-            hint = ' (a recorder that was killed leaves its bag unclosed: aco_crawl.bag.repair(path) recovers it)'
-        raise BagError(f'cannot read bag {str(path)!r}: {error}{hint}') from None
+    except FileNotFoundError as error:
+        raise BagError(f'cannot read bag {str(folder)!r}: {error}') from None
+    except ReaderError as error:
+        raise BagError(f'cannot read bag {str(folder)!r}: {error} (its .mcap is cut short or damaged); '
+                       + repair_hint) from None
     return reader
 
 

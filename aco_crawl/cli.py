@@ -1,6 +1,7 @@
 """The ``aco-crawl`` command line: one subcommand per module in aco_crawl.commands."""
 import argparse
 import importlib
+import os
 import sys
 
 from aco_crawl.commands import BAD_INPUT, InputError
@@ -40,11 +41,15 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         status = args._run(args)
+        sys.stdout.flush()                        # a closed pipe is found here, not at exit
     except InputError as error:
         print(f'{args._prog}: error: {error}', file=sys.stderr)
         status = BAD_INPUT
     except KeyboardInterrupt:
         status = 130
+    except BrokenPipeError:                       # the reader left (| head): no traceback, nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        status = 141                              # 128 + SIGPIPE, as a shell reports it
     return int(status or 0)
 
 
