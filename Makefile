@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 77
 
-.PHONY: venv test demo bench bench-crossing clean
+.PHONY: venv test demo bench bench-crossing docs clean
 
 venv: $(STAMP)
 
@@ -44,6 +44,11 @@ bench: venv
 # Whole crossings (random boards, board8, scenarios, env1-3): tens of minutes.
 bench-crossing: venv
 	$(BIN)/python bench/bench_crossing.py
+
+# docs/nodes.md from the nodes themselves (each started alone and asked for its parameters and
+# interfaces over ROS; about half a minute) and docs/development.md's code layout from the docstrings.
+docs: venv
+	$(BIN)/python -m aco_crawl.docgen
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info
