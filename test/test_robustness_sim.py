@@ -119,3 +119,10 @@ def test_a_gif_path_in_a_missing_folder_is_refused_at_start(tmp_path):
     assert node.wait(60) == 2
     assert node.error_line() == ("simulator: error: record_gif: folder '/nonexistent/dir' does not exist "
                                  "or is not writable")
+
+
+def test_a_parameter_read_at_start_up_is_refused_at_run_time_and_a_live_one_applied(sim):
+    client = sim[0]
+    start = client.set_parameters('simulator', {'start_x': 1.0})['start_x']
+    assert not start.successful and 'read at start-up only' in start.reason and '/teleport' in start.reason
+    assert client.set_parameters('simulator', {'push_duration': 0.5})['push_duration'].successful
