@@ -1,6 +1,8 @@
 """Subcommands of the aco-crawl CLI (plan, crawl, study, demo, analyze) and the argument types they share."""
 import argparse
 import math
+import tempfile
+from pathlib import Path
 
 BAD_INPUT = 2       # exit status of a usage error or bad input
 
@@ -37,3 +39,24 @@ def positive_arg(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f'must be a positive finite number, not {text!r}')
     return value
+
+
+def writable_folder(path, name: str) -> Path:
+    """Return the folder ``path``, created if missing, once a file could be made in it; InputError if not.
+
+    ``name`` says what it is in the one-line error ('--out /x', 'the run folder /x'). A
+    real write is tried: permissions do not tell root of a read-only file system.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f'{name}: exists and is not a folder')
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f'cannot create {name}: {error.strerror}') from None
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as error:
+        raise InputError(f'cannot write in {name}: {error.strerror}') from None
+    return path

@@ -19,8 +19,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from aco_crawl.analysis.bag_report import analyze, format_summary
     from aco_crawl.bag import BagError
-    from aco_crawl.commands import InputError
+    from aco_crawl.commands import InputError, writable_folder
 
+    if args.out is not None:
+        writable_folder(args.out, f'--out {args.out}')
     try:
         report = analyze(args.bag, args.out)
     except BagError as error:

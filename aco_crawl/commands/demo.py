@@ -36,11 +36,10 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-from aco_crawl.commands import InputError, cell_arg, positive_arg
+from aco_crawl.commands import InputError, cell_arg, positive_arg, writable_folder
 from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STATUS, RESTARTABLE, BoardError,
                                 resolve_crossing)
 from aco_crawl.environment import default_domain_id
@@ -123,16 +122,7 @@ def _out_dir(args) -> Path:
             raise InputError(f'--out {args.out}: not a folder')
         if (out / 'bag').exists() or (out / 'summary.json').exists():
             raise InputError(f'--out {args.out} holds a run already (bag or summary.json): choose a new folder')
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise InputError(f'cannot create the run folder {out}: {error.strerror}') from None
-    try:                                          # a real write: permissions do not tell root of a read-only mount
-        with tempfile.TemporaryFile(dir=out):
-            pass
-    except OSError as error:
-        raise InputError(f'cannot write in the run folder {out}: {error.strerror}') from None
-    return out
+    return writable_folder(out, f'the run folder {out}')
 
 
 def _progress_line(p) -> str:

@@ -76,25 +76,21 @@ def run(args) -> int:
     from pathlib import Path
 
     from aco_crawl.analysis import study
-    from aco_crawl.commands import InputError
+    from aco_crawl.commands import InputError, writable_folder
 
     for name in ('runs', 'jobs'):
         value = getattr(args, name)
         if value is not None and value < 1:
             raise InputError(f'--{name} must be a positive integer, not {value}')
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f'--out {args.out} exists and is not a folder')
     only = [part.strip() for part in args.only.split(',') if part.strip()] if args.only else None
     if args.only is not None and not only:
         raise InputError('--only needs at least one figure number, e.g. 2.2')
     try:
         study.select_sweeps(args.quick, only)
-        out.mkdir(parents=True, exist_ok=True)
     except ValueError as error:
         raise InputError(str(error)) from None
-    except OSError as error:
-        raise InputError(f'cannot create --out {args.out}: {error.strerror}') from None
+    writable_folder(out, f'--out {args.out}')
     presets = study.PRESET_CHOICES if args.preset == BOTH else (args.preset,)
     command = ' '.join(['aco-crawl study'] + (['--quick'] if args.quick else [])
                        + ([f'--runs {args.runs}'] if args.runs else []) + [f'--jobs {args.jobs}']
