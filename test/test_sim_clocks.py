@@ -12,7 +12,7 @@ ROBOTS = ('r1', 'r2')
 
 
 def robot_remap(robot: str) -> dict:
-    """The remaps every node of robot ``robot``'s set gets (the simulator's docstring)."""
+    """Return the remaps every node of robot ``robot``'s set gets (the simulator's docstring)."""
     return {'__ns': f'/{robot}', '/clock': f'/{robot}/clock'}
 
 
@@ -50,7 +50,7 @@ def test_each_robots_clock_never_goes_backwards(two_simulators):
 
 
 def test_a_node_under_use_sim_time_reads_its_robots_clock_through_the_remap(two_simulators):
-    """rclpy's TimeSource subscribes to /clock by name, so the remap /clock:=/r1/clock moves it too."""
+    """The TimeSource of rclpy subscribes to /clock by name, so the remap /clock:=/r1/clock moves it too."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     client, clocks = two_simulators

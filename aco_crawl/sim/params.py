@@ -156,7 +156,7 @@ class SimulatorParams:
 
     @property
     def floor(self) -> str:
-        """The floor in words, for the start-up log."""
+        """Return the floor in words, for the start-up log."""
         if self.rough_floor_m > 0.0:
             return f'a rough floor (bumps ±{self.rough_floor_m:g} m, seed {self.floor_seed})'
         return 'a flat floor'
