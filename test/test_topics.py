@@ -26,3 +26,8 @@ def test_no_node_names_a_topic_or_a_qos_depth_itself():
         text = path.read_text()
         assert not re.search(r"create_(publisher|subscription|service)\([^)]*'/", text), path.name
         assert not re.search(r'create_(publisher|subscription)\([^)]*,\s*\d+\s*\)', text), path.name
+
+
+def test_a_burst_of_contacts_on_collisions_is_queued_not_dropped():
+    # 43 contacts started in one state once (issue 16 #9): a KEEP_LAST 10 writer would drop the oldest.
+    assert topics.QOS[topics.COLLISIONS] is topics.QUEUED_QOS
