@@ -97,7 +97,7 @@ NAMED_CONTACTS = 3
 
 
 class Simulator(Node):
-    """The PyBullet world of the crawling iCub behind ROS topics (see the module's docstring)."""
+    """The PyBullet world of the crawling iCub behind ROS topics: messages translated to and from a sim.world.World."""
 
     def __init__(self):
         super().__init__('simulator')
