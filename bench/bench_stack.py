@@ -1,0 +1,174 @@
+"""Where a crawl's wall time goes: the bare physics, the physics and the gait in one process, the stack over DDS.
+
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=47 .venv/bin/python bench/bench_stack.py
+        [--seconds 20] [--no-crossing] [--no-profile] [--json]
+
+In one process run, one after the other (never two simulations at once: on two
+cores they would slow each other):
+
+1. ``physics``: World.step alone (pybullet.stepSimulation and the ground truth
+   measured every step) under fixed crawl-posture targets, and stepSimulation alone;
+2. ``physics + gait``: the World and the CrawlGait in one process at the nodes'
+   rates (analysis.trial), no DDS;
+3. ``stack over DDS``: the simulator and cpg_gait nodes in lockstep, as fast as
+   they go (orchestrate.CrawlRun: what ``aco-crawl crawl --json`` measures);
+4. ``crossing``: board8 from S to G with every node and the recorder
+   (orchestrate.CrossingRun), its wall time against what the bare physics of its
+   simulated seconds would take.
+
+Each is printed as a real-time factor and as a share of the bare physics
+(stepSimulation alone) of the same run: the machine's speed moves by a factor of
+two within an hour here, so only the ratios of one run compare. ``--no-profile``
+skips the per-state time budget, which crawls the DDS stack once more with the
+simulator and the gait under cProfile and splits one state's wall time into the
+physics, the simulator's other work, its publishing, the gait's step and what
+is left (DDS, the executors, waiting).
+"""
+import argparse
+import json
+import os
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+STATE_RATE_HZ = 40.0
+
+
+def bare_physics(seconds: float) -> dict:
+    """Step the World ``seconds`` simulated s under the crawl posture's targets; the real-time factors."""
+    from aco_crawl.locomotion.cpg import CrawlGait
+    from aco_crawl.locomotion import icub
+    from aco_crawl.sim.world import World
+    with World() as world:
+        world.reset_robot()
+        world.settle(1.0)
+        gait = CrawlGait()
+        world.set_targets(gait.step(0.0, [world.loads[n] for n in icub.LIMB_LOAD]))
+        steps = int(round(seconds / world.time_step))
+        stepping0 = world.physics_wall_s
+        wall0 = time.perf_counter()
+        for _ in range(steps):
+            world.step()
+        wall = time.perf_counter() - wall0
+        stepping = world.physics_wall_s - stepping0
+    return {'sim_s': round(steps * world.time_step, 3), 'wall_s': round(wall, 3),
+            'world_step_rtf': round(steps * world.time_step / wall, 2),
+            'step_simulation_rtf': round(steps * world.time_step / stepping, 2)}
+
+
+def physics_and_gait(seconds: float) -> dict:
+    from aco_crawl.analysis.trial import Trial, run_trial
+    result = run_trial(Trial(seconds=seconds))
+    return {'sim_s': result['sim_s'], 'wall_s': result['wall_s'], 'rtf': result['real_time_factor'],
+            'physics_rtf': result.get('physics_real_time_factor')}
+
+
+def stack_over_dds(seconds: float) -> dict:
+    from aco_crawl.orchestrate import CrawlRun
+    with CrawlRun() as crawl:
+        result = crawl.run(seconds, 0.1, 0.0)
+    return {'sim_s': result['sim_s'], 'wall_s': result['wall_s'], 'rtf': result['real_time_factor'],
+            'physics_rtf': result.get('physics_real_time_factor')}
+
+
+def crossing(board: str = 'board8') -> dict:
+    from aco_crawl.orchestrate import CrossingRun
+    with tempfile.TemporaryDirectory(prefix='bench_stack_') as folder:
+        with CrossingRun(run_dir=Path(folder) / 'run') as run:
+            run.start(board)
+            outcome = run.wait_for_outcome(900.0)
+            run.shutdown()
+            summary = run.summary()
+    return {'outcome': outcome.value, 'sim_s': summary.sim_s, 'wall_s': summary.wall_s,
+            'startup_s': summary.startup_s, 'rtf': round(summary.sim_s / summary.wall_s, 2)}
+
+
+# --- the per-state budget ----------------------------------------------------------------------
+#: Where a state's time goes: (profile, part) -> the function cProfile names, (file fragment, name).
+PARTS = {
+    ('simulator', 'physics'): ('~', '<built-in method pybullet.stepSimulation>'),
+    ('simulator', 'World.step'): ('world.py', 'step'),
+    ('simulator', 'publishing'): ('simulator.py', 'publish_state'),
+    ('cpg_gait', 'gait step'): ('cpg_gait.py', 'step'),
+}
+
+
+def _cumulative(stats: pstats.Stats, fragment: str, name: str) -> float:
+    """Return the cumulative seconds of the functions ``name`` whose file holds ``fragment``."""
+    return sum(cumtime for (filename, _, function), (_, _, _, cumtime, _) in stats.stats.items()
+               if function == name and fragment in filename)
+
+
+def profiled_stack(seconds: float) -> dict:
+    """Crawl the DDS stack with the simulator and cpg_gait under cProfile; a state's wall time, part by part."""
+    from aco_crawl.orchestrate import CrawlRun
+    folder = Path(tempfile.mkdtemp(prefix='bench_stack_profile_'))
+    with CrawlRun(run_dir=folder) as crawl:
+        for node in (crawl.sim, crawl.gait):
+            module = node.cmd.index('-m')
+            node.cmd[module:module] = ['-m', 'cProfile', '-o', str(folder / f'{node.name}.prof')]
+        result = crawl.run(seconds, 0.1, 0.0)
+    states = result['sim_s'] * STATE_RATE_HZ
+    per_state_ms = 1000.0 * result['wall_s'] / states
+    seconds_of = {}
+    for (node, part), (fragment, name) in PARTS.items():
+        path = folder / f'{node}.prof'
+        if not path.is_file():
+            raise SystemExit(f'bench_stack: no profile of {node} ({path}): did it stop cleanly?')
+        seconds_of[part] = _cumulative(pstats.Stats(str(path)), fragment, name)
+    ms = {part: 1000.0 * value / states for part, value in seconds_of.items()}
+    budget = {'physics (stepSimulation)': ms['physics'],
+              'World.step besides (contacts, loads, ground truth)': ms['World.step'] - ms['physics'],
+              'simulator publishing': ms['publishing'], 'gait step (cpg_gait)': ms['gait step']}
+    budget['rest (DDS, executors, waiting)'] = per_state_ms - sum(budget.values())
+    budget = {part: round(value, 3) for part, value in budget.items()}
+    return {'rtf_under_profile': result['real_time_factor'], 'state_ms': round(per_state_ms, 3),
+            'budget_ms': budget}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=20.0, help='simulated s of each crawl (default 20)')
+    parser.add_argument('--no-crossing', action='store_true', help='skip the board8 crossing')
+    parser.add_argument('--no-profile', action='store_true', help='skip the per-state time budget')
+    parser.add_argument('--json', action='store_true', help='print the figures as one JSON object at the end')
+    args = parser.parse_args()
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    figures = {}
+
+    def say(name, text):
+        print(f'{name:16s} {text}', flush=True)
+
+    figures['physics'] = bare_physics(args.seconds)
+    base = figures['physics']['step_simulation_rtf']
+    say('physics', f'stepSimulation {base:.2f}x real time, World.step {figures["physics"]["world_step_rtf"]:.2f}x '
+        f'({figures["physics"]["world_step_rtf"] / base:.2f} of stepSimulation)')
+    figures['physics+gait'] = physics_and_gait(args.seconds)
+    say('physics + gait', f'{figures["physics+gait"]["rtf"]:.2f}x real time '
+        f'({figures["physics+gait"]["rtf"] / base:.2f} of the bare physics)')
+    figures['dds'] = stack_over_dds(args.seconds)
+    dds = figures['dds']
+    say('stack over DDS', f'{dds["rtf"]:.2f}x real time ({dds["rtf"] / base:.2f} of the bare physics; '
+        f'{dds["rtf"] / dds["physics_rtf"]:.2f} of its own run\'s stepSimulation, {dds["physics_rtf"]:.2f}x)')
+    if not args.no_crossing:
+        figures['crossing'] = crossing()
+        c = figures['crossing']
+        bare_wall = c['sim_s'] / base
+        c['wall_over_bare_physics'] = round(c['wall_s'] / bare_wall, 2)
+        say('board8 crossing', f'{c["outcome"]}: {c["sim_s"]:.1f} simulated s in {c["wall_s"]:.1f} wall s '
+            f'({c["rtf"]:.2f}x, {c["rtf"] / base:.2f} of the bare physics; wall = {c["wall_over_bare_physics"]:.2f}x '
+            f'the bare physics\' {bare_wall:.1f} s; start-up {c["startup_s"]:.1f} s)')
+    if not args.no_profile:
+        figures['budget'] = profiled_stack(args.seconds)
+        b = figures['budget']
+        say('per state', f'{b["state_ms"]:.2f} ms wall under cProfile ({b["rtf_under_profile"]:.2f}x real time): '
+            + ', '.join(f'{part} {ms:.2f} ms' for part, ms in b['budget_ms'].items()))
+    if args.json:
+        print(json.dumps(figures))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
