@@ -141,12 +141,13 @@ recorder:
 # --- steering -------------------------------------------------------------
 steering:
   ros__parameters:
-    goal_x: .nan                    # m, map frame; NaN = no goal until one comes on goal_pose (RViz "2D Goal Pose")
+    goal_x: .nan                    # m, map frame, with goal_y (one alone is refused); NaN = no goal until one comes on goal_pose (RViz "2D Goal Pose")
     goal_y: .nan
+    goal_tolerance: 0.0             # m: a goal on an obstacle moves to the nearest free cell within it; 0 = refused
     replan_every_cells: 5           # thesis 4.3: "recomputation ... for instance after every 5 steps"; 0 = never
     control_rate: 10.0              # Hz of the node clock (simulated under use_sim_time)
     plan_timeout_s: 10.0            # wall s for a /plan answer (the planner's own bound is 5 s)
-    spin_fallback: true             # no path within the heading limit: plan with any first move (the gait turns on the spot)
+    spin_fallback: false            # true: an empty answer is asked again with any first move (aco_planner's spin_cost already weighs the turn on the spot)
     corner_rule: strict             # as aco_planner's
     max_turn_deg: 90.0              # as aco_planner's
     lethal_threshold: 65

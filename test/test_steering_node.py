@@ -3,7 +3,9 @@
 The board is config/boards/corner4x3.txt (1 m cells: the crawling iCub is 0.92 m long
 and 0.57 m wide, so 0.5 m cells would put its hands in the next cell's walls): S at
 (0, 1), G at (2, 2), the obstacle at (1, 2) forces one 90 degree turn in the middle
-row. The simulator runs in lockstep as fast as it can, starting on S.
+row. The simulator runs in lockstep as fast as it can, starting on S. The whole
+crossing to REACHED is test_demo's; the replan policy's rules are test_replan's
+(no DDS): here, what only the processes show.
 """
 import math
 import os
@@ -95,18 +97,6 @@ def stack(tmp_path):
     assert all(code == 0 for code in codes.values()), codes
 
 
-def test_the_icub_crawls_the_planned_path_to_the_goal_cell_without_a_collision(stack):
-    assert stack.wait_for_state('FOLLOWING', 40.0), stack.logs()
-    assert stack.wait_for_state('REACHED', REACH_TIMEOUT), (stack.names(), stack.logs())
-    reached_at = dict(stack.states)['REACHED']
-    print(f'REACHED at {reached_at:.1f} simulated s, {time.monotonic() - stack.wall0:.1f} wall s; '
-          f'states {stack.names()}')
-    assert GRID.cell_at(*stack.trunk()) == GRID.goal
-    assert stack.collision_count() == 0, stack.session.nodes.nodes['simulator'].log_text()[-2000:]
-    assert 'TRAPPED' not in stack.names() and 'REPLANNING' not in stack.names()
-    assert 'TURNING' in stack.names()                     # the 90 degree corner is turned on the spot
-
-
 def test_a_goal_blocked_on_the_way_stops_the_robot_trapped_and_freeing_it_replans_to_the_goal(stack):
     assert stack.wait_for_state('FOLLOWING', 40.0), stack.logs()
     stack.session.client.spin_until(lambda: stack.sim_t() > 3.0, 20.0)
@@ -145,6 +135,41 @@ def test_run_time_parameters_are_applied_or_refused_with_the_reason(tmp_path):
         assert not rate.successful and 'start-up' in rate.reason
         assert client.spin_until(lambda: 'parameters set: max_turn 0.2' in node.log_text(), 5.0), node.log_text()
         assert session.nodes.stop()['steering'] == 0
+
+
+def test_a_goal_pose_on_an_obstacle_is_refused_naming_the_cell(tmp_path):
+    """No planner, no simulator: the refusal comes before any plan is asked for, and the state stays IDLE."""
+    from geometry_msgs.msg import PoseStamped
+    obstacle = GRID.obstacles()[0]
+    with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
+        client = session.client
+        states = client.subscribe(String, STEERING_STATE)
+        goals = client.publisher(PoseStamped, 'goal_pose')
+        session.add_node('grid_publisher', {'map': BOARD})
+        steering = session.add_node('steering', {})
+        for name in ('grid_publisher', 'steering'):
+            session.start_node(name)
+        goal = PoseStamped()
+        goal.header.frame_id = 'map'
+        goal.pose.position.x, goal.pose.position.y = GRID.cell_center(obstacle)
+        refused = f'the goal cell {list(obstacle)} is an obstacle'
+        assert client.spin_until(lambda: goals.publish(goal) or refused in steering.log_text(), 30.0), \
+            steering.log_text()
+        client.spin_until(lambda: False, 0.5)
+        assert [m.data for m in states] == ['IDLE']
+        assert all(code == 0 for code in session.nodes.stop().values())
+
+
+def test_goal_x_without_goal_y_ends_the_node_with_one_line_naming_both(tmp_path):
+    from aco_crawl.process import NodeProcess
+    node = NodeProcess('steering', {'goal_x': 1.0}, run_dir=tmp_path).start()
+    try:
+        node.wait(30)
+    finally:
+        code = node.stop()
+    err = node.log_text().strip()
+    assert code == 2 and len(err.splitlines()) == 1 and 'Traceback' not in err, err
+    assert 'goal_x is set and goal_y is not' in err and 'goal_x and goal_y' in err
 
 
 def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):

@@ -19,7 +19,7 @@ path no longer fits the world (thesis ch. 4):
   closed on the measured yaw, with a smallest correcting turn ``turn_min`` outside
   a ``deadband_deg``.
 * **Reached** when the trunk is inside the goal cell by ``goal_margin`` cells.
-* **Decisions for the node**: :meth:`PathFollower.needs_replan` (a changed map
+* **Decisions for the replan policy** (``replan.py``): :meth:`PathFollower.needs_replan` (a changed map
   blocks a remaining cell or makes a remaining move illegal under the move
   rules: thesis §4.2, "stops and recomputes a plan"), :meth:`PathFollower.off_route`
   (the robot could not steer enough and left the path, thesis Fig. 4.9),
@@ -144,9 +144,9 @@ class PathFollower:
     """Follow a planned path segment by segment; say when to replan.
 
     ``set_goal`` → PLANNING; ``set_path`` (the planned cell centres) → FOLLOWING;
-    ``update(pose)`` every control tick returns the command; the node asks
-    ``needs_replan`` / ``off_route`` / ``replan_due`` and reports the answers with
-    ``replanning``, ``set_path``, ``accept`` and ``no_path``.
+    ``update(pose)`` every control tick returns the command; the replan policy
+    (``replan.ReplanPolicy``) asks ``needs_replan`` / ``off_route`` / ``replan_due``
+    and reports the answers with ``replanning``, ``set_path``, ``accept`` and ``no_path``.
     """
 
     def __init__(self, grid: Grid, rules: MoveRules = MoveRules(), params: Optional[SteeringParams] = None,
@@ -185,13 +185,17 @@ class PathFollower:
         self.points = points
         self.cells = [self.grid.cell_at(x, y) for x, y in points]
         self.segment = 0
-        self.cells_since_plan = 0
+        self.restart_cell_count()
         self._last_cell = self.robot_cell()
         if self.goal is None:
             self.goal = self.cells[-1]
         self.state = State.FOLLOWING
         if self.pose is not None and self.in_goal(self.pose):
             self.state = State.REACHED
+
+    def restart_cell_count(self) -> None:
+        """Count the path cells entered for :meth:`replan_due` from zero again (a plan was asked for)."""
+        self.cells_since_plan = 0
 
     def replanning(self) -> None:
         """Stop until the new path the node asked for (after a block or leaving the route) comes."""
@@ -355,7 +359,7 @@ class PathFollower:
         and the new one is not shorter (no dithering between equal paths). An empty
         new path keeps a valid current path. Either way the cell count restarts.
         """
-        self.cells_since_plan = 0
+        self.restart_cell_count()
         if not points:
             if self.state in MOVING and not self.needs_replan():
                 return False
