@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 77
 
-.PHONY: venv test demo bench bench-crossing docs clean
+.PHONY: venv test check demo bench bench-crossing docs clean
 
 venv: $(STAMP)
 
@@ -23,6 +23,12 @@ $(STAMP): requirements.txt setup.py setup.cfg
 
 test: venv
 	$(BIN)/python -m pytest -q test
+
+# Lint and every test that starts no process (no node, no subprocess, no rclpy context): about a
+# minute on 2 cores. Tests are marked integration or crossing as they are collected (test/conftest.py);
+# ACO_CRAWL_NO_PROCESSES=1 fails any test left that starts a process anyway.
+check: venv
+	ACO_CRAWL_NO_PROCESSES=1 $(BIN)/python -m pytest -q test -m "not integration and not crossing"
 
 # The planner on the thesis's 8x8 board and on environment 3, then the iCub
 # crossing board8 from S to G, headless (all six nodes over DDS; about a minute).

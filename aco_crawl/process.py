@@ -109,19 +109,8 @@ class NodeProcess:
 
     def stop(self, timeout: float = 10.0) -> Optional[int]:
         """SIGINT the process group, wait up to ``timeout`` s, then SIGKILL; return the exit code."""
-        if self.proc is None:
-            return None
-        if self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGINT)
-            except ProcessLookupError:
-                pass
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5.0)
-        return self.proc.returncode
+        stop_together([self], timeout)
+        return self.returncode
 
     def exit_text(self) -> str:
         """Return how the process ended: ``exited (2)``, ``killed by SIGKILL (-9)``, or ``running``."""
@@ -158,7 +147,8 @@ class NodeGroup:
     """The node processes of one run, sharing an environment and a run folder.
 
     Nodes are added first and started when wanted (the order can matter), and
-    stopped in reverse order of starting; as a context manager it stops them all.
+    stopped all at once but the first started, which stops last (:meth:`stop`); as a
+    context manager it stops them all.
     """
 
     def __init__(self, env: Optional[Mapping[str, str]] = None, run_dir: Union[str, Path, None] = None,
@@ -193,7 +183,18 @@ class NodeGroup:
         self.stop()
 
     def stop(self, timeout: float = 10.0) -> Dict[str, Optional[int]]:
-        return {node.name: node.stop(timeout) for node in reversed(self._started)}
+        """Stop every started node; return {name: exit code}, the last started first.
+
+        Two rounds, each in parallel (:func:`stop_together`): every node but the first
+        started gets SIGINT at once, last started first, and they end together (SIGKILL
+        after ``timeout`` s); then the first started. CrossingRun starts the recorder first,
+        so it records every other node's last messages (steering's zero /cmd_vel) before
+        it closes its bag.
+        """
+        order = list(dict.fromkeys(reversed(self._started)))
+        stop_together(order[:-1], timeout)
+        stop_together(order[-1:], timeout)
+        return {node.name: node.returncode for node in order}
 
     def dead(self) -> List[NodeProcess]:
         """Return the started nodes that are no longer running."""
@@ -205,6 +206,23 @@ class NodeGroup:
             line = node.error_line()
             return f'{node.name} {node.exit_text()}' + (f': {line}' if line else '')
         return None
+
+
+def stop_together(nodes: List[NodeProcess], timeout: float = 10.0) -> None:
+    """SIGINT every running node in ``nodes`` (in that order), then wait for all at once.
+
+    A node still running ``timeout`` s after its SIGINT is SIGKILLed, so the nodes take
+    at most ``timeout`` s together (and 5 s for a kill), not each.
+    """
+    running = [node for node in nodes if node.alive]
+    for node in running:
+        node.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for node in running:
+        if node.wait(max(deadline - time.monotonic(), 0.0)) is None:
+            node.send_signal(signal.SIGKILL)
+    for node in running:
+        node.wait(5.0)
 
 
 def wait_until(predicate, timeout: float, period: float = 0.05) -> bool:

@@ -1,7 +1,7 @@
 """Fuzz every input interface with hypothesis: 10,000 generated cases each, counting crashes and hangs.
 
-The cases and the properties are test/test_fuzz.py's (its strategies and check_*
-functions), with more cases: each interface returns its result or its documented
+The cases and the properties are test/test_fuzz.py's (aco_crawl.testing.fuzz's
+strategies and check_* functions), with more cases: each interface returns its result or its documented
 refusal, never another exception (a crash), and no case takes longer than
 CASE_BOUND_S (a hang). Derandomized: the same cases every run. Prints, per
 interface, the cases run, crashes, hangs, the slowest case, the time and what
@@ -18,10 +18,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'test'))
-import test_fuzz as fz  # noqa: E402  (the suite's strategies and properties)
+from aco_crawl.testing import fuzz as fz
 
 
 def interfaces(folder: Path, world):
@@ -33,7 +33,7 @@ def interfaces(folder: Path, world):
          lambda case: fz.check_map_file(*case, folder)),
         ('map_server_yaml_pgm', fz.map_server_files(), lambda case: fz.check_map_server(*case, folder)),
         ('scenario_data', fz.scenario_data, fz.check_scenario),
-        ('scenario_file', st.text(max_size=200) | fz.scenario_data.map(fz.yaml.safe_dump)
+        ('scenario_file', st.text(max_size=200) | fz.scenario_data.map(yaml.safe_dump)
          | fz.alias_bombs(fz.SCENARIO_BOMBS),
          lambda text: fz.check_scenario_file(text, folder)),
         ('plan_request_checks', fz.plan_requests(), lambda case: fz.check_plan_request(*case[:6])),

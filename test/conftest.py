@@ -1,9 +1,55 @@
-"""Test-wide setup: DDS discovery on loopback only and a private domain for this run."""
+"""Test-wide setup: DDS discovery on loopback only, a private domain for this run, and the two tiers.
+
+Every test that starts a process is marked ``integration`` (a whole crossing also
+``crossing``) as it is collected, from its code (aco_crawl.testing.tiers), so
+``make check`` runs the others alone: ``pytest -m "not integration and not crossing"``
+with ACO_CRAWL_NO_PROCESSES=1, under which a test that starts a process anyway fails.
+"""
 import os
+from pathlib import Path
+
+import pytest
 
 from aco_crawl.environment import LOCALHOST_ENV, default_domain_id
+from aco_crawl.testing import tiers
 
 os.environ.update(LOCALHOST_ENV)
 # A domain of our own, so parallel runs on one machine do not see each other.
 os.environ.setdefault('ROS_DOMAIN_ID', str(default_domain_id()))
 os.environ.setdefault('PYTHONUNBUFFERED', '1')
+
+TEST_DIR = Path(__file__).resolve().parent
+NO_PROCESSES = os.environ.get(tiers.NO_PROCESSES_ENV) == '1'
+
+
+def tiers_of(item, reader: tiers.Reader):
+    """Return the tiers of a test: its function's and its fixtures' (those of this folder)."""
+    found = set(reader.tiers(item.function)) if hasattr(item, 'function') else set()
+    for defs in getattr(item, '_fixtureinfo').name2fixturedefs.values():
+        for fixture in defs:
+            if reader.followed(fixture.func):
+                found |= reader.tiers(fixture.func)
+    return tiers.with_implied(found)
+
+
+def pytest_collection_modifyitems(config, items):
+    reader = tiers.Reader(tiers.followed_in([TEST_DIR]))
+    for item in items:
+        for tier in sorted(tiers_of(item, reader)):
+            item.add_marker(tier)
+
+
+@pytest.fixture(scope='session', autouse=NO_PROCESSES)
+def _processes_forbidden():
+    with tiers.forbid_processes():
+        yield
+
+
+@pytest.fixture(autouse=NO_PROCESSES)
+def _no_process_started(_processes_forbidden):
+    """Under make check a test that tried to start a process fails, even one that caught the refusal."""
+    tiers.tried(reset=True)
+    yield
+    attempts = tiers.tried(reset=True)
+    if attempts:
+        pytest.fail(f'{len(attempts)} refused: {attempts[0]}', pytrace=False)

@@ -200,6 +200,6 @@ def test_an_unreadable_bag_exits_2_with_one_line(tmp_path, capsys):
     (tmp_path / 'broken' / 'broken.mcap').write_bytes(b'not an mcap file')
     assert cli.main(['analyze', str(tmp_path / 'broken'), '--out', str(tmp_path / 'plots')]) == 2
     err = capsys.readouterr().err
-    assert err.count('\n') == 1 and 'cannot read bag' in err
+    assert err.count('\n') == 1 and 'metadata.yaml is missing' in err and 'aco_crawl.bag repair' in err
     with pytest.raises(BagError):
         load_run(tmp_path / 'broken')

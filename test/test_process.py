@@ -1,12 +1,14 @@
 """process: node processes log to files in a run folder, the last log line names a dead node's error."""
 import os
+import signal
 import sys
+import time
 
 import pytest
 
 from aco_crawl.environment import default_domain_id, ros_env
 
-from aco_crawl.process import NodeGroup, NodeProcess
+from aco_crawl.process import NodeGroup, NodeProcess, stop_together, wait_until
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -69,3 +71,53 @@ def test_a_node_killed_by_a_signal_says_so(tmp_path):
     node.send_signal(signal.SIGKILL)
     assert node.wait(10) == -9 and node.exit_text() == 'killed by SIGKILL (-9)'
     node.send_signal(signal.SIGKILL)                     # an ended node: nothing to signal, no error
+
+
+#: A stand-in node: on SIGINT it logs the time, takes ``argv[1]`` s to stop and logs the time it ends
+#: (``ignore`` as argv[1]: it ignores SIGINT).
+STAND_IN = """
+import signal, sys, time
+def on_sigint(*_):
+    print(f'sigint {time.time():.4f}', flush=True)
+    time.sleep(float(sys.argv[1]))
+    print(f'exit {time.time():.4f}', flush=True)
+    sys.exit(0)
+signal.signal(signal.SIGINT, signal.SIG_IGN if sys.argv[1] == 'ignore' else on_sigint)
+print('ready', flush=True)
+while True:
+    time.sleep(1)
+"""
+
+
+def started_stand_ins(group: NodeGroup, names, stop_s: str):
+    for name in names:
+        group.add(name).cmd = [sys.executable, '-c', STAND_IN, stop_s]
+        group.start(name)
+    for name in names:
+        assert wait_until(lambda: 'ready' in group.nodes[name].log_text(), 30), name
+
+
+def logged_time(node: NodeProcess, what: str) -> float:
+    return float(next(line.split()[1] for line in node.log_text().splitlines() if line.startswith(what)))
+
+
+def test_a_group_stops_its_nodes_together_and_the_first_started_after_all_the_others(tmp_path):
+    names = ['recorder', 'grid_publisher', 'aco_planner', 'steering']        # CrossingRun's order: recorder first
+    group = NodeGroup(run_dir=tmp_path)
+    started_stand_ins(group, names, '1.0')
+    codes = group.stop(timeout=20)
+    assert list(codes) == names[::-1] and set(codes.values()) == {0}
+    others = [group.nodes[name] for name in names[1:]]
+    # every other node had its SIGINT before any of them ended: they stopped together, not one by one
+    assert max(logged_time(n, 'sigint') for n in others) < min(logged_time(n, 'exit') for n in others)
+    # the recorder had its SIGINT once all the others had ended: it saw their last messages
+    assert logged_time(group.nodes['recorder'], 'sigint') >= max(logged_time(n, 'exit') for n in others)
+
+
+def test_nodes_that_ignore_sigint_are_killed_after_one_timeout_together(tmp_path):
+    group = NodeGroup(run_dir=tmp_path)
+    started_stand_ins(group, ['a', 'b', 'c'], 'ignore')
+    t0 = time.monotonic()
+    stop_together(list(group.nodes.values()), timeout=1.0)
+    assert time.monotonic() - t0 < 2.0                     # one after the other it would be 3 s
+    assert [node.returncode for node in group.nodes.values()] == [-signal.SIGKILL] * 3
