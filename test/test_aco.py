@@ -409,8 +409,8 @@ BOARD8 = replace(load_map(board_path('board8')), resolution=1.2)
 EAST = -1.0
 
 
-def spin_total(grid, result, heading, spin=SpinCost()):
-    """The objective of an answer with its turn on the spot priced in (cells)."""
+def spin_total(grid, result, spin=SpinCost()):
+    """Return the objective of an answer with its turn on the spot priced in (cells)."""
     return result.steps + spin.metres(result.spin_deg) / grid.resolution
 
 
@@ -424,7 +424,7 @@ def test_facing_east_at_7_1_the_planner_turns_on_the_spot_for_the_6_moves_north_
     spin = SpinCost()
     reference = exact.shortest_path(BOARD8, (7, 1), (7, 7), MoveRules(), first_move_cost=lambda k: (
         0.0 if MoveRules().turn_allowed(EAST, k) else spin.metres(turn_deg(EAST, k)) / BOARD8.resolution))
-    assert spin_total(BOARD8, result, EAST) == pytest.approx(
+    assert spin_total(BOARD8, result) == pytest.approx(
         len(reference) - 1 + spin.metres(91.0) / BOARD8.resolution)     # the exact optimum of the rule
 
 

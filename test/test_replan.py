@@ -47,7 +47,7 @@ def asked(policy, now=T0, pose=START, ready=True):
 
 
 def following(**params):
-    """A policy whose robot follows the row's path to the goal (asked and answered at T0)."""
+    """Return a policy whose robot follows the row's path to the goal (asked and answered at T0)."""
     policy = policy_on(**params)
     policy.set_goal(*GOAL)
     ask = asked(policy)

@@ -192,7 +192,7 @@ class ReplanPolicy:
 
     @property
     def in_flight(self) -> Optional[int]:
-        """The ticket of the request in flight, None when there is none."""
+        """Return the ticket of the request in flight, None when there is none."""
         return None if self.asking is None else self.asking.ticket
 
     def set_params(self, params: ReplanParams) -> None:
