@@ -22,6 +22,7 @@ import ast
 import contextlib
 import difflib
 import math
+import re
 import sys
 import tempfile
 import time
@@ -136,8 +137,8 @@ themselves when each is started alone with its declared defaults (`ros2 param de
 
 
 def _md(text: str) -> str:
-    """Docstring (reStructuredText) to Markdown: ``x`` is `x`."""
-    return text.replace('``', '`')
+    """Docstring (reStructuredText) to Markdown: ``x`` and :class:`x` are `x`."""
+    return re.sub(r':[a-z]+:`', '`', text.replace('``', '`'))
 
 
 def _cell(text: str) -> str:
