@@ -52,11 +52,12 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 
-from aco_crawl.crossing import (CROSSING_CELL_M, TRAPPED_S, Crossing, CrossingMonitor, Outcome, Progress, Summary,
-                                odom_values, resolve_crossing, restart_policy_of)
+from aco_crawl.crossing import (CROSSING_CELL_M, TRAPPED_S, BoardError, Crossing, CrossingMonitor, Outcome, Progress,
+                                Summary, odom_values, resolve_crossing, restart_policy_of)
 from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, ros_env
 from aco_crawl.locomotion.steering import State
 from aco_crawl.paths import config_dir
+from aco_crawl.planning.endpoints import check_cells
 from aco_crawl.planning.grid import Cell
 from aco_crawl.process import NodeGroup, NodeProcess
 from aco_crawl.topics import QOS, STREAM_QOS
@@ -433,6 +434,7 @@ class CrossingRun(Session):
         self._wall0: Optional[float] = None
         self._wall_end: Optional[float] = None
         self._plan_client = None
+        self._goal_pub = None
 
     @property
     def bag_path(self) -> Path:
@@ -592,6 +594,34 @@ class CrossingRun(Session):
             self.client.spin_once(timeout)
             self._decide()
         return self.outcome
+
+    def set_goal(self, goal: Cell) -> None:
+        """Send steering a new goal cell (a PoseStamped on goal_pose, as RViz's "2D Goal Pose"); the crossing goes on.
+
+        BoardError for a cell that is not a free cell of the board (as loaded; steering
+        refuses one that a scenario or a click has made an obstacle since, and says so in
+        its log). The summary's goal_cell is the newest goal.
+        """
+        from dataclasses import replace
+
+        from geometry_msgs.msg import PoseStamped
+
+        from aco_crawl.topics import GOAL_POSE
+        if self.crossing is None:
+            raise RuntimeError('set_goal() before start(): give the goal to start()')
+        goal = tuple(int(v) for v in goal)
+        problem = check_cells(self.crossing.grid, self.crossing.start_cell, goal)
+        if problem.code is not None:
+            raise BoardError(problem.message)
+        if self._goal_pub is None:
+            self._goal_pub = self.client.publisher(PoseStamped, GOAL_POSE)
+            self.client.wait_for_subscribers(self._goal_pub, 5.0)
+        msg = PoseStamped()
+        msg.header.frame_id = self.crossing.grid.frame_id
+        msg.pose.position.x, msg.pose.position.y = self.crossing.grid.cell_center(goal)
+        msg.pose.orientation.w = 1.0
+        self._goal_pub.publish(msg)
+        self.crossing = replace(self.crossing, goal_cell=goal)
 
     def is_done(self) -> bool:
         """Whether the crossing has ended (:attr:`outcome` is set)."""
