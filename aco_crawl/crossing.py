@@ -335,7 +335,7 @@ class CrossingMonitor:
         self.collisions = max(self.collisions, int(count))
 
     def restarted(self, now: float) -> None:
-        """A node was started again at wall s ``now``: TRAPPED waits ``trapped_grace_s`` before it counts."""
+        """Note a node started again at wall s ``now``: TRAPPED waits ``trapped_grace_s`` before it counts."""
         self._restarted_at = now
 
     # -- what it holds -------------------------------------------------------------------
@@ -354,7 +354,7 @@ class CrossingMonitor:
 
     @property
     def fell_at(self) -> Optional[float]:
-        """Simulated s of the first fallen /odom, or None."""
+        """Return the simulated s of the first fallen /odom, or None."""
         return self.verdict[2] if self.verdict is not None and self.verdict[0] is Outcome.FELL else None
 
     @property

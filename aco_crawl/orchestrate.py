@@ -569,7 +569,7 @@ class CrossingRun(Session):
     # -- while it runs ----------------------------------------------------------------------
     @property
     def state(self) -> Optional[State]:
-        """Steering's newest state (None before the first)."""
+        """Return steering's newest state; None before the first."""
         return self.monitor.state
 
     @property
@@ -581,7 +581,7 @@ class CrossingRun(Session):
         return self.monitor.sim_s
 
     def progress(self) -> Progress:
-        """The crossing's feedback now: simulated s, the trunk's cell, steering's state, replans, collisions."""
+        """Return the crossing's feedback now: simulated s, the trunk's cell, steering's state, replans, collisions."""
         return self.monitor.progress(self.wall_s)
 
     def poll(self, timeout: float = 0.05) -> Optional[Outcome]:
@@ -699,7 +699,7 @@ class CrossingRun(Session):
         super().__exit__(*exc)
 
     def summary(self) -> Summary:
-        """Return the crossing's summary (``Summary.to_dict()`` is what summary.json holds); at any time."""
+        """Return what the crossing holds now as a crossing.Summary (its to_dict() is summary.json); at any time."""
         monitor, crossing = self.monitor, self.crossing
         summary = Summary(
             outcome=self.outcome, reached_goal=monitor.reached, collisions=monitor.collisions,

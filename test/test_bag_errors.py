@@ -12,7 +12,7 @@ from aco_crawl.bag import BagError, BagWriter, bag_info, read_bag, repair
 
 @pytest.fixture
 def bag(tmp_path):
-    """A closed bag of 40 /cmd_vel messages, flushed one chunk per message."""
+    """Write a closed bag of 40 /cmd_vel messages, flushed one chunk per message."""
     path = tmp_path / 'bag'
     with BagWriter(path, flush_period_s=0.0) as writer:
         writer.add_topic('/cmd_vel', 'geometry_msgs/msg/Twist')

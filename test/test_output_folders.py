@@ -28,8 +28,7 @@ COMMANDS = {
 
 @pytest.mark.parametrize('out', ['/sys/aco_crawl_new', '/sys/kernel'])
 @pytest.mark.parametrize('command', sorted(COMMANDS))
-def test_an_output_that_cannot_be_created_or_written_is_one_line_and_exit_2(command, out, bag, capsys,
-                                                                          monkeypatch):
+def test_an_output_that_cannot_be_created_or_written_is_one_line_and_exit_2(command, out, bag, capsys, monkeypatch):
     from aco_crawl.paths import config_dir
     monkeypatch.chdir(config_dir().parent)
     status = cli.main(COMMANDS[command](out, bag))
