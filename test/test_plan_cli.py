@@ -199,3 +199,10 @@ def test_the_aco_crawl_entry_point_exits_0_found_3_no_path_2_bad_input(map_file)
     assert code == 3 and 'NO_VALID_PATH' in out
     code, out, err = status(map_file(MAP), '--rho', 0)
     assert code == 2 and out == '' and len(err.strip().splitlines()) == 1 and 'Traceback' not in err
+
+
+def test_a_board_name_works_as_in_demo_and_grid_publisher(capsys):
+    from aco_crawl import cli
+    assert cli.main(['plan', 'board8', '--ants', '20', '--generations', '10', '--json']) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result['found'] and result['path'][0] == [0, 0] and result['path'][-1] == [7, 7]

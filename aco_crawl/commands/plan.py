@@ -1,7 +1,8 @@
 """Plan a path on a map with the ant colony (thesis chapter 2) and print it.
 
-MAP is a text map (. free, # obstacle, S start, G goal; first line = top row) or a
-map_server YAML. Cells are X,Y with X the column and Y the row from the bottom.
+MAP is a text map (. free, # obstacle, S start, G goal; first line = top row), a
+map_server YAML, or the name of a board in config/boards (board8, env3), as for
+``aco-crawl demo --board`` and ``grid_publisher map:=``. Cells are X,Y with X the column and Y the row from the bottom.
 Without --json the map is printed with the path drawn as * and a summary line.
 Exit status: 0 path found, 3 no path, 2 bad input.
 """
@@ -26,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from aco_crawl.planning.aco_choices import OBJECTIVES, PRESETS
     from aco_crawl.planning.grid import CORNER_RULES, DEFAULT_MAX_TURN_DEG
 
-    parser.add_argument('map', metavar='MAP', help='text map or map_server YAML')
+    parser.add_argument('map', metavar='MAP', help='text map or map_server YAML, or a board name in config/boards')
     parser.add_argument('--start', type=cell_arg, metavar='X,Y', help='start cell (default: the S marker)')
     parser.add_argument('--goal', type=cell_arg, metavar='X,Y', help='goal cell (default: the G marker)')
     parser.add_argument('--seed', type=int, default=0, metavar='N', help='random seed (default 0)')
@@ -66,10 +67,12 @@ def run(args) -> int:
     from aco_crawl.commands import InputError
     from aco_crawl.planning import aco
     from aco_crawl.planning.endpoints import ENDPOINT_ERRORS
+    from aco_crawl.planning.board import map_file
     from aco_crawl.planning.grid import MapError, MoveRules, load_map
 
     try:
-        grid = load_map(args.map)
+        path = map_file(args.map)
+        grid = load_map(path)
     except MapError as error:
         raise InputError(str(error)) from None
     start = args.start if args.start is not None else grid.start
@@ -108,14 +111,14 @@ def _plot(grid, result, args) -> None:
     from aco_crawl.analysis.plan_plot import plot_plan
     from aco_crawl.commands import InputError
     from aco_crawl.planning.exact import optimum_steps
+    from aco_crawl.planning.board import map_file
     from aco_crawl.planning.grid import MoveRules
-    from pathlib import Path
+    path = map_file(args.map)
     optimum = None
     if result.found and args.objective == 'steps':
         optimum = optimum_steps(grid, result.path[0], result.path[-1], MoveRules(args.corner_rule, args.max_turn),
                                 args.start_heading)
-    title = (f'{Path(args.map).name}: {result.message}' if result.found
-             else f'{Path(args.map).name}: no path ({result.reason})')
+    title = (f'{path.name}: {result.message}' if result.found else f'{path.name}: no path ({result.reason})')
     try:
         plot_plan(grid, result.path, result.history_best, result.history_mean, args.plot, title, optimum)
     except OSError as error:
