@@ -27,6 +27,9 @@ def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills
     assert summary['collisions'] == 0
     assert summary['final_cell'] == summary['goal_cell'] == [2, 2]
     assert summary['planned_cells'] == 4 and summary['trajectory_length_m'] > 2.0
+    # the 90 degree corner is turned on the spot; one plan holds from start to goal
+    assert 'TURNING' in summary['states'] and summary['states'][-1] == 'REACHED'
+    assert 'TRAPPED' not in summary['states'] and 'REPLANNING' not in summary['states']
     assert json.loads((out / 'summary.json').read_text()) == summary
     info = bag_info(out / 'bag')
     for topic in ('/odom', '/cmd_vel', '/map', '/steering_state'):

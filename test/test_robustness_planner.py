@@ -2,7 +2,7 @@
 
 Pure checks are unit tests; that the node translates their answers, and its time
 limit, are tested on one aco_planner process per module (a /map published by the
-test client), plus one start with ``preset: thesis`` over the README's params file.
+test client), plus one start with ``preset: thesis`` over the package's params file (config/params.yaml).
 """
 import math
 import os

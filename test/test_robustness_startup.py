@@ -1,6 +1,6 @@
 """Robustness at start-up and while building (issue 10): a params file rcl cannot read, SIGTERM mid-build.
 
-The README's ``--params-file config/params.yaml`` run from a workspace root (no
+The docs' ``--params-file config/params.yaml`` run from a workspace root (no
 config/ there) was an RCLError traceback with exit 1: now one line and exit 2,
 as every bad parameter. The simulator honours SIGTERM while it builds its world:
 at start-up, and while it builds the boxes of a large /map (in stages).

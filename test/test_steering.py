@@ -22,7 +22,7 @@ def centres(grid, cells):
 def crawl(follower, pose, seconds, yaw_rate=None):
     """Integrate a unicycle under the follower's commands; the yaw rate is a non-linear map of the command.
 
-    Like the gait (README, cpg_gait): the full turn (0.25 rad/s) gives about 16 deg/s, in
+    Like the gait (docs/crawl.md, cpg_gait): the full turn (0.25 rad/s) gives about 16 deg/s, in
     proportion on the spot and less while crawling (0.1 rad/s about 4-5 deg/s, 0.05 rad/s about
     1 deg/s: a power 1.5 map). Returns the poses.
     """

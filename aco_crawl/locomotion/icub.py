@@ -35,7 +35,7 @@ RHYTHMIC_JOINT = {'LA': 'l_shoulder_pitch', 'RA': 'r_shoulder_pitch',
 #: set-points of every joint that does not oscillate: a supported hands-and-knees
 #: stance with the trunk about 11° head-up.
 #: Solved for this model (icub-models 3.2.0) by forward kinematics in PyBullet,
-#: then checked by settling (2 s) and crawling (sources in the README, "The crawl"):
+#: then checked by settling (2 s) and crawling (sources in docs/crawl.md):
 #: - arms: under and slightly ahead of the shoulders (palm centre 0.12 m ahead),
 #:   the palm's box (sim.world.PALM_BOXES) flat on the floor, fingers forward,
 #:   thumb inwards; every joint at least 0.12 rad inside its limits, the wrist
