@@ -7,7 +7,7 @@ import pytest
 
 from aco_crawl.environment import ros_env
 
-from aco_crawl.process import NodeProcess
+from aco_crawl.process import NodeProcess, wait_until
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -84,12 +84,14 @@ def test_lockstep_runs_repeat_exactly():
     assert runs[0]['distance_m'] > 0.05
 
 
-@pytest.mark.parametrize('name, params, sig', [
-    ('simulator', {'real_time_factor': 0.0, 'default_board': 'none'}, signal.SIGTERM),
-    ('cpg_gait', {}, signal.SIGINT)])
-def test_node_stops_cleanly_on_a_signal(name, params, sig, tmp_path):
+@pytest.mark.parametrize('name, params, sig, up', [
+    ('simulator', {'real_time_factor': 0.0, 'default_board': 'none'}, signal.SIGTERM, 'simulating the iCub'),
+    ('cpg_gait', {}, signal.SIGINT, 'gait, load feedback')])
+def test_node_stops_cleanly_on_a_signal(name, params, sig, up, tmp_path):
     node = NodeProcess(name, params, env=ros_env(int(os.environ['ROS_DOMAIN_ID'])), run_dir=tmp_path).start()
-    assert node.wait(4.0) is None, f'{name} exited early: {node.log_text()}'   # still running after 4 s
+    # up (its start-up line logged) and spinning half a second later
+    assert wait_until(lambda: up in node.log_text() or not node.alive, 30.0), f'{name} not up: {node.log_text()}'
+    assert node.wait(0.5) is None, f'{name} exited early: {node.log_text()}'
     os.killpg(node.proc.pid, sig)
     assert node.wait(10.0) == 0
     assert 'Traceback' not in node.log_text()

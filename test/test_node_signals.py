@@ -27,8 +27,10 @@ pytestmark = pytest.mark.timeout(120)
 PARAMS = str(config_dir() / 'params.yaml')
 #: A node that got SIGTERM must be gone by then (they take about 0.5 s).
 EXIT_BOUND_S = 5.0
-#: SIGTERMs to the planner: a hang in one run of three goes unseen with probability (2/3)^5 = 13 %.
-PLANNER_RUNS = 5
+#: SIGTERMs to the planner, the last request a failed one, then a good one. The lost wake-up behind
+#: the hang it once had (one run in three) is test_run_node_ends_on_a_shutdown_that_came_without_a_wake_up's,
+#: every time; here the planner's own exit after either request.
+PLANNER_RUNS = 2
 
 LOST_WAKE_UP = '''
 import threading
