@@ -46,6 +46,7 @@ bench: venv
 	$(BIN)/python bench/bench_fuzz.py
 	$(BIN)/python bench/bench_load.py
 	$(BIN)/python bench/bench_faults.py
+	$(BIN)/python bench/bench_stack.py
 
 # Whole crossings (random boards, board8, scenarios, env1-3): tens of minutes.
 bench-crossing: venv
