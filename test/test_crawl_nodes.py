@@ -14,62 +14,63 @@ pytestmark = pytest.mark.timeout(120)
 LIMBS = ('LA', 'RA', 'LL', 'RL')
 
 
-@pytest.fixture(scope='module')
-def default_crawl():
-    """One 8 s lockstep crawl on the default parameters: (summary, the simulator's last ground-truth status)."""
-    from aco_crawl.orchestrate import CrawlRun
-    with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-        result = crawl.run(8.0, 0.1, 0.0, timeout=90.0)
-        return result, crawl.ground_truth_status
+class TestOneDefaultCrawl:
+    """One 8 s lockstep crawl on the default parameters, shared; after its summary it crawls on for the gait switch.
 
+    Its nodes stop at the end of the class, before the next test starts nodes on the same domain.
+    """
 
-def test_two_nodes_crawl_forward_over_dds(default_crawl):
-    result, _ = default_crawl
-    # The gait's figures are bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
-    assert result['sim_s'] >= 7.9
-    assert result['speed_mps'] > 0.04, result
-    assert result['distance_m'] > 0.2, result
+    @pytest.fixture(scope='class')
+    def default_crawl(self):
+        """Yield (the 8 s summary, the simulator's last ground-truth status, the run crawling on)."""
+        from aco_crawl.orchestrate import CrawlRun
+        with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
+            result = crawl.run(8.0, 0.1, 0.0, timeout=90.0)
+            yield result, crawl.ground_truth_status, crawl
 
+    def test_two_nodes_crawl_forward_over_dds(self, default_crawl):
+        result, _, _ = default_crawl
+        # The gait's figures are bench_crawl.py's business; here: the loop closes over DDS and moves the robot.
+        assert result['sim_s'] >= 7.9
+        assert result['speed_mps'] > 0.04, result
+        assert result['distance_m'] > 0.2, result
 
-def test_the_simulator_reports_a_crawl_on_hands_and_knees_within_the_joint_limits(default_crawl):
-    from diagnostic_msgs.msg import DiagnosticStatus
-    result, status = default_crawl
-    assert status is not None, 'no ground truth on /diagnostics'
-    assert (status.name, status.hardware_id) == ('simulator: crawl ground truth', 'iCub (PyBullet)')
-    assert status.level == DiagnosticStatus.OK, status.message
-    # The report covers this run, the settle excluded, up to its last odometry sample.
-    assert result['sim_s'] <= result['ground_truth_s'] <= result['sim_s'] + 0.51, result
-    shares = result['limbs_down_share']
-    assert len(shares) == 5 and math.isclose(sum(shares), 1.0, abs_tol=1e-3), shares
-    assert result['two_plus_down_share'] >= 0.9, result
-    assert result['clipped_share'] == 0.0, result
-    assert not result['fell'], result
-    assert set(result['stance_slip_median_mps']) == set(LIMBS)
-    assert all(0.0 <= v < 0.1 for v in result['stance_slip_median_mps'].values()), result
-    assert result['stance_slip_median_max_mps'] == max(result['stance_slip_median_mps'].values())
-    assert 0.5 < result['normal_force_p95_bw'] < 3.0, result          # the robot's weight is on the floor
-    assert result['stride_hz'] > 0.2 and 0.0 < result['duty_factor'] < 1.0, result   # it steps
-    assert result['power_w'] > 0.0 and result['cost_of_transport'] > 0.0, result
-    assert result['torque_cap_worst']['joint'] and 0.0 <= result['torque_cap_worst']['share'] <= 1.0
-    assert 0.0 <= result['feet_down_share'] <= 1.0 and 0.0 <= result['diagonal_pair_share'] <= 1.0
+    def test_the_simulator_reports_a_crawl_on_hands_and_knees_within_the_joint_limits(self, default_crawl):
+        from diagnostic_msgs.msg import DiagnosticStatus
+        result, status, _ = default_crawl
+        assert status is not None, 'no ground truth on /diagnostics'
+        assert (status.name, status.hardware_id) == ('simulator: crawl ground truth', 'iCub (PyBullet)')
+        assert status.level == DiagnosticStatus.OK, status.message
+        # The report covers this run, the settle excluded, up to its last odometry sample.
+        assert result['sim_s'] <= result['ground_truth_s'] <= result['sim_s'] + 0.51, result
+        shares = result['limbs_down_share']
+        assert len(shares) == 5 and math.isclose(sum(shares), 1.0, abs_tol=1e-3), shares
+        assert result['two_plus_down_share'] >= 0.9, result
+        assert result['clipped_share'] == 0.0, result
+        assert not result['fell'], result
+        assert set(result['stance_slip_median_mps']) == set(LIMBS)
+        assert all(0.0 <= v < 0.1 for v in result['stance_slip_median_mps'].values()), result
+        assert result['stance_slip_median_max_mps'] == max(result['stance_slip_median_mps'].values())
+        assert 0.5 < result['normal_force_p95_bw'] < 3.0, result          # the robot's weight is on the floor
+        assert result['stride_hz'] > 0.2 and 0.0 < result['duty_factor'] < 1.0, result   # it steps
+        assert result['power_w'] > 0.0 and result['cost_of_transport'] > 0.0, result
+        assert result['torque_cap_worst']['joint'] and 0.0 <= result['torque_cap_worst']['share'] <= 1.0
+        assert 0.0 <= result['feet_down_share'] <= 1.0 and 0.0 <= result['diagonal_pair_share'] <= 1.0
 
-
-def test_the_gait_switches_to_walk_by_a_parameter_set_while_crawling():
-    from aco_crawl.orchestrate import CrawlRun
-    with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-        crawl.start(0.1)
-        crawl.advance(2.5)
+    def test_the_gait_switches_to_walk_by_a_parameter_set_while_crawling(self, default_crawl):
+        _, _, crawl = default_crawl                     # trotting since t = 0
+        crawled = crawl.samples[-1]['t'] - crawl.samples[0]['t']
         switched = crawl.client.set_parameters('cpg_gait', {'gait': 'walk'})['gait']
         unknown = crawl.client.set_parameters('cpg_gait', {'gait': 'gallop'})['gait']
         read_only = crawl.client.set_parameters('cpg_gait', {'omega_stance': 3.0})['omega_stance']
-        crawl.advance(6.0)
+        crawl.advance(crawled + 6.0)
         result = crawl.finish()
         log = crawl.gait.log_text()
-    assert switched.successful, switched.reason
-    assert not unknown.successful and 'unknown gait' in unknown.reason
-    assert not read_only.successful and 'start-up' in read_only.reason   # read once: refused, not ignored
-    assert 'gait switched from trot to walk' in log, log
-    assert result['sim_s'] >= 5.9 and not result['fell'], result
+        assert switched.successful, switched.reason
+        assert not unknown.successful and 'unknown gait' in unknown.reason
+        assert not read_only.successful and 'start-up' in read_only.reason   # read once: refused, not ignored
+        assert 'gait switched from trot to walk' in log, log
+        assert result['sim_s'] >= crawled + 5.9 and not result['fell'], result
 
 
 def test_lockstep_runs_repeat_exactly():
