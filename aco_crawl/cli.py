@@ -15,6 +15,7 @@ COMMANDS = {
     'study': 'aco_crawl.commands.study',
     'analyze': 'aco_crawl.commands.analyze',
     'demo': 'aco_crawl.commands.demo',
+    'campaign': 'aco_crawl.commands.campaign',
 }
 
 
