@@ -144,7 +144,7 @@ class Campaign:
 
     # -- running -----------------------------------------------------------------------------------
     def run(self) -> List[Dict[str, Any]]:
-        """Run every task; return the rows of this run (results.csv holds those and the earlier ones)."""
+        """Cross every task; return the rows of this campaign (results.csv holds those and the earlier ones)."""
         from distributed import Event, as_completed
         from distributed.client import FutureCancelledError
         from distributed.scheduler import KilledWorker
@@ -244,7 +244,7 @@ class Campaign:
 
 
 def _task(task_dict, runs_dir, function, stop_event, task_path):
-    """The Dask task: campaign.run.run_task (a module-level function, so the worker imports it by name)."""
+    """Run campaign.run.run_task: the Dask task, a module-level function the worker imports by name."""
     from aco_crawl.campaign.run import run_task
     return run_task(task_dict, runs_dir, function, stop_event, task_path)
 

@@ -241,10 +241,34 @@ def _stop_asked(event_name: Optional[str], state: Dict[str, Any]) -> bool:
         return False
 
 
+def _wait_for_earlier(folder: Path, timeout: float = STOP_TIMEOUT_S + 10.0) -> None:
+    """Wait until the crossing process of an earlier attempt in ``folder`` (child.json) has ended on this machine.
+
+    A worker that died leaves its crossing stopping its nodes (PR_SET_PDEATHSIG): its
+    folder moves aside only once that process wrote its last file there.
+    """
+    import psutil
+    try:
+        child = json.loads((folder / 'child.json').read_text())
+    except (OSError, ValueError):
+        return
+    if child.get('host') != socket.gethostname():
+        return
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            if 'aco_crawl.campaign.run' not in ' '.join(psutil.Process(int(child['pid'])).cmdline()):
+                return
+        except (psutil.Error, KeyError, ValueError):
+            return
+        time.sleep(0.5)
+
+
 def _move_aside(folder: Path) -> None:
     """Move an earlier attempt's run folder to NAME.attemptK (the first K free): nothing is overwritten."""
     if not folder.exists():
         return
+    _wait_for_earlier(folder)
     k = 1
     while folder.with_name(f'{folder.name}.attempt{k}').exists():
         k += 1
@@ -299,6 +323,7 @@ def run_task(task_dict: Dict[str, Any], runs_dir: Optional[str] = None, function
     with open(run_dir / 'crossing.log', 'ab') as log:
         child = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                  start_new_session=True)
+        (run_dir / 'child.json').write_text(json.dumps({'host': host, 'pid': child.pid}) + '\n')
         try:
             while child.poll() is None:
                 try:

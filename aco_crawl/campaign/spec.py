@@ -287,7 +287,7 @@ def _resolved_board(board: str) -> Path:
 
 
 def _unique_labels(boards: Iterable[Board]) -> List[Board]:
-    """The same board twice is one board; two boards of one name get -2, -3 ... after the second."""
+    """Return the boards once each, a second board of one name labelled -2, a third -3 ..."""
     out: List[Board] = []
     seen: Dict[str, str] = {}
     for board in boards:

@@ -1,0 +1,157 @@
+"""aco-crawl campaign on real Dask workers: two crossings on loopback, and a worker killed mid-crossing.
+
+Each test runs the command as a process (``python -m aco_crawl.cli campaign``) on
+corner4x3 (the short board, about 25 wall s a crossing here) and watches its
+process tree: every TCP connection and listener of it stays on 127.0.0.1/::1
+(``ss -tnp``, ``ss -tlnp``), and once it has ended none of its processes (workers,
+crossings, nodes) is left.
+"""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from aco_crawl.environment import LOCALHOST_ENV
+
+# The tiers know the command-line campaign only from a process started here: a whole crossing runs.
+pytestmark = [pytest.mark.crossing, pytest.mark.timeout(420)]
+
+ROOT = Path(__file__).resolve().parent.parent
+LOOPBACK = re.compile(r'^(127\.\d+\.\d+\.\d+|\[::1\]|\[::ffff:127\.\d+\.\d+\.\d+\]|::1):\d+$')
+
+
+class Watched:
+    """A campaign started as a process, its process tree and its TCP sockets sampled while it runs."""
+
+    def __init__(self, out: Path, *extra: str):
+        self.out = out
+        env = {**os.environ, **LOCALHOST_ENV}
+        self.proc = subprocess.Popen([sys.executable, '-m', 'aco_crawl.cli', 'campaign', 'corner4x3',
+                                      '--out', str(out), '--json', *extra], cwd=ROOT, env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.seen = {self.proc.pid}
+        self.sockets = []                     # (state, local, peer, pid) of the tree's TCP sockets
+
+    def sample(self) -> None:
+        try:
+            tree = psutil.Process(self.proc.pid).children(recursive=True)
+        except psutil.Error:
+            return
+        self.seen |= {p.pid for p in tree}
+        for flags in ('-tnpH', '-tlnpH'):
+            text = subprocess.run(['ss', flags], capture_output=True, text=True).stdout
+            for line in text.splitlines():
+                fields = line.split()
+                pids = {int(p) for p in re.findall(r'pid=(\d+)', line)}
+                if pids & self.seen and len(fields) >= 5:
+                    self.sockets.append((fields[0], fields[3], fields[4], sorted(pids & self.seen)))
+
+    def wait(self, timeout: float, until=None):
+        """Sample every 0.5 s until the campaign ends (or ``until()`` is true); return (status, stdout, stderr)."""
+        deadline = time.monotonic() + timeout
+        while self.proc.poll() is None and time.monotonic() < deadline:
+            self.sample()
+            if until is not None and until():
+                return None
+            time.sleep(0.5)
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        out, err = self.proc.communicate(timeout=60)
+        return self.proc.returncode, out, err
+
+    def left_behind(self, grace: float = 15.0):
+        """Return the processes of the campaign's tree still alive ``grace`` s after it ended."""
+        deadline = time.monotonic() + grace
+        alive = []
+        while time.monotonic() < deadline:
+            alive = [pid for pid in self.seen if psutil.pid_exists(pid) and _not_zombie(pid)]
+            if not alive:
+                return []
+            time.sleep(0.5)
+        return [' '.join(psutil.Process(pid).cmdline())[:200] for pid in alive if psutil.pid_exists(pid)]
+
+
+def _not_zombie(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+
+
+def _off_loopback(sockets):
+    """Return the sockets with an address other than loopback (a listener's peer is '*:*' or '0.0.0.0:*')."""
+    bad = []
+    for state, local, peer, pids in sockets:
+        if not LOOPBACK.match(local) or (state != 'LISTEN' and not LOOPBACK.match(peer)):
+            bad.append((state, local, peer, pids))
+    return bad
+
+
+def _runs(stdout: str):
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def test_two_crossings_on_two_local_workers_stay_on_loopback_and_leave_rows_report_and_run_folders(tmp_path):
+    out = tmp_path / 'campaign'
+    watched = Watched(out, '--seeds', '2', '--workers', '2')
+    status, stdout, stderr = watched.wait(360)
+    assert status == 0, stderr[-2000:]
+    result = _runs(stdout)
+    names = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
+    assert [run['name'] for run in result['runs']] == names
+    assert result['summary']['crossings'] == 2
+    assert 'ETA' in stderr and '[2/2]' in stderr
+    rows = (out / 'results.csv').read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith('name,board,seed')
+    for run in result['runs']:
+        folder = out / 'runs' / run['name']
+        assert Path(run['dir']) == folder
+        files = {p.name for p in folder.iterdir()}
+        assert {'summary.json', 'task.json', 'steering.log', 'simulator.log', 'bag'} <= files
+        summary = json.loads((folder / 'summary.json').read_text())
+        assert summary['outcome'] == run['outcome'] and summary['seed'] == run['seed']
+    domains = {json.loads((out / 'runs' / n / 'result.json').read_text())['domain_id'] for n in names}
+    assert len(domains) == 2                       # two crossings at once: two domains
+    report = (out / 'report.md').read_text()
+    successes = sum(run['outcome'] == 'REACHED' for run in result['runs'])
+    assert f'{successes}/2 = {50.0 * successes:.1f} %' in report
+    assert (out / 'plots' / 'success_by_group.png').is_file()
+    assert watched.sockets, 'no TCP socket of the campaign seen (scheduler, workers)'
+    assert _off_loopback(watched.sockets) == []
+    assert watched.left_behind() == []
+
+
+def _crossing_child(out: Path):
+    for proc in psutil.process_iter(['cmdline']):
+        cmdline = proc.info['cmdline'] or []
+        if 'aco_crawl.campaign.run' in cmdline and str(out) in ' '.join(cmdline):
+            return proc
+    return None
+
+
+def test_a_worker_killed_mid_crossing_is_retried_and_the_crossing_completes(tmp_path):
+    out = tmp_path / 'campaign'
+    watched = Watched(out, '--seeds', '1', '--workers', '1')
+    name = 'corner4x3-trot-c1.2-s0'
+    odom_in_bag = out / 'runs' / name / 'simulator.log'
+    assert watched.wait(180, until=lambda: odom_in_bag.is_file()) is None, 'the crossing did not start'
+    time.sleep(8.0)                                  # its nodes up, the robot crawling
+    child = _crossing_child(out)
+    assert child is not None
+    worker = child.parent()
+    worker.send_signal(signal.SIGKILL)
+    status, stdout, stderr = watched.wait(360)
+    assert status == 0, stderr[-2000:]
+    runs = _runs(stdout)['runs']
+    assert [(run['name'], run['attempts']) for run in runs] == [(name, 2)]
+    assert runs[0]['outcome'] != 'ERROR', stderr[-2000:]
+    assert (out / 'runs' / f'{name}.attempt1').is_dir()       # the killed attempt's folder, kept
+    assert json.loads((out / 'runs' / name / 'summary.json').read_text())['outcome'] == runs[0]['outcome']
+    assert watched.left_behind() == []
