@@ -14,19 +14,23 @@ pytestmark = pytest.mark.timeout(120)
 LIMBS = ('LA', 'RA', 'LL', 'RL')
 
 
+@pytest.fixture(scope='class')
+def default_crawl():
+    """Yield (the 8 s summary, the simulator's last ground-truth status, the run crawling on).
+
+    Class-scoped: TestOneDefaultCrawl's tests share it, and its nodes stop at the end of the class.
+    """
+    from aco_crawl.orchestrate import CrawlRun
+    with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
+        result = crawl.run(8.0, 0.1, 0.0, timeout=90.0)
+        yield result, crawl.ground_truth_status, crawl
+
+
 class TestOneDefaultCrawl:
     """One 8 s lockstep crawl on the default parameters, shared; after its summary it crawls on for the gait switch.
 
     Its nodes stop at the end of the class, before the next test starts nodes on the same domain.
     """
-
-    @pytest.fixture(scope='class')
-    def default_crawl(self):
-        """Yield (the 8 s summary, the simulator's last ground-truth status, the run crawling on)."""
-        from aco_crawl.orchestrate import CrawlRun
-        with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
-            result = crawl.run(8.0, 0.1, 0.0, timeout=90.0)
-            yield result, crawl.ground_truth_status, crawl
 
     def test_two_nodes_crawl_forward_over_dds(self, default_crawl):
         result, _, _ = default_crawl
