@@ -249,8 +249,7 @@ def test_walk_limit_makes_wandering_ants_give_up():
                                    MoveRules('seed', 180.0)])
 def test_paths_obey_the_move_rules_and_reach_the_goal(rules):
     grid = random_grid(12, 0.25, seed=5)
-    if not exact.reachable(grid, (0, 11), (11, 0), rules):
-        pytest.skip('this map has no path under these rules')
+    assert exact.reachable(grid, (0, 11), (11, 0), rules)          # the map has a path under every rule set
     for params in (SMALL, replace(THESIS, ants=20, generations=20)):
         result = plan(grid, (0, 11), (11, 0), params, rules, seed=1)
         assert result.found, result.message
@@ -382,8 +381,8 @@ def test_concurrent_calls_give_the_sequential_results():
     assert got == expected
 
 
-@pytest.mark.skipif(not aco.USE_NUMBA, reason='numba is not in use')
 def test_python_fallback_gives_the_same_plans_as_numba():
+    assert aco.USE_NUMBA                                           # requirements.txt pins numba: it is in use
     script = ('import json, numpy as np\n'
               'from aco_crawl.planning import aco\n'
               'from aco_crawl.planning.grid import Grid\n'

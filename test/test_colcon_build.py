@@ -14,8 +14,8 @@ COLCON = Path(sys.executable).parent / 'colcon'
 
 
 @pytest.mark.timeout(180)
-@pytest.mark.skipif(not COLCON.exists(), reason='colcon is installed by `make venv`')
 def test_colcon_build_installs_every_node_the_package_xml_config_and_the_ament_index_marker(tmp_path):
+    assert COLCON.exists(), 'colcon is installed by make venv (requirements.txt)'
     build = subprocess.run([str(COLCON), 'build', '--base-paths', str(REPO), '--build-base', 'build',
                             '--install-base', 'install'], cwd=tmp_path, capture_output=True, text=True,
                            timeout=170)

@@ -162,7 +162,6 @@ def test_map_server_yaml_maps_are_accepted(aco_crawl, tmp_path):
     assert [1, 1] not in path and [2, 1] not in path
 
 
-@pytest.mark.skipif(not (ROOT / 'config' / 'boards' / 'board8.txt').exists(), reason='board8 not built yet')
 def test_the_thesis_board_plans(aco_crawl):
     proc = aco_crawl(ROOT / 'config' / 'boards' / 'board8.txt', '--json')
     assert proc.returncode == 0, proc.stderr
