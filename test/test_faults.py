@@ -116,7 +116,8 @@ def planned(client, request) -> bool:
 def test_a_planner_killed_under_the_restart_policy_comes_back_with_its_parameters_and_serves_steering(tmp_path):
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.srv import GetPlan
-    with crossing(tmp_path, restart={'aco_planner': 1}) as run:
+    # steering gives up on an answer lost with the killed planner after 3 s, not the 10 s of params.yaml
+    with crossing(tmp_path, restart={'aco_planner': 1}, node_params={'steering': {'plan_timeout_s': 3.0}}) as run:
         run.start(BOARD, seed=7, timeout=90.0)
         client = run.client
         names = ['seed', 'ants', 'generations', 'preset', 'time_limit_s']
