@@ -1,16 +1,21 @@
 """Benchmark of whole crossings (issue 9, "Targets"): random boards, board8, dynamic obstacles, trapped, env1-3.
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST .venv/bin/python bench/bench_crossing.py
-        [--quick] [--boards N] [--envs env1,env2,env3] [--domains 76,77,78,79] [--workers 2] [--out DIR] [--json]
+        [--quick] [--boards N] [--envs env1,env2,env3] [--workers 2] [--out DIR] [--json]
 
 Every crossing is ``aco_crawl.orchestrate.CrossingRun`` (all six nodes as processes,
-the recorder included, 1.2 m cells, lockstep, as fast as it can), at most ``--workers``
-at a time, each on a private ROS domain of ``--domains``. The runs:
+the recorder included, 1.2 m cells, lockstep, as fast as it can), run by the campaign
+engine (``aco_crawl.campaign.engine.Campaign``: a Dask LocalCluster on 127.0.0.1 of
+``--workers`` processes, each crossing on a ROS domain id of its own, its folder
+DIR/runs/NAME, DIR/results.csv) with :func:`crossing` as the task function: the
+clicks, the move off route and the checks of each run happen in its crossing's
+process (its lines go to DIR/runs/NAME/crossing.log). The runs:
 
 - board8 alone (nothing else running): its wall time is the issue's 90 s target;
 - ``--boards`` random 8x8 boards with 5 obstacles (seeded), start (0, 0) and goal (7, 7),
   each solvable under the robot's move rules (strict corners, 90 degree heading limit,
-  start heading east: ``planning.exact``), written as text maps into the run folder;
+  start heading east: ``planning.exact``), written as text maps into the run folder:
+  the campaign's generator ``random:8x8:5:N`` (``aco_crawl.campaign.spec.random_board``);
 - ``config/scenarios/board8_drop.yaml``: a box drops onto the path at 25 s, for good;
 - a /clicked_point from this script onto a cell of the current path once FOLLOWING;
 - ``config/scenarios/board8_walled_in.yaml``: walled in at 15 s, must end TRAPPED with a
@@ -32,18 +37,18 @@ import argparse
 import json
 import math
 import os
-import random
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
+BENCH_DIR = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(BENCH_DIR, '..'))
+
+from aco_crawl.campaign.spec import BOARD_SEED  # noqa: E402 - random board k uses random.Random(BOARD_SEED + k)
 
 SIZE, OBSTACLES = 8, 5
 START, GOAL = (0, 0), (SIZE - 1, SIZE - 1)
-BOARD_SEED = 1000                     # random board k uses random.Random(BOARD_SEED + k)
 DROP_SCENARIO, DROP_AT_S, DROP_CELL = 'board8_drop', 25.0, (5, 3)
 WALL_SCENARIO, WALL_AT_S = 'board8_walled_in', 15.0
 CLICK_AFTER_S = 8.0                   # click once FOLLOWING and at least this far into the crossing
@@ -54,18 +59,14 @@ BOARD8_WALL_TARGET_S = 90.0
 TRAPPED_WITHIN_S = 5.0                # simulated s from the wall to the TRAPPED state
 TIMEOUT_8X8_S, TIMEOUT_ENV_S = 360.0, 1200.0
 PROGRESS_EVERY_S = 30.0               # wall s between a crossing's progress lines
+#: The task function the campaign engine runs in each crossing's process (this file on its sys.path).
+TASK_FUNCTION = 'bench_crossing:crossing'
 
-_DOMAIN = None                        # this worker's ROS domain (set by _init_worker)
 T0 = time.monotonic()
 
 
 def stamp() -> str:
     return f'[{time.monotonic() - T0:5.0f} s]'
-
-
-def _init_worker(domains) -> None:
-    global _DOMAIN
-    _DOMAIN = domains.get(timeout=10.0)
 
 
 # --- boards -------------------------------------------------------------------------------
@@ -75,24 +76,9 @@ def rules():
 
 
 def random_board(k: int):
-    """Return (grid, obstacles, optimum moves, boards refused) of random board ``k``: solvable from heading east."""
-    import numpy as np
-
-    from aco_crawl.planning.exact import optimum_steps
-    from aco_crawl.planning.grid import Grid
-    rng = random.Random(BOARD_SEED + k)
-    cells = [(x, y) for y in range(SIZE) for x in range(SIZE) if (x, y) not in (START, GOAL)]
-    refused = 0
-    while True:
-        obstacles = sorted(rng.sample(cells, OBSTACLES))
-        occ = np.zeros((SIZE, SIZE), dtype=bool)
-        for x, y in obstacles:
-            occ[y, x] = True
-        grid = Grid(occ, start=START, goal=GOAL)
-        optimum = optimum_steps(grid, START, GOAL, rules(), start_heading_deg=0.0)
-        if optimum is not None:
-            return grid, obstacles, optimum, refused
-        refused += 1
+    """Return (grid, obstacles, optimum moves, boards refused) of random board ``k``: the campaign's random:8x8:5."""
+    from aco_crawl.campaign.spec import random_board as campaign_board
+    return campaign_board(k, SIZE, SIZE, OBSTACLES)
 
 
 def board_optimum(board: str, scenario_cells=()) -> int:
@@ -169,8 +155,12 @@ def _paths_after(bag: Path, t_s: float, grid) -> list:
     return out
 
 
-def crossing(spec: dict) -> dict:
-    """Run one crossing described by a plain dict (picklable); return its figures."""
+def crossing(task, run_dir: Path, domain: int) -> dict:
+    """Run one crossing of the benchmark (a campaign Task, its bench spec in ``extra``); return its figures.
+
+    The campaign engine's task function: ``run_dir`` and the ROS ``domain`` are the
+    crossing's own (aco_crawl.campaign.run).
+    """
     from geometry_msgs.msg import PointStamped, PoseStamped
     from nav_msgs.msg import Odometry, Path as PathMsg
 
@@ -179,9 +169,9 @@ def crossing(spec: dict) -> dict:
     from aco_crawl.locomotion.steering import State
     from aco_crawl.orchestrate import CrossingRun, RunFailed
     from aco_crawl.topics import CLICKED_POINT, ODOM, PLANNED_PATH, TELEPORT
-    name, domain = spec['name'], _DOMAIN
-    run_dir = Path(spec['run_dir'])
-    run_dir.mkdir(parents=True, exist_ok=True)
+    spec = task.extra
+    name = spec['name']
+    run_dir = Path(run_dir)
     result = {'name': name, 'domain': domain, 'run_dir': str(run_dir)}
     told = {'wall': -math.inf, 'state': None}
     event_s = spec.get('event_s')
@@ -213,7 +203,7 @@ def crossing(spec: dict) -> dict:
                 if spec.get('click') and 'clicked_cell' not in result and p.state == 'FOLLOWING' \
                         and p.sim_s >= CLICK_AFTER_S and paths and p.cell is not None:
                     path_cells = [grid.cell_at(x, y) for x, y in paths[-1]]
-                    target = _click_target(grid, path_cells, p.cell, run.trunk)
+                    target = _click_target(grid, path_cells, p.cell, run.monitor.trunk)
                     if target is not None:
                         msg = PointStamped()
                         msg.header.frame_id = grid.frame_id
@@ -258,8 +248,9 @@ def crossing(spec: dict) -> dict:
             result['error'] = str(error)
         run.shutdown()
     summary = run.summary().to_dict()
+    (run_dir / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     result.update(outcome=outcome.value, **{k: summary[k] for k in (
-        'collisions', 'replans', 'sim_s', 'wall_s', 'startup_s', 'planned_cells', 'plans',
+        'reached_goal', 'collisions', 'replans', 'sim_s', 'wall_s', 'startup_s', 'planned_cells', 'plans',
         'trajectory_length_m', 'final_cell', 'states')})
     result['trapped_at_s'] = next((t for s, t in run.monitor.states if s is State.TRAPPED), None)
     if run.dead_node:
@@ -291,7 +282,7 @@ def plan_runs(args, out: Path) -> tuple:
                         + grid.to_text())
         name = f'random{k}'
         boards[name] = {'obstacles': [list(c) for c in obstacles], 'optimum': optimum, 'refused': refused}
-        specs.append({'name': name, 'board': str(path), 'timeout': TIMEOUT_8X8_S, 'kind': 'random'})
+        specs.append({'name': name, 'board': str(path.resolve()), 'timeout': TIMEOUT_8X8_S, 'kind': 'random'})
     scenarios = []
     scenarios.append({'name': 'drop', 'board': 'board8', 'scenario': DROP_SCENARIO, 'event_s': DROP_AT_S,
                       'timeout': TIMEOUT_8X8_S, 'kind': 'drop'})
@@ -307,9 +298,33 @@ def plan_runs(args, out: Path) -> tuple:
         board8 = {'name': 'board8', 'board': 'board8', 'timeout': TIMEOUT_8X8_S, 'kind': 'board8'}
         envs = [e for e in args.envs.split(',') if e]
         specs[:0] = [{'name': e, 'board': e, 'timeout': args.env_timeout, 'kind': 'env'} for e in envs]
-    for spec in [board8] + specs if board8 else specs:
-        spec['run_dir'] = str(out / spec['name'])
     return board8, specs, boards
+
+
+#: The figures of a crossing that gave none (its process or worker died past its retries).
+EMPTY_FIGURES = {'collisions': 0, 'replans': 0, 'sim_s': 0.0, 'wall_s': 0.0, 'startup_s': None, 'planned_cells': 0,
+                 'plans': 0, 'trajectory_length_m': 0.0, 'states': [], 'trapped_at_s': None, 'bag': {}}
+
+
+def task_of(spec: dict):
+    """Return the campaign Task of a bench spec (the spec itself in ``extra`` for :func:`crossing`)."""
+    from aco_crawl.campaign.spec import Task
+    return Task(spec['name'], spec['board'], spec['name'], seed=spec.get('seed', 0), scenario=spec.get('scenario'),
+                timeout_s=spec['timeout'], extra=dict(spec))
+
+
+def run_campaign(specs: list, out: Path, workers: int) -> dict:
+    """Run the specs' crossings on the campaign engine (a local Dask cluster); return {name: figures}."""
+    from aco_crawl.campaign.engine import Campaign
+    campaign = Campaign([task_of(spec) for spec in specs], out, workers=workers, retries=0,
+                        function=TASK_FUNCTION, task_path=BENCH_DIR)
+    campaign.run()
+    results = {}
+    for row in campaign.rows:                 # a crossing that could not run has its row's outcome and reason
+        figures = {**EMPTY_FIGURES, 'outcome': row['outcome'], 'error': row['reason'],
+                   **campaign.full[row['name']]}
+        results[row['name']] = {**figures, 'name': row['name'], 'run_dir': row['dir'], 'attempts': row['attempts']}
+    return results
 
 
 def verdicts(results: dict, boards: dict, optima: dict) -> list:
@@ -392,15 +407,13 @@ def main() -> int:
     parser.add_argument('--env-timeout', type=float, default=TIMEOUT_ENV_S, help='wall s per env crossing')
     parser.add_argument('--no-board8', action='store_true', help='skip the board8 crossing alone')
     parser.add_argument('--workers', type=int, default=2, help='crossings at once (default 2: two cores)')
-    parser.add_argument('--domains', default='76,77,78,79', help='ROS domains, one per concurrent crossing')
     parser.add_argument('--only', default='', help='run only these crossings, by name (e.g. off_route,random3)')
     parser.add_argument('--out', default='', help='run folder (default: a new temporary one)')
     parser.add_argument('--json', action='store_true', help='print every result as JSON at the end')
     args = parser.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    domains = [int(d) for d in args.domains.split(',') if d]
-    if len(domains) < args.workers:
-        parser.error(f'--domains: {len(domains)} domains for {args.workers} workers')
+    if args.workers < 1:
+        parser.error(f'--workers must be at least 1, not {args.workers}')
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix='bench_crossing_'))
     out.mkdir(parents=True, exist_ok=True)
     board8, specs, boards = plan_runs(args, out)
@@ -414,8 +427,8 @@ def main() -> int:
         board8 = board8 if board8 and 'board8' in only else None
         specs = [s for s in specs if s['name'] in only]
         boards = {name: b for name, b in boards.items() if name in only}
-    print(f'{stamp()} run folder {out}; {len(specs) + bool(board8)} crossings, {args.workers} at a time, '
-          f'domains {domains[:args.workers]}', flush=True)
+    print(f'{stamp()} run folder {out}; {len(specs) + bool(board8)} crossings, {args.workers} at a time '
+          '(the campaign engine: a Dask LocalCluster on 127.0.0.1)', flush=True)
     for name, b in boards.items():
         print(f'  {name}: obstacles {b["obstacles"]}, optimum {b["optimum"]} moves '
               f'({b["refused"]} unsolvable draws refused)', flush=True)
@@ -423,25 +436,11 @@ def main() -> int:
     for spec in specs + ([board8] if board8 else []):
         if spec['name'] not in optima:
             optima[spec['name']] = board_optimum(spec['board']) if spec['kind'] != 'trapped' else None
-    import multiprocessing
-    context = multiprocessing.get_context('fork')
-    queue = context.Queue()
-    for d in domains:
-        queue.put(d)
     results = {}
     if board8:                               # alone: its wall time is a target
-        with ProcessPoolExecutor(1, mp_context=context, initializer=_init_worker, initargs=(queue,)) as pool:
-            results['board8'] = pool.submit(crossing, board8).result()
-        queue = context.Queue()              # the worker kept one domain: a full queue for the pool
-        for d in domains:
-            queue.put(d)
-    with ProcessPoolExecutor(args.workers, mp_context=context, initializer=_init_worker,
-                             initargs=(queue,)) as pool:
-        futures = {pool.submit(crossing, spec): spec['name'] for spec in specs}
-        for done, future in enumerate(as_completed(futures), 1):
-            r = future.result()
-            results[r['name']] = r
-            print(f'{stamp()} {done}/{len(specs)} done: {r["name"]} {r["outcome"]}', flush=True)
+        results.update(run_campaign([board8], out / 'board8_alone', 1))
+    if specs:
+        results.update(run_campaign(specs, out, args.workers))
     order = ['board8'] + list(boards) + ['drop', 'click', 'walled_in', 'env1', 'env2', 'env3']
     print(f'\n{"crossing":10s} {"outcome":9s} {"coll":>4s} {"sim s":>7s} {"wall s":>7s} {"replans":>7s} '
           f'{"plans":>5s} {"moves":>5s} {"optimum":>7s} {"crawled m":>9s}')

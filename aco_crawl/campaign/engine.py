@@ -122,7 +122,7 @@ class Campaign:
         if self.address is None:
             try:
                 cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                       host='127.0.0.1', dashboard_address=None, silence_logs=logging.ERROR)
+                                       host='127.0.0.1', dashboard_address=None, silence_logs=logging.CRITICAL)
             except Exception as error:            # noqa: B902 - whatever stops the cluster, said in one line
                 raise ClusterError(f'cannot start a local Dask cluster: {error}') from None
             client = Client(cluster)
