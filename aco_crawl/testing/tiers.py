@@ -47,7 +47,7 @@ PROCESS_MODULES = ('subprocess', 'multiprocessing')
 #: ... and these functions.
 PROCESS_CALLS = ('rclpy.init', 'os.system', 'os.fork', 'os.posix_spawn', 'os.posix_spawnp')
 #: ``aco-crawl`` commands that start processes: node processes (crawl, demo), workers and git (study).
-COMMANDS = {'crawl': INTEGRATION, 'demo': CROSSING, 'study': INTEGRATION}
+COMMANDS = {'crawl': INTEGRATION, 'demo': CROSSING, 'study': INTEGRATION, 'campaign': CROSSING, 'view': INTEGRATION}
 CLI_MAIN = 'aco_crawl.cli.main'
 #: The CLI's exit status for bad input (commands.BAD_INPUT): a test expecting it ran nothing.
 BAD_INPUT = 2
