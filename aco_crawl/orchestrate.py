@@ -399,6 +399,19 @@ class CrossingRun(Session):
     (the same parameters) and the crossing goes on; ``restarts`` lists each restart.
     Any other node that ends, or one past its restarts, ends the crossing NODE_DIED.
     ``node_params`` adds or overrides parameters of a node ({'simulator': {...}}).
+
+    ``repeatable``: the same seed gives the same crossing, summary and bag /odom stamp
+    for stamp. Every node runs on the simulator's clock; the planner has no wall-clock
+    time limit (its answer depends only on the request, the map and the seed); the
+    simulator steps only once the gait has answered each state, steering each of its
+    control times (after a plan in flight has landed), grid_publisher each scenario
+    event (its /map out) and this client each control time (``lockstep_barriers``:
+    steering_ack, grid_ack, crossing_ack). The monitor is fed in the order of
+    simulated time: each /odom, steering state and contact once steering has answered
+    the control time it belongs to, so the crossing ends at the same state in every
+    run, and the simulation holds there (the bag ends with it). The simulation
+    advances only while the script polls. A goal sent with :meth:`set_goal` and a
+    click on /clicked_point come at wall times of their own: not repeatable.
     """
 
     client_name = 'crossing_orchestrator'
@@ -409,10 +422,10 @@ class CrossingRun(Session):
                  params_file: Optional[str] = PACKAGE_PARAMS, *, gui: bool = False, record: bool = True,
                  trapped_s: float = TRAPPED_S, stop_on_collision: bool = False,
                  restart: Union[Mapping[str, int], Sequence[str]] = (),
-                 node_params: Optional[Mapping[str, Mapping[str, object]]] = None):
+                 node_params: Optional[Mapping[str, Mapping[str, object]]] = None, repeatable: bool = False):
         self.restart_policy = restart_policy_of(restart)
         super().__init__(domain_id, run_dir, params_file)
-        self.gui, self.record = bool(gui), bool(record)
+        self.gui, self.record, self.repeatable = bool(gui), bool(record), bool(repeatable)
         self.node_params = {name: dict(values) for name, values in (node_params or {}).items()}
         #: The crossing's events and the rule of its end (pure: crossing.CrossingMonitor).
         self.monitor = CrossingMonitor(None, trapped_s, stop_on_collision)
@@ -493,9 +506,11 @@ class CrossingRun(Session):
     def _node_params(self, crossing: Crossing, start_heading: float) -> Dict[str, Dict[str, object]]:
         """Each node's parameters for ``crossing`` (before ``node_params``)."""
         board_file = str(crossing.path)
-        subscribers = 3 + int(self.record)           # cpg_gait, steering, this client (+ the recorder)
+        # /odom's subscribers: cpg_gait, steering, grid_publisher (it keeps boxes off the robot), this
+        # client (+ the recorder): the first state reaches every one of them.
+        subscribers = 4 + int(self.record)
         (sx, sy), (gx, gy) = crossing.start_xy, crossing.goal_xy
-        return {
+        params = {
             'recorder': {'output': str(self.bag_path), 'use_sim_time': True},
             # Under simulated time the scenario's event times count from the crossing's t = 0.
             'grid_publisher': {'map': board_file, 'resolution': float(crossing.grid.resolution),
@@ -511,6 +526,15 @@ class CrossingRun(Session):
                           'start_at_map_start': False, 'start_x': sx, 'start_y': sy,
                           'start_heading': float(start_heading)},
         }
+        if self.repeatable:
+            from aco_crawl.topics import CROSSING_ACK, GRID_ACK, STEERING_ACK
+            params['grid_publisher']['repeatable'] = True
+            params['steering']['repeatable'] = True
+            # No wall-clock bound on a search (0 = none): its answer depends on the request and the seed only.
+            params['aco_planner'].update({'time_limit_s': 0.0, 'use_sim_time': True})
+            params['cpg_gait'].update({'repeatable': True, 'use_sim_time': True})
+            params['simulator']['lockstep_barriers'] = ','.join((STEERING_ACK, GRID_ACK, CROSSING_ACK))
+        return params
 
     def _watch(self) -> None:
         """Subscribe the client to what decides and describes the outcome, feeding the monitor."""
@@ -523,14 +547,91 @@ class CrossingRun(Session):
         if self._plan_client is not None:
             return
         monitor, client = self.monitor, self.client
+        if self.repeatable:
+            self._watch_in_order()
+        else:
+            def on_odom(msg):
+                monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
+            client.subscribe(Odometry, ODOM, callback=on_odom)
+            client.subscribe(String, STEERING_STATE, callback=lambda msg: monitor.on_state(msg.data))
+        client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
+        if not self.repeatable:
+            client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))
+        else:
+            from sensor_msgs.msg import TimeReference
+
+            from aco_crawl.topics import STEERING_ACK
+            # Last: steering's states and the contacts and /odom of a control time come before its answer.
+            client.subscribe(TimeReference, STEERING_ACK, callback=self._on_steering_ack)
+        self._plan_client = client.node.create_client(GetPlan, 'plan')
+
+    def _watch_in_order(self) -> None:
+        """Repeatable: hold /odom, steering's states and the contacts until steering answers their control time."""
+        from geometry_msgs.msg import PointStamped
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import TimeReference
+        from std_msgs.msg import String
+
+        from aco_crawl.msgs.conversions import stamp_seconds
+        from aco_crawl.topics import COLLISIONS, CROSSING_ACK, ODOM, STEERING_STATE
+        self._odoms: List = []               # (stamp, values) not yet given to the monitor
+        self._states: List[str] = []         # steering states since its last answer
+        self._contacts: List[float] = []     # stamps of contacts not yet counted
+        self._answers: List = []             # steering's answers (handled, until) waiting for their /odom
+        self._newest_odom = -math.inf
+        self._collisions = 0
+        self._ack_pub = self.client.publisher(TimeReference, CROSSING_ACK)
 
         def on_odom(msg):
-            monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
-        client.subscribe(Odometry, ODOM, callback=on_odom)
-        client.subscribe(String, STEERING_STATE, callback=lambda msg: monitor.on_state(msg.data))
-        client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
-        client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))
-        self._plan_client = client.node.create_client(GetPlan, 'plan')
+            t = stamp_seconds(msg.header.stamp)
+            if t > self._newest_odom:           # a state re-sent at the start comes once
+                self._newest_odom = t
+                self._odoms.append((t, odom_values(msg)))
+                self._release()
+
+        def on_state(msg):
+            if self._answered or self._answers:
+                self._states.append(msg.data)       # dated by steering's next answer
+            else:
+                self.monitor.on_state(msg.data)     # before steering's first answer: at t = 0 all the same
+        self._answered = False
+        self.client.subscribe(Odometry, ODOM, callback=on_odom)
+        self.client.subscribe(String, STEERING_STATE, callback=on_state)
+        self.client.subscribe(PointStamped, COLLISIONS,
+                              callback=lambda msg: self._contacts.append(stamp_seconds(msg.header.stamp)))
+
+    def _on_steering_ack(self, msg) -> None:
+        from aco_crawl.msgs.barrier import barrier_times
+        self._answers.append(barrier_times(msg))
+        self._release()
+
+    def _release(self) -> None:
+        """Give the monitor what steering has answered (in stamp order); answer it unless the crossing ended."""
+        from aco_crawl.msgs.barrier import barrier_msg
+        monitor = self.monitor
+        while self._answers and self._answers[0][0] <= self._newest_odom + 1e-9 and self.outcome is None:
+            handled, until = self._answers.pop(0)
+            if not self._answered:
+                # Which of steering's states before the start the client saw depends on when it matched
+                # the latched topic: the crossing's states begin with steering's state at its first answer.
+                self._answered = True
+                first = (self._states or [monitor.state.value if monitor.state else None])[-1]
+                monitor.states.clear()
+                self._states = [first] if first is not None else []
+            while self._odoms and self._odoms[0][0] <= handled + 1e-9:
+                t, values = self._odoms.pop(0)
+                monitor.on_odom(values, t)
+            for state in self._states:
+                monitor.on_state(state)
+            self._states = []
+            counted = [t for t in self._contacts if t <= handled + 1e-9]
+            if counted:
+                self._contacts = [t for t in self._contacts if t > handled + 1e-9]
+                self._collisions += len(counted)
+                monitor.on_collisions(self._collisions)
+            if monitor.decide(time.monotonic()) is not None:
+                return                   # the crossing ends here: the simulation holds at this state
+            self._ack_pub.publish(barrier_msg(handled, until, self.client_name))
 
     def _node_is_up(self, name: str) -> bool:
         """Whether node ``name`` offers what the crossing needs of it (seen in the ROS graph)."""
@@ -652,7 +753,10 @@ class CrossingRun(Session):
             if not self._restart(node):
                 return self._end(Outcome.NODE_DIED, node.name)
         decision = self.monitor.decide(time.monotonic())
-        return self._end(*decision) if decision is not None else None
+        if decision is None:
+            return None
+        outcome, reason = decision             # (outcome, reason): not a dead node's name
+        return self._end(outcome, reason=reason)
 
     def _end(self, outcome: Outcome, dead: Optional[str] = None, reason: Optional[str] = None) -> Outcome:
         self.outcome, self._wall_end = outcome, time.monotonic()

@@ -66,6 +66,11 @@ STEERING_STATE = 'steering_state'        # std_msgs/String, the path follower's 
 PLANNER_CONVERGENCE = 'planner_convergence'  # std_msgs/Float64MultiArray, generation-best objective per generation
 PUSH = 'push'                            # geometry_msgs/WrenchStamped: a force on the trunk (simulator)
 TELEPORT = 'teleport'                    # geometry_msgs/PoseStamped: the robot moved there rigidly (simulator)
+# Repeatable crossings (sim.pacer's barriers): sensor_msgs/TimeReference, header.stamp the state handled,
+# time_ref the next state the node must answer before the simulator steps from it.
+STEERING_ACK = 'steering_ack'            # steering, at its control times (none while a plan is in flight)
+GRID_ACK = 'grid_ack'                    # grid_publisher, at its scenario's events (/map published first)
+CROSSING_ACK = 'crossing_ack'            # the crossing's orchestrator, once it has judged each control time
 
 
 def load_topic(limb: str) -> str:
@@ -81,5 +86,7 @@ QOS: Dict[str, QoSProfile] = {
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,
     TELEPORT: EVENT_QOS,
+    # Latched: only the newest answer counts, and one given before the simulator listens must reach it.
+    STEERING_ACK: LATCHED_QOS, GRID_ACK: LATCHED_QOS, CROSSING_ACK: LATCHED_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
 }

@@ -20,6 +20,10 @@ The nodes run on a ROS domain of their own (--domain, default one from the
 process id, 30-89), with discovery on loopback: a demo never talks to nodes
 started by hand in the shell's domain.
 
+--repeatable makes the run a function of its inputs and seed: the same summary
+(outcome, simulated s, path, replans, collisions) and the same /odom in the bag,
+stamp for stamp (CrossingRun's repeatable mode). A restarted node is not repeatable.
+
 --restart aco_planner restarts the planner when it dies (at most --max-restarts
 times, with the same parameters) and the crossing goes on; any other node that
 dies ends it.
@@ -103,6 +107,10 @@ def add_arguments(parser) -> None:
     parser.add_argument('--restart', action='append', default=[], choices=RESTARTABLE, metavar='NODE',
                         help='restart this node when it dies, with the same parameters, and go on '
                              f'({" or ".join(RESTARTABLE)}; default: a dead node ends the run)')
+    parser.add_argument('--repeatable', action='store_true',
+                        help='the same seed gives the same crossing: every node on simulated time, the simulation '
+                             'waiting for steering, the scenario and the planner (no planning time limit); '
+                             'summary and bag /odom identical run after run (slower: see docs/crossing.md)')
     parser.add_argument('--max-restarts', type=_restarts, default=DEFAULT_MAX_RESTARTS, metavar='N',
                         help=f'restarts per --restart node (default {DEFAULT_MAX_RESTARTS})')
 
@@ -157,7 +165,8 @@ def run(args) -> int:
           f'{domain}', file=sys.stderr, flush=True)
     node_params = {'simulator': {'record_gif': str((out / GIF_NAME).resolve()), **GIF}} if args.gif else None
     run_ = CrossingRun(domain_id=domain, run_dir=out, gui=args.gui,
-                       restart={name: args.max_restarts for name in args.restart}, node_params=node_params)
+                       restart={name: args.max_restarts for name in args.restart}, node_params=node_params,
+                       repeatable=args.repeatable)
     with run_:
         try:
             run_.start(crossing, seed=args.seed, timeout=STARTUP_TIMEOUT_S)

@@ -11,8 +11,9 @@ from aco_crawl.planning.grid import (LETHAL_THRESHOLD, Cell, Grid, MapError, dir
 
 
 def seconds_to_stamp(seconds: float) -> Time:
-    sec = int(math.floor(seconds))
-    return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1000000000)
+    """Return the stamp of ``seconds``, rounded to the nanosecond (2.9999999996 s is 3 s, not 2 s)."""
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1000000000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def stamp_seconds(stamp: Time) -> float:

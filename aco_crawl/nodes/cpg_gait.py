@@ -1,4 +1,15 @@
-"""The `cpg_gait` node: /cmd_vel in, CPG joint targets out, with load feedback (a thin layer over locomotion.cpg)."""
+"""The `cpg_gait` node: /cmd_vel in, CPG joint targets out, with load feedback (a thin layer over locomotion.cpg).
+
+Repeatable mode (``repeatable:=true``, in a repeatable crossing): a /cmd_vel is not
+taken when it arrives but at the first state after the control time it answers.
+Steering publishes each control time's /cmd_vel and then its answer on
+steering_ack (sensor_msgs/TimeReference, stamped with that state); the gait pairs
+each answer with the /cmd_vel received just before it (one node's messages arrive
+in the order it sent them), and before it steps a state later than a control time
+it waits for that time's answer. Without this, steering's new command would be used
+at its own control state in one run (steering was quicker than the gait's inputs)
+and at the next in another.
+"""
 import math
 from dataclasses import fields
 
@@ -6,15 +17,17 @@ from geometry_msgs.msg import Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
+from aco_crawl.msgs.barrier import barrier_times
 from aco_crawl.msgs.conversions import quaternion_to_yaw, stamp_seconds
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
-from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, load_topic
+from aco_crawl.sim.pacer import Pacer
+from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, STEERING_ACK, load_topic
 
 #: Default cmd_vel_timeout (s). ROS velocity controllers use 0.5 s; 1.0 s is twice the 0.5 wall-s period at
 #: which orchestrate.CrawlRun re-publishes its constant /cmd_vel (the gait runs on wall time there).
@@ -51,6 +64,14 @@ class CpgGait(Node):
         self.sync_inputs = declare(self, 'sync_inputs', True, 'step on a /joint_states only together with '
                                    'the /odom and /load/* of the same stamp (exact-time sync: deterministic '
                                    'lockstep runs)')
+        self.repeatable = declare(self, 'repeatable', False, 'take each /cmd_vel at the first state after the '
+                                  'control time steering answered with it on steering_ack (repeatable crossings)',
+                                  read_only=True)
+        self.twist = None                 # repeatable: the newest /cmd_vel (forward, turn), not yet paired
+        self.answers = []                 # repeatable: (control time, (forward, turn)) from steering_ack
+        self.control = None               # repeatable: the newest control state stepped (its answer is due)
+        self.next_control = 0.0           # repeatable: steering's next control time
+        self.last_answer = -math.inf
         self.gait = CrawlGait(params, feedback, turning)     # starts stopped: no motion before /cmd_vel
         self.loads = {name: 0.0 for name in icub.LIMB_LOAD}
         self.heading = None
@@ -68,6 +89,8 @@ class CpgGait(Node):
         for name in icub.LIMB_LOAD:
             self.create_subscription(WrenchStamped, load_topic(name),
                                      lambda msg, name=name: self.on_load(name, msg), QOS[load_topic(name)])
+        if self.repeatable:
+            self.create_subscription(TimeReference, STEERING_ACK, self.on_steering_ack, QOS[STEERING_ACK])
         #: Parameters read once at start-up: a change would be accepted and silently ignored, so it is refused.
         self.fixed = set(self.get_parameters_by_prefix('')) - built_in - {'gait'}
         self.add_on_set_parameters_callback(self.on_set_parameters)
@@ -97,11 +120,39 @@ class CpgGait(Node):
         if not (math.isfinite(msg.linear.x) and math.isfinite(msg.angular.z)):
             self.get_logger().warning('ignoring a /cmd_vel that is not finite')
             return
+        if self.repeatable:
+            self.twist = (msg.linear.x, msg.angular.z)    # taken with steering's answer (on_steering_ack)
+            return
         self.last_cmd_vel = self.get_clock().now()
         if self.timed_out:
             self.timed_out = False
             self.get_logger().info('/cmd_vel again: the gait resumes')
         self.gait.set_command(msg.linear.x, msg.angular.z)
+
+    def on_steering_ack(self, msg: TimeReference) -> None:
+        """Repeatable: steering answered a control time; its /cmd_vel came just before."""
+        handled, until = barrier_times(msg)
+        if handled <= self.last_answer:
+            return                          # the latched answer again
+        self.last_answer = handled
+        self.answers.append((handled, self.twist))
+        self.next_control = max(self.next_control, until)
+        self.try_step()
+
+    def take_command(self, t: float) -> bool:
+        """Repeatable: before stepping the state at ``t``, take the commands answered before it; False: wait."""
+        eps = Pacer.EPS
+        if self.control is not None and t > self.control + eps:
+            if not any(abs(handled - self.control) < eps for handled, _ in self.answers):
+                return False                # steering has not answered the control state before this one
+            self.control = None
+        while self.answers and self.answers[0][0] < t - eps:
+            _, twist = self.answers.pop(0)
+            if twist is not None:
+                self.gait.set_command(*twist)
+        if self.control is None and t >= self.next_control - eps:
+            self.control = t                # a control state: the next state waits for its answer
+        return True
 
     def check_cmd_vel_timeout(self) -> None:
         """Stop the gait (a zero command: the Hopf stop) when the newest /cmd_vel is older than the timeout."""
@@ -135,12 +186,15 @@ class CpgGait(Node):
             return
         if self.sync_inputs and any(stamp != _key(msg.header.stamp) for stamp in self.stamps.values()):
             return
+        if self.repeatable and not self.take_command(stamp_seconds(msg.header.stamp)):
+            return
         self.pending = None
         self.step(msg)
 
     def step(self, msg: JointState) -> None:
         """One control step per simulator state: advance the CPG by the simulated time since the last."""
-        self.check_cmd_vel_timeout()
+        if not self.repeatable:             # repeatable: steering answers every control time, or all wait
+            self.check_cmd_vel_timeout()
         if self.heading is not None:
             self.gait.set_heading(self.heading)
         now = stamp_seconds(msg.header.stamp)

@@ -18,6 +18,18 @@ off /map, with one warning, until the robot has left that cell; /map is then
 published with it. The simulator applies the same rule to a /map published by
 hand, so the map and the boxes agree. Clicking a waiting cell again cancels its
 obstacle. Without /odom (no simulator) obstacles are published at once.
+
+Repeatable mode (``repeatable:=true``, with a simulator whose ``lockstep_barriers``
+include ``grid_ack``): the scenario runs on the /odom stamps instead of a timer.
+An event applies at the first state stamped at or after its time, and every
+/map is stamped with the state it was made at (steering applies it at its first
+control step after that stamp). After such a state the node answers it on
+``grid_ack`` (sensor_msgs/TimeReference: the stamp handled, and the time of the
+next event, or of the next state while an obstacle waits for the robot to leave
+its cells), having published the /map first, and the simulator does not step from
+an event's state before that answer: the boxes, the map steering plans on and the
+planner's map all change at the same state in every run. A /clicked_point comes
+from a user at a time of its own: a crossing with clicks is not repeatable.
 """
 import math
 from pathlib import Path
@@ -27,14 +39,17 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from sensor_msgs.msg import TimeReference
 
-from aco_crawl.msgs.conversions import grid_to_msg, quaternion_to_yaw
+from aco_crawl.msgs.barrier import FOREVER, barrier_msg
+from aco_crawl.msgs.conversions import grid_to_msg, quaternion_to_yaw, seconds_to_stamp, stamp_seconds
 from aco_crawl.planning import board
 from aco_crawl.planning.grid import Grid, MapError
 from aco_crawl.planning.scenario import ObstacleEvent, Scenario
 from aco_crawl.ros_common import ConfigError, declare, run_node
 from aco_crawl.sim.footprint import ObstacleDeferral, footprint_cells
-from aco_crawl.topics import CLICKED_POINT, MAP, ODOM, QOS
+from aco_crawl.sim.pacer import Pacer
+from aco_crawl.topics import CLICKED_POINT, GRID_ACK, MAP, ODOM, QOS
 
 #: The parameters that make the map; each can be set at run time (the map is reloaded and republished).
 MAP_PARAMS = ('map', 'resolution', 'frame_id', 'scenario')
@@ -63,7 +78,13 @@ class GridPublisher(Node):
             'scenario': declare(self, 'scenario', '', 'scenario YAML with timed obstacle events: a path or a name '
                                 'in config/scenarios ("" for none)' + settable),
         }
+        self.repeatable = declare(self, 'repeatable', False, 'run the scenario on the /odom stamps and answer '
+                                  'each event\'s state on grid_ack once its /map is out (with a simulator whose '
+                                  'lockstep_barriers has grid_ack: repeatable crossings)', read_only=True)
         self.values = values
+        self.handled = 0.0                # repeatable: the stamp of the newest state handled
+        self.until = 0.0                  # repeatable: the next state to answer on grid_ack
+        self.ack_pub = self.create_publisher(TimeReference, GRID_ACK, QOS[GRID_ACK]) if self.repeatable else None
         self.publisher = self.create_publisher(OccupancyGrid, MAP, QOS[MAP])
         self.create_subscription(PointStamped, CLICKED_POINT, self.on_clicked_point, QOS[CLICKED_POINT])
         self.events: List[ObstacleEvent] = []
@@ -73,7 +94,8 @@ class GridPublisher(Node):
         self.robot_pose: Optional[Tuple[float, float, float]] = None   # (x, y, yaw) of /odom, map frame
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self._apply(*load_board(values['map'], values['resolution'], values['frame_id'], values['scenario']))
-        self.create_timer(0.05, self.on_scenario_tick)
+        if not self.repeatable:
+            self.create_timer(0.05, self.on_scenario_tick)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.add_post_set_parameters_callback(self.on_parameters_set)
 
@@ -82,6 +104,7 @@ class GridPublisher(Node):
         self._change(grid)
         self.events = list(scenario.events)
         self.started = self.get_clock().now()
+        self.started_s = self.started.nanoseconds * 1e-9
         self.publish()
         self.get_logger().info(f'publishing {path.name} ({grid.width}x{grid.height}, '
                                f'{grid.resolution:g} m cells, {len(grid.obstacles())} obstacles) '
@@ -112,7 +135,8 @@ class GridPublisher(Node):
     def publish(self) -> None:
         """Publish the map: the board with its obstacles, but for those waiting for the robot to leave."""
         grid = self.grid.with_occupied(self.deferral.pending, False) if self.deferral.pending else self.grid
-        self.publisher.publish(grid_to_msg(grid, self.get_clock().now().to_msg()))
+        stamp = seconds_to_stamp(self.handled) if self.repeatable else self.get_clock().now().to_msg()
+        self.publisher.publish(grid_to_msg(grid, stamp))
 
     def _robot_cells(self, grid: Grid):
         if self.robot_pose is None:
@@ -134,7 +158,15 @@ class GridPublisher(Node):
             self.get_logger().warning(f'cell {list(cell)} is under the robot: the box appears once it has left')
 
     def on_odom(self, msg: Odometry) -> None:
-        """Follow the robot; publish the obstacles it has left."""
+        """Follow the robot; publish the obstacles it has left (repeatable: answer the state too)."""
+        self.follow(msg)
+        if self.repeatable:
+            self.on_state(stamp_seconds(msg.header.stamp))
+        else:
+            self.release()
+
+    def follow(self, msg: Odometry) -> None:
+        """Take the robot's pose of an /odom in the map's frame."""
         pose = msg.pose.pose
         if msg.header.frame_id not in ('', self.grid.frame_id):
             self.get_logger().warning(f'ignoring /odom in frame {msg.header.frame_id!r}, expected '
@@ -144,13 +176,33 @@ class GridPublisher(Node):
         if yaw is None or not (math.isfinite(pose.position.x) and math.isfinite(pose.position.y)):
             return
         self.robot_pose = (pose.position.x, pose.position.y, yaw)
+
+    def release(self) -> bool:
+        """Publish the obstacles the robot has left; whether there were any."""
         if not self.deferral.pending:
-            return
+            return False
         released = self.deferral.moved(self._robot_cells(self.grid))
         if released:
             self.get_logger().info(f'the robot has left {", ".join(str(list(c)) for c in released)}: '
                                    'now obstacles on /map')
             self.publish()
+        return bool(released)
+
+    def on_state(self, t: float) -> None:
+        """Repeatable: at the state stamped ``t``, apply what is due, publish its /map, answer it if it was awaited."""
+        if t < self.until - Pacer.EPS:
+            return
+        self.handled = t
+        self.release()
+        self.apply_events(t - self.started_s)
+        if self.deferral.pending:
+            until = t + Pacer.EPS * 2          # the next state: an obstacle waits for the robot to leave
+        elif self.events:
+            until = self.started_s + self.events[0].time_s
+        else:
+            until = FOREVER
+        self.until = until
+        self.ack_pub.publish(barrier_msg(t, until, 'grid_publisher'))
 
     def on_clicked_point(self, msg: PointStamped) -> None:
         if not (math.isfinite(msg.point.x) and math.isfinite(msg.point.y)):
@@ -174,9 +226,12 @@ class GridPublisher(Node):
         self.publish()
 
     def on_scenario_tick(self) -> None:
-        elapsed = (self.get_clock().now() - self.started).nanoseconds * 1e-9
+        self.apply_events((self.get_clock().now() - self.started).nanoseconds * 1e-9)
+
+    def apply_events(self, elapsed: float) -> None:
+        """Apply every scenario event due ``elapsed`` s after the map was loaded; publish /map once if any."""
         changed = False
-        while self.events and self.events[0].time_s <= elapsed:
+        while self.events and self.events[0].time_s <= elapsed + Pacer.EPS:
             event = self.events.pop(0)
             self._change(event.apply(self.grid))
             self.get_logger().info(f'scenario event at {event.time_s:g} s: add {list(map(list, event.add))}, '

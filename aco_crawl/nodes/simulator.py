@@ -33,6 +33,19 @@ simulator then publishes on /r1/clock through the same remap, and that set's
 nodes, use_sim_time included, read their time from it. ``publish_clock:=false``
 leaves /clock to another source.
 
+Repeatable crossings: with ``lockstep_barriers`` (e.g. ``steering_ack,grid_ack``)
+other nodes hold the simulation too, each with sensor_msgs/TimeReference answers
+on its topic (msgs.barrier): the state whose time reaches a node's ``time_ref``
+is not stepped from until that node answers it (sim.pacer). Steering answers its
+control times once it has published their /cmd_vel (and not while a plan is in
+flight), grid_publisher a scenario event's time once it has published its /map.
+The simulator subscribes to the barrier topics after every other topic: a /map
+and /cmd_vel published before a node's answer are taken first (the nodes spin in
+rclpy's EventsExecutor, which takes messages in their order of arrival, and DDS
+on loopback brings one node's messages to another in the order it sent them).
+Every new contact is published before the state's /odom, so a node that judges
+each /odom has had the contacts of its state.
+
 Requests on /push and /teleport, and their default messages:
 - /push (geometry_msgs/WrenchStamped, map frame; '' counts as map): the force
   acts on the trunk for ``push_duration`` s. A zero force (the default message)
@@ -42,7 +55,9 @@ Requests on /push and /teleport, and their default messages:
   quaternion, or all zeros) keeps the heading; to ask for heading 0 explicitly
   send (x, y, z, w) = (0, 0, 0, -1) (msgs.conversions.requested_heading).
 
-Refused with one line, the node staying up: joint commands that are empty, name
+In lockstep a joint command stamped before the current state is stale and ignored (the
+initial state goes out twice: a late answer to its first copy must not overwrite the
+answer to the next state). Refused with one line, the node staying up: joint commands that are empty, name
 unknown joints or hold non-finite positions (never integrated; a warning on the
 first, then one per WARN_EVERY of each kind), a /map of more than
 ``max_map_cells`` cells, a malformed /map, /push or /teleport. At start (exit 2):
@@ -65,11 +80,12 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import UInt32
 
 from aco_crawl.locomotion import icub
 from aco_crawl.locomotion.joint_commands import command_problem
+from aco_crawl.msgs.barrier import barrier_times
 from aco_crawl.msgs.conversions import msg_to_grid, requested_heading, seconds_to_stamp, stamp_seconds
 from aco_crawl.msgs.diagnostics import ground_truth_array
 from aco_crawl.msgs.sim_state import StateMessages, collision_count, collision_points
@@ -144,7 +160,11 @@ class Simulator(Node):
         self.publish_state()
         self.pacer = Pacer(time.monotonic(), lockstep=params.lockstep, lockstep_timeout=params.lockstep_timeout,
                            real_time_factor=params.real_time_factor,
-                           wait_for_subscribers=params.wait_for_subscribers)
+                           wait_for_subscribers=params.wait_for_subscribers, barriers=params.barrier_topics,
+                           resend_after_start=not params.barrier_topics)
+        for topic in params.barrier_topics:       # last: a node's /map and /cmd_vel come before its answer
+            self.create_subscription(TimeReference, topic, lambda msg, topic=topic: self.on_barrier(topic, msg),
+                                     QOS.get(topic, QOS[ODOM]))
         # Lockstep at full speed steps from on_command (no polling); the timer only re-sends the
         # state nobody answered. Otherwise the timer paces the simulation.
         if params.real_time_factor == 0.0:
@@ -159,7 +179,8 @@ class Simulator(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(f'simulating the iCub ({self.world.mass:.1f} kg) on {params.floor}, '
                                f'step {params.time_step:.5f} s, '
-                               f'real-time factor {params.real_time_factor or "max"}, lockstep {params.lockstep}, '
+                               f'real-time factor {params.real_time_factor or "max"}, lockstep {params.lockstep}'
+                               + (f' with {params.lockstep_barriers}' if params.barrier_topics else '') + ', '
                                'ground truth '
                                + (f'on /diagnostics every {params.diagnostics_period:g} s' if reporting else 'off')
                                + ('' if params.publish_clock else ', /clock not published'))
@@ -290,12 +311,20 @@ class Simulator(Node):
             if count % WARN_EVERY == 1:
                 self.get_logger().warning(f'ignoring a joint command: {reason} ({count} such so far)')
             return
+        if self.params.lockstep and stamp_seconds(msg.header.stamp) < self.sim_time - 1e-6:
+            return          # in lockstep, an answer to an older state (the initial state sent twice) is stale
         try:
             self.world.set_targets(msg.position, msg.name)
         except ValueError as error:
             self.get_logger().warning(f'ignoring a joint command: {error}')
             return
         if self.pacer.answer(stamp_seconds(msg.header.stamp), self.sim_time):
+            self.tick()
+
+    def on_barrier(self, topic: str, msg: TimeReference) -> None:
+        """A barrier node answered a state: step at once if it was the last one holding it."""
+        _, until = barrier_times(msg)
+        if self.pacer.barrier(topic, until, self.sim_time):
             self.tick()
 
     def tick(self) -> None:
@@ -327,8 +356,9 @@ class Simulator(Node):
 
     # ------------------------------------------------------------- outputs
     def publish_state(self) -> None:
-        """Publish the state: the gait's inputs first (it answers once it has them all), /clock last."""
+        """Publish the state: its new contacts, the gait's inputs (it answers once it has them all), /clock last."""
         stamp = seconds_to_stamp(self.sim_time)
+        self.publish_collisions(stamp)
         m = self.messages
         m.fill(stamp, self.world.trunk(), self.world.joint_states(), self.world.loads)
         for name, pub in self.pub_loads.items():
@@ -337,7 +367,6 @@ class Simulator(Node):
         self.pub_joints.publish(m.joints)
         if self.pub_clock is not None:
             self.pub_clock.publish(m.clock)
-        self.publish_collisions(stamp)
 
     def publish_collisions(self, stamp) -> None:
         """Publish every new contact on /collisions, then /collision_count, and log them in one line."""

@@ -16,8 +16,28 @@ the robot and plans again from its cell (REPLANNING, thesis §4.2); leaving the
 route (thesis Fig. 4.9) does the same; every ``replan_every_cells`` cells it plans
 again and keeps its path unless the new one is shorter (thesis §4.3, stable
 replanning). No path: TRAPPED, stopped, until the next /map (thesis Fig. 4.8).
-The policy's time is this node's monotonic wall clock. /cmd_vel is zero on
+The policy's time is this node's monotonic wall clock (simulated time in repeatable mode). /cmd_vel is zero on
 REACHED, TRAPPED and when the node stops.
+
+Repeatable mode (``repeatable:=true``, with ``use_sim_time`` and a simulator
+whose ``lockstep_barriers`` include ``steering_ack``): no timer and no wall clock.
+The control step runs on each /odom whose stamp reaches the next control time (every
+1/``control_rate`` simulated s, on the grid n/control_rate), with that odom's pose,
+and the replan policy's time is that stamp. After the step's /cmd_vel steering
+answers the state on ``steering_ack`` (sensor_msgs/TimeReference: the stamp handled
+and the next control time), and the simulator does not step from a control time
+before that answer. While a plan request is in flight the answer waits, so the
+simulation waits for the plan: the path lands at the control time that asked for
+it, whatever the planner's speed. A /map is applied at the first control step
+stamped after the map (grid_publisher stamps each /map with the state it handled);
+the first /map at once, and no control step is answered before there is one. A
+goal on ``goal_pose`` waits for the next control step: it comes from a user at a
+time of its own, so a crossing with one is not repeatable (neither is a click on
+/clicked_point). Steering publishes its states (``steering_state``) before the
+answer, so a listener that orders by the answers (CrossingRun) dates them exactly.
+Why the simulator waits for steering rather than the gait for a stamped command:
+/cmd_vel stays the plain Twist every teleop sends, and DDS on loopback delivers a
+node's /cmd_vel to the gait before the states the simulator steps after the answer.
 
 Run-time parameters: the follower's gains and limits (``SteeringParams``) and the
 replan policy's (``ReplanParams``) take effect at once (``ros2 param set /steering
@@ -26,6 +46,7 @@ the reason (the goal changes on ``goal_pose``).
 """
 import math
 import time
+from typing import List, Tuple
 from dataclasses import replace
 from typing import Optional
 
@@ -35,14 +56,17 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.node import Node
+from sensor_msgs.msg import TimeReference
 from std_msgs.msg import String
 
 from aco_crawl.locomotion.replan import Action, Do, ReplanParams, ReplanPolicy, start_goal
 from aco_crawl.locomotion.steering import PathFollower, State, SteeringParams
-from aco_crawl.msgs.conversions import msg_to_grid, quaternion_to_yaw, yaw_to_quaternion
+from aco_crawl.msgs.barrier import barrier_msg
+from aco_crawl.msgs.conversions import msg_to_grid, quaternion_to_yaw, stamp_seconds, yaw_to_quaternion
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
-from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_STATE
+from aco_crawl.sim.pacer import ControlSchedule
+from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE
 
 #: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
 STOP_ACK_S = 1.0
@@ -69,6 +93,16 @@ class Steering(Node):
         rate = declare(self, 'control_rate', 10.0, 'path-following rate (Hz of the node clock)', lo=0.5, hi=200.0)
         self.lethal = declare(self, 'lethal_threshold', LETHAL_THRESHOLD,
                               'OccupancyGrid value from which a cell is an obstacle', lo=1, hi=100)
+        self.repeatable = declare(self, 'repeatable', False, 'control on each /odom at the control times of '
+                                  'simulated time and answer it on steering_ack, waiting for a plan in flight '
+                                  '(with use_sim_time and a simulator whose lockstep_barriers has steering_ack: '
+                                  'repeatable crossings)', read_only=True)
+        if self.repeatable and not self.get_parameter('use_sim_time').value:
+            raise ConfigError('repeatable:=true needs use_sim_time:=true (the control times are simulated time)')
+        self.schedule = ControlSchedule(rate)
+        self.control_at = None            # repeatable: the stamp (s) of the control step not yet answered
+        self.maps: List[Tuple[float, object]] = []     # repeatable: (stamp, grid) of /map not yet applied
+        self.goals: List[Tuple[float, float]] = []     # repeatable: goal_pose points not yet applied
 
         self.follower: Optional[PathFollower] = None
         self.policy: Optional[ReplanPolicy] = None      # from the first /map on
@@ -81,7 +115,10 @@ class Steering(Node):
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self.create_subscription(PoseStamped, GOAL_POSE, self.on_goal_pose, QOS[GOAL_POSE])
-        self.create_timer(1.0 / rate, self.on_control)
+        if self.repeatable:
+            self.ack_pub = self.create_publisher(TimeReference, STEERING_ACK, QOS[STEERING_ACK])
+        else:
+            self.create_timer(1.0 / rate, self.on_control)
         #: ROS name -> (dataclass field, which dataclass), for the parameters applied at run time.
         self.live = {name: (f.name, 'follower') for name, f in parameter_fields(SteeringParams)}
         self.live.update({name: (f.name, 'replan') for name, f in parameter_fields(ReplanParams)})
@@ -126,6 +163,9 @@ class Steering(Node):
         except MapError as error:
             self.get_logger().error(f'ignoring a malformed /map: {error}')
             return
+        if self.repeatable and self.policy is not None:
+            self.maps.append((stamp_seconds(msg.header.stamp), grid))   # applied at a control step
+            return
         with publishing_guard(self):
             if self.policy is None:
                 self.follower = PathFollower(grid, self.rules, self.params)
@@ -135,10 +175,36 @@ class Steering(Node):
             else:
                 self.act(self.policy.map_changed(grid))
             self.publish_state(self.follower.state)
+        if self.control_at is not None:          # repeatable: the held step waited for this first map
+            self.control_step()
 
     def on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose
         self.pose = (p.position.x, p.position.y, quaternion_to_yaw(p.orientation) or 0.0)
+        if self.repeatable and self.control_at is None and self.schedule.due(stamp_seconds(msg.header.stamp)):
+            self.control_at = self.schedule.last
+            self.control_step()
+
+    def control_step(self) -> None:
+        """Repeatable: the control step at the held stamp, once there is a map; answered unless a plan is asked."""
+        if self.policy is None:
+            return                           # no map yet: on_map runs it
+        t = self.control_at
+        with publishing_guard(self):
+            while self.maps and self.maps[0][0] < t - ControlSchedule.EPS:
+                self.act(self.policy.map_changed(self.maps.pop(0)[1]))
+            for x, y in self.goals:
+                self.act(self.policy.set_goal(x, y))
+            self.goals = []
+            self.on_control(t)
+            self.answer_if_done()
+
+    def answer_if_done(self) -> None:
+        """Repeatable: answer the held control step on steering_ack once no plan request is in flight."""
+        if self.control_at is None or self.pending is not None:
+            return
+        self.ack_pub.publish(barrier_msg(self.control_at, self.schedule.next, 'steering'))
+        self.control_at = None
 
     def on_goal_pose(self, msg: PoseStamped) -> None:
         frame = self.follower.grid.frame_id if self.follower is not None else 'map'
@@ -151,6 +217,9 @@ class Steering(Node):
             return
         if self.policy is None:
             self.goal_xy = (x, y)             # taken when the first /map comes
+            return
+        if self.repeatable:
+            self.goals.append((x, y))         # applied at the next control step
             return
         with publishing_guard(self):
             self.act(self.policy.set_goal(x, y))
@@ -192,16 +261,21 @@ class Steering(Node):
     def on_plan(self, ticket: int, future) -> None:
         response = future.result()
         points = [(p.pose.position.x, p.pose.position.y) for p in response.plan.poses] if response else []
+        now = self.control_at if self.repeatable and self.control_at is not None else time.monotonic()
         with publishing_guard(self):
-            self.act(self.policy.answer(ticket, points, time.monotonic()))
+            self.act(self.policy.answer(ticket, points, now))
             self.publish_state(self.follower.state)
+            if self.repeatable:
+                self.answer_if_done()
 
     # -- control ------------------------------------------------------------------------
-    def on_control(self) -> None:
+    def on_control(self, now: Optional[float] = None) -> None:
+        """One control period at ``now`` (s; the monotonic wall clock unless repeatable)."""
         with publishing_guard(self):
             if self.policy is None or self.pose is None:
                 return
-            tick = self.policy.tick(time.monotonic(), self.pose, self.plan_client.service_is_ready())
+            now = time.monotonic() if now is None else now
+            tick = self.policy.tick(now, self.pose, self.plan_client.service_is_ready())
             for action in tick.actions:
                 self.act(action)
             self.publish_cmd(tick.command.forward, tick.command.turn)

@@ -13,8 +13,21 @@ every timer tick, and tells it when a joint command answers the current state.
 - Real time: with ``real_time_factor`` > 0 a step waits until its simulated
   time is due; after a pause of more than 0.5 simulated s it does not race
   to catch up but restarts the clock.
+- Barriers (repeatable crossings): besides the gait, other nodes can hold the
+  simulation. Each barrier is a node that answers some states only (steering
+  every 1/control_rate simulated s, grid_publisher at its scenario's event
+  times): with every answer it says the time of the next state it must answer
+  (``barrier(name, until)``), and no state at or past a barrier's time is
+  stepped from until that barrier has moved past it. Every barrier starts at 0:
+  the initial state waits for all of them. A barrier that holds does not make
+  the state be re-sent (its node has the state: it is working on it, e.g.
+  steering waiting for a plan), and with ``resend_after_start`` false no state
+  is re-sent once the gait has answered one, so a recorder sees each state once
+  but for the initial one.
 """
 import enum
+import math
+from typing import Iterable
 
 
 class Decision(enum.Enum):
@@ -31,9 +44,17 @@ class Pacer:
     #: Simulated seconds behind schedule after which real-time pacing restarts its clock.
     CATCH_UP_LIMIT = 0.5
 
+    #: Barrier times closer than this (s) to a state's time count as reaching it (stamps are whole ns).
+    EPS = 1e-6
+
     def __init__(self, wall: float, *, lockstep: bool = False, lockstep_timeout: float = 2.0,
-                 real_time_factor: float = 1.0, wait_for_subscribers: int = 0):
+                 real_time_factor: float = 1.0, wait_for_subscribers: int = 0, barriers: Iterable[str] = (),
+                 resend_after_start: bool = True):
         """``wall`` is the (monotonic) time at which the initial state was published."""
+        #: name -> the time of the next state that barrier must answer before it is stepped from
+        self.barriers = {name: 0.0 for name in barriers}
+        self.resend_after_start = resend_after_start
+        self._ever_answered = False
         self.lockstep = lockstep
         self.lockstep_timeout = lockstep_timeout
         self.rtf = real_time_factor
@@ -49,9 +70,21 @@ class Pacer:
     def answer(self, stamp: float, sim_time: float) -> bool:
         """Take a joint command stamped ``stamp`` (s); True when the node should step at once."""
         if stamp >= sim_time - 1e-6 and not self.answered:
-            self.answered = True
-            return self.lockstep and self.started
+            self.answered = self._ever_answered = True
+            return self.lockstep and self.started and not self.held(sim_time)
         return False
+
+    def barrier(self, name: str, until: float, sim_time: float) -> bool:
+        """Take barrier ``name``'s answer: no state from ``until`` on before its next; True to step at once."""
+        if name not in self.barriers or until <= self.barriers[name]:
+            return False
+        was_held = self.held(sim_time)
+        self.barriers[name] = until
+        return was_held and not self.held(sim_time) and self.started and (self.answered or not self.lockstep)
+
+    def held(self, sim_time: float) -> bool:
+        """Whether a barrier holds the state at ``sim_time`` (its node has not answered it yet)."""
+        return any(sim_time >= until - self.EPS for until in self.barriers.values())
 
     def decide(self, wall: float, sim_time: float, subscribers: int = 0) -> Decision:
         """Decide what to do now.
@@ -77,6 +110,8 @@ class Pacer:
                 return self._resend_if_due(wall)      # the gait may not have been listening yet
             decision = Decision.STEP_UNANSWERED
         self._waiting_since = None
+        if self.held(sim_time):
+            return Decision.HOLD
         if self.rtf > 0.0:
             due = self._sim0 + (wall - self._wall0) * self.rtf
             if sim_time > due:
@@ -88,7 +123,34 @@ class Pacer:
         return decision
 
     def _resend_if_due(self, wall: float) -> Decision:
+        if self._ever_answered and not self.resend_after_start:
+            return Decision.HOLD
         if wall - self._last_publish > self.RESEND_PERIOD:
             self._last_publish = wall
             return Decision.RESEND
         return Decision.HOLD
+
+
+class ControlSchedule:
+    """The control times of a node that answers every 1/``rate`` simulated s: the states at n/rate.
+
+    ``due(t)`` is true for the first state stamped at or after the next control
+    time; the next is then the following multiple of 1/rate. Steering in
+    repeatable mode steps on these states and tells the simulator ``next``, so
+    the two agree on which states wait for it.
+    """
+
+    EPS = Pacer.EPS
+
+    def __init__(self, rate: float):
+        self.rate = rate
+        self.next = 0.0
+        self.last = None
+
+    def due(self, t: float) -> bool:
+        """Whether the state at ``t`` s is a control time (then ``last`` is ``t`` and ``next`` moves on)."""
+        if t < self.next - self.EPS:
+            return False
+        self.last = t
+        self.next = (math.floor(t * self.rate + self.EPS) + 1) / self.rate
+        return True

@@ -9,7 +9,7 @@ checks that need the machine (a display for ``gui``) stay in the node.
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict
+from typing import Any, Dict, Tuple
 
 from aco_crawl.planning.grid import LETHAL_THRESHOLD
 
@@ -40,6 +40,13 @@ class SimulatorParams:
         'help': 'In lockstep, step on anyway after this many wall seconds without an answering joint command '
                 '(warned once); 0 waits for ever.',
         'min': 0.0, 'max': 3600.0})
+    lockstep_barriers: str = field(default='', metadata={
+        'help': 'Repeatable crossings: topics (comma-separated, e.g. steering_ack,grid_ack) on which nodes '
+                'besides the gait hold the simulation with sensor_msgs/TimeReference answers (header.stamp the '
+                'state handled, time_ref the next state that node must answer): no state at or past a '
+                'node\'s time_ref is stepped from until its next answer, and once the gait has answered a '
+                'state none is re-sent. Needs lockstep. \'\' = the gait alone.',
+        'read_only': True})
     wait_for_subscribers: int = field(default=0, metadata={
         'help': 'Hold the first physics step until /odom has this many subscribers (the gait, a recorder, a '
                 'monitor), so nobody misses the start; 0 starts at once.',
@@ -136,8 +143,18 @@ class SimulatorParams:
         """Physics steps between two states (state_rate rounded to whole steps)."""
         return max(1, int(round(1.0 / (self.state_rate * self.time_step))))
 
+    @property
+    def barrier_topics(self) -> Tuple[str, ...]:
+        """Return the topics of ``lockstep_barriers``, in order."""
+        return tuple(name.strip() for name in self.lockstep_barriers.split(',') if name.strip())
+
     def validate(self) -> None:
         """Raise ValueError (one line) when fields disagree with each other or with the file system."""
+        if self.barrier_topics and not self.lockstep:
+            raise ValueError(f'lockstep_barriers ({self.lockstep_barriers!r}) needs lockstep:=true')
+        for name in self.barrier_topics:
+            if not all(c.isalnum() or c in '_/' for c in name) or name[0].isdigit():
+                raise ValueError(f'lockstep_barriers: {name!r} is not a topic name')
         if self.record_view not in RECORD_VIEWS:
             raise ValueError(f"record_view must be 'follow' or 'board', not {self.record_view!r}")
         if self.state_rate * self.time_step > 1.0 + 1e-9:
