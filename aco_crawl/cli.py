@@ -16,6 +16,7 @@ COMMANDS = {
     'analyze': 'aco_crawl.commands.analyze',
     'demo': 'aco_crawl.commands.demo',
     'campaign': 'aco_crawl.commands.campaign',
+    'view': 'aco_crawl.commands.view',
 }
 
 
