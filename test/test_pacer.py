@@ -63,3 +63,38 @@ def test_real_time_pacing_does_not_race_to_catch_up_after_a_pause():
     pacer = Pacer(0.0, real_time_factor=1.0)
     assert pacer.decide(5.0, 0.0) is Decision.STEP          # 5 s behind: the clock restarts here
     assert pacer.decide(5.001, 0.025) is Decision.HOLD
+
+
+def test_a_barrier_holds_every_state_from_its_time_until_it_answers_and_the_answer_steps_at_once():
+    pacer = Pacer(0.0, lockstep=True, real_time_factor=0.0, barriers=('steering_ack',))
+    assert pacer.answer(0.0, 0.0) is False                 # the gait answered; steering holds t = 0
+    assert pacer.decide(0.1, 0.0) is Decision.HOLD
+    assert pacer.barrier('steering_ack', 0.1, 0.0) is True  # its answer releases the state
+    assert pacer.decide(0.1, 0.0) is Decision.STEP
+    for t in (0.025, 0.05, 0.075):                         # before its next control time: the gait alone
+        assert pacer.answer(t, t) is True and pacer.decide(0.1, t) is Decision.STEP
+    assert pacer.answer(0.1, 0.1) is False and pacer.decide(0.2, 0.1) is Decision.HOLD
+
+
+def test_a_barrier_that_holds_does_not_resend_the_state_and_no_state_is_resent_once_answered():
+    pacer = Pacer(0.0, lockstep=True, lockstep_timeout=0.0, real_time_factor=0.0, barriers=('grid_ack',),
+                  resend_after_start=False)
+    assert pacer.answer(0.0, 0.0) is False
+    assert [pacer.decide(0.3 * i, 0.0) for i in range(1, 6)] == [Decision.HOLD] * 5
+    assert pacer.barrier('grid_ack', 2.0, 0.0) and pacer.decide(2.0, 0.0) is Decision.STEP
+    assert [pacer.decide(2.0 + 0.3 * i, 0.025) for i in range(1, 6)] == [Decision.HOLD] * 5   # the gait is late
+
+
+def test_an_older_or_unknown_barrier_answer_changes_nothing():
+    pacer = Pacer(0.0, lockstep=True, real_time_factor=0.0, barriers=('steering_ack',))
+    assert pacer.barrier('steering_ack', 0.1, 0.0) is False    # the gait has not answered yet
+    assert pacer.barrier('steering_ack', 0.05, 0.0) is False and pacer.barriers['steering_ack'] == 0.1
+    assert pacer.barrier('other', 5.0, 0.0) is False and 'other' not in pacer.barriers
+
+
+def test_the_control_schedule_is_due_on_the_first_state_at_or_after_each_multiple_of_the_period():
+    from aco_crawl.sim.pacer import ControlSchedule
+    schedule = ControlSchedule(10.0)
+    stamps = [round(0.025 * i, 9) for i in range(10)]
+    assert [t for t in stamps if schedule.due(t)] == [0.0, 0.1, 0.2]
+    assert schedule.next == 0.3 and not schedule.due(0.2)     # a state sent twice is not due twice

@@ -28,6 +28,8 @@ def test_the_defaults_are_valid_and_step_six_times_per_state():
     ({'record_view': 'side'}, "record_view must be 'follow' or 'board', not 'side'"),
     ({'time_step': 0.02, 'state_rate': 100.0}, 'state_rate (100 Hz) must not exceed the physics rate'),
     ({'record_gif': '/nonexistent/dir/x.gif'}, "record_gif: folder '/nonexistent/dir' does not exist"),
+    ({'lockstep_barriers': 'steering_ack'}, "lockstep_barriers ('steering_ack') needs lockstep:=true"),
+    ({'lockstep': True, 'lockstep_barriers': 'steering_ack,9x'}, "lockstep_barriers: '9x' is not a topic name"),
 ])
 def test_fields_that_disagree_are_one_line_errors(changes, reason):
     with pytest.raises(ValueError, match=reason.replace('(', r'\(').replace(')', r'\)')):
@@ -78,3 +80,9 @@ def test_the_state_messages_carry_the_frames_and_the_twist_in_base_link():
     points = collision_points(stamp, [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)])
     assert [(p.header.frame_id, p.point.z) for p in points] == [('map', 3.0), ('map', 6.0)]
     assert collision_count(43).data == 43
+
+
+def test_the_barrier_topics_are_the_comma_separated_names_in_order():
+    params = replace(SimulatorParams(), lockstep=True, lockstep_barriers=' steering_ack, grid_ack,,')
+    params.validate()
+    assert params.barrier_topics == ('steering_ack', 'grid_ack')

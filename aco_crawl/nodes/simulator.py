@@ -40,7 +40,7 @@ is not stepped from until that node answers it (sim.pacer). Steering answers its
 control times once it has published their /cmd_vel (and not while a plan is in
 flight), grid_publisher a scenario event's time once it has published its /map.
 The simulator subscribes to the barrier topics after every other topic: a /map
-and /cmd_vel published before a node's answer are taken first (the nodes spin in
+published before grid_publisher's answer is taken first (the nodes spin in
 rclpy's EventsExecutor, which takes messages in their order of arrival, and DDS
 on loopback brings one node's messages to another in the order it sent them).
 Every new contact is published before the state's /odom, so a node that judges
@@ -55,9 +55,11 @@ Requests on /push and /teleport, and their default messages:
   quaternion, or all zeros) keeps the heading; to ask for heading 0 explicitly
   send (x, y, z, w) = (0, 0, 0, -1) (msgs.conversions.requested_heading).
 
-In lockstep a joint command stamped before the current state is stale and ignored (the
-initial state goes out twice: a late answer to its first copy must not overwrite the
-answer to the next state). Refused with one line, the node staying up: joint commands that are empty, name
+In lockstep a joint command stamped before the current state is stale and ignored
+(the initial state goes out twice: a late answer to its first copy must not
+overwrite the answer to the next state).
+
+Refused with one line, the node staying up: joint commands that are empty, name
 unknown joints or hold non-finite positions (never integrated; a warning on the
 first, then one per WARN_EVERY of each kind), a /map of more than
 ``max_map_cells`` cells, a malformed /map, /push or /teleport. At start (exit 2):
@@ -322,7 +324,7 @@ class Simulator(Node):
             self.tick()
 
     def on_barrier(self, topic: str, msg: TimeReference) -> None:
-        """A barrier node answered a state: step at once if it was the last one holding it."""
+        """Take a barrier node's answer to a state: step at once if it was the last one holding it."""
         _, until = barrier_times(msg)
         if self.pacer.barrier(topic, until, self.sim_time):
             self.tick()

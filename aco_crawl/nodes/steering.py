@@ -35,9 +35,10 @@ goal on ``goal_pose`` waits for the next control step: it comes from a user at a
 time of its own, so a crossing with one is not repeatable (neither is a click on
 /clicked_point). Steering publishes its states (``steering_state``) before the
 answer, so a listener that orders by the answers (CrossingRun) dates them exactly.
-Why the simulator waits for steering rather than the gait for a stamped command:
-/cmd_vel stays the plain Twist every teleop sends, and DDS on loopback delivers a
-node's /cmd_vel to the gait before the states the simulator steps after the answer.
+Why the simulator waits for steering's answer (not for a stamped command): /cmd_vel
+stays the plain Twist every teleop sends; cpg_gait (repeatable) pairs each answer
+with the /cmd_vel received just before it and takes it at the next state, and a plan
+that takes seconds of wall time holds the simulation at the control time that asked.
 
 Run-time parameters: the follower's gains and limits (``SteeringParams``) and the
 replan policy's (``ReplanParams``) take effect at once (``ros2 param set /steering
