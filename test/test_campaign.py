@@ -23,6 +23,14 @@ def test_a_board_name_seeds_and_gaits_expand_to_one_named_task_each(tmp_path):
     assert all(t.board_text is None and t.scenario is None for t in tasks)
 
 
+def test_repeatable_reaches_every_task_from_the_command_line():
+    args = cli.build_parser().parse_args(['campaign', 'corner4x3', '--seeds', '2', '--repeatable'])
+    assert args.repeatable
+    tasks = spec.expand(['corner4x3'], seeds=2, repeatable=args.repeatable)
+    assert [t.repeatable for t in tasks] == [True, True]
+    assert not spec.expand(['corner4x3'])[0].repeatable
+
+
 def test_without_a_gait_the_task_names_params_yaml_gait():
     (task,) = spec.expand(['corner4x3'])
     assert task.gait is None and task.gait_label == spec.default_gait() == 'trot'

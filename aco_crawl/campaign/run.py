@@ -120,9 +120,8 @@ def cross(task, run_dir: Path, domain: int) -> Dict[str, Any]:
     """Run one crossing with orchestrate.CrossingRun in ``run_dir`` on ``domain``; write summary.json; return it.
 
     The task's gait goes to cpg_gait, its seed to aco_planner, its cell size and
-    scenario to the board. ``repeatable`` is passed to CrossingRun as ``repeatable=True``
-    once the repeatable mode of the fast-crossing issue has landed there (today no
-    campaign sets it). ``retry`` in the result asks for another attempt: a node died
+    scenario to the board; ``repeatable`` makes it CrossingRun(repeatable=True) (the same
+    seed, the same run). ``retry`` in the result asks for another attempt: a node died
     or the nodes did not come up.
     """
     from aco_crawl.crossing import Outcome

@@ -45,7 +45,7 @@ class Task:
     ``board`` and ``scenario`` are names (config/boards, config/scenarios) or absolute
     paths; ``board_text`` and ``scenario_text`` carry a file's content to a worker on
     which the path does not exist. ``gait`` None is params.yaml's. ``repeatable`` is
-    passed to CrossingRun once its repeatable mode has landed (campaign.run.cross).
+    passed to CrossingRun (campaign.run.cross).
     ``extra`` is for a task function other than campaign.run.cross (the benchmark's).
     """
 

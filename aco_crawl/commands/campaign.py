@@ -10,7 +10,8 @@ the generator random:WxH:K:N (N random WxH boards with K obstacles, start lower-
 goal upper-right, seeded: random:8x8:5:N gives bench/bench_crossing.py's boards).
 --seeds N crosses each with planner seeds 0..N-1; --scenario, --gait and --cell
 may repeat (a scenario written for one board, its map:, goes with that board only;
---scenario none adds crossings without one).
+--scenario none adds crossings without one). --repeatable runs every crossing in
+repeatable mode (docs/crossing.md): one seed gives one run, on any machine.
 
 By default a LocalCluster of --workers processes runs here, its scheduler and
 workers on 127.0.0.1 and no dashboard. --address tcp://HOST:PORT uses a running
@@ -92,6 +93,9 @@ def add_arguments(parser) -> None:
                         help=f'runs again of a crossing that could not run (default {DEFAULT_RETRIES})')
     parser.add_argument('--timeout', type=positive_arg, default=DEFAULT_TIMEOUT_S, metavar='S',
                         help=f'wall s per crossing before it is TIMED_OUT (default {DEFAULT_TIMEOUT_S:g})')
+    parser.add_argument('--repeatable', action='store_true',
+                        help='every crossing in repeatable mode (CrossingRun(repeatable=True)): the same seed '
+                             'gives the same run, at about 1.3x the wall time')
     parser.add_argument('--resume', action='store_true',
                         help='skip the crossings that have a row in DIR/results.csv')
     parser.add_argument('--out', metavar='DIR', default=None,
@@ -172,7 +176,8 @@ def run(args) -> int:
 
 def _expand(expand, args, scenarios, out):
     return expand(args.specs, seeds=args.seeds, scenarios=scenarios, gaits=args.gait,
-                  cells=args.cell or [CROSSING_CELL_M], timeout_s=args.timeout, boards_dir=out / 'boards')
+                  cells=args.cell or [CROSSING_CELL_M], timeout_s=args.timeout, boards_dir=out / 'boards',
+                  repeatable=args.repeatable)
 
 
 def _in_order(tasks, rows):
