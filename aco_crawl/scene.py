@@ -120,7 +120,7 @@ class Box:
 
     @property
     def quaternion(self) -> Tuple[float, float, float, float]:
-        """Return the box's orientation as a quaternion (x, y, z, w)."""
+        """Return the box's orientation, a unit quaternion in the order x, y, z, w."""
         return 0.0, 0.0, math.sin(self.yaw / 2.0), math.cos(self.yaw / 2.0)
 
     @property
