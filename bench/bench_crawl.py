@@ -19,8 +19,6 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
-
 #: Effective friction (PyBullet multiplies the robot's and the floor's coefficients).
 FRICTIONS = (0.4, 0.64, 1.0)
 GAITS = ('walk', 'trot', 'pace', 'bound')

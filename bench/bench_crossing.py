@@ -42,10 +42,9 @@ import tempfile
 import time
 from pathlib import Path
 
-BENCH_DIR = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(BENCH_DIR, '..'))
+from aco_crawl.campaign.spec import BOARD_SEED  # random board k uses random.Random(BOARD_SEED + k)
 
-from aco_crawl.campaign.spec import BOARD_SEED  # noqa: E402 - random board k uses random.Random(BOARD_SEED + k)
+BENCH_DIR = os.path.dirname(os.path.abspath(__file__))
 
 SIZE, OBSTACLES = 8, 5
 START, GOAL = (0, 0), (SIZE - 1, SIZE - 1)

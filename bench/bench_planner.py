@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from aco_crawl.planning import aco, exact
+from aco_crawl.planning.grid import Grid, MoveRules, load_map
 
-from aco_crawl.planning import aco, exact  # noqa: E402
-from aco_crawl.planning.grid import Grid, MoveRules, load_map  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 BOARDS = ROOT / 'config' / 'boards'
 TARGET_18_HITS = 9          # optimum in at least 9 of 10 seeds
