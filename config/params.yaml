@@ -10,6 +10,7 @@ grid_publisher:
     resolution: 1.0        # m per cell of a text map (YAML maps bring their own)
     frame_id: map
     scenario: ""           # scenario YAML with timed obstacle events, "" for none
+    repeatable: false      # true: scenario events at /odom stamps, answered on grid_ack (CrossingRun(repeatable=True) sets it)
 
 # --- aco_planner ----------------------------------------------------------
 aco_planner:
@@ -26,7 +27,7 @@ aco_planner:
     executions: 1          # independent executions, best kept (thesis §2.5)
     objective: steps       # 'steps' (thesis) or 'length' (diagonal counts √2)
     time_limit_s: 5.0      # a service must answer: planning time bound
-    # improvements over the thesis (see README, "The ACO planner")
+    # improvements over the thesis (docs/planner.md)
     progress_heuristic: true
     dead_ends: true
     normalised_deposit: true
@@ -57,6 +58,7 @@ simulator:
     real_time_factor: 1.0           # 0 = as fast as possible
     lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
     lockstep_timeout: 2.0           # wall s; 0 = wait for ever
+    lockstep_barriers: ""           # in lockstep, also wait for these nodes' answers (repeatable crossings: steering_ack,grid_ack,crossing_ack)
     wait_for_subscribers: 0         # hold the first step until /odom has this many subscribers
     publish_clock: true             # false: another source owns /clock; several robots: -r /clock:=/<robot>/clock
     gui: false
@@ -88,8 +90,9 @@ cpg_gait:
   ros__parameters:
     cmd_vel_timeout: 1.0            # s of the node clock: no /cmd_vel for this long stops the gait (ROS controllers: 0.5; CrawlRun re-sends every 0.5 wall s); 0 = never
     sync_inputs: true               # exact-time sync of /joint_states with /odom and /load/* (DDS orders no topics)
+    repeatable: false               # true: each /cmd_vel applied at the state after steering's answer (repeatable crossings)
     gait: trot                      # couplings of Righetti & Ijspeert (thesis Fig. 3.1); RobotCub demo uses trot
-    arm_amplitude: 0.15             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, README "The crawl")
+    arm_amplitude: 0.15             # rad, sqrt(m) of shoulder pitch (search of 150 gaits against the ground truth, docs/crawl.md)
     leg_amplitude: 0.262            # rad, sqrt(m) of hip pitch (same search)
     omega_stance: 3.1               # rad/s: stance pi/3.1 = 1.01 s (same search; 0.6 Hz, in the iCub demo's 0.3-1.5 Hz)
     omega_swing: 4.9                # rad/s: swing pi/4.9 = 0.64 s (same search; duty factor 0.61)
@@ -146,6 +149,7 @@ steering:
     goal_tolerance: 0.0             # m: a goal on an obstacle moves to the nearest free cell within it; 0 = refused
     replan_every_cells: 5           # thesis 4.3: "recomputation ... for instance after every 5 steps"; 0 = never
     control_rate: 10.0              # Hz of the node clock (simulated under use_sim_time)
+    repeatable: false               # true: control on /odom stamps, the policy on simulated time, answered on steering_ack
     plan_timeout_s: 10.0            # wall s for a /plan answer (the planner's own bound is 5 s)
     spin_fallback: false            # true: an empty answer is asked again with any first move (aco_planner's spin_cost already weighs the turn on the spot)
     corner_rule: strict             # as aco_planner's
