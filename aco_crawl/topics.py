@@ -27,6 +27,13 @@ from aco_crawl.locomotion.icub import LOAD_LINKS
 #: A latched topic (/map, /planned_path, /collision_count): a late subscriber gets the last message.
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Every transition of a state machine (steering's state): reliable and transient local like a latched
+#: topic, but the last 20 kept, not 1: a burst of transitions (FOLLOWING, REPLANNING, TRAPPED within one
+#: control step) reaches a reader whole instead of collapsed to its last (the crossing's monitor lost the
+#: REPLANNING between them, and with it a replan, in 1 of 3 runs under load); a late subscriber gets the
+#: recent transitions, the newest being the current state.
+STATE_QOS = QoSProfile(depth=20, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: High-rate state and command streams: keep only the newest few samples.
 STREAM_QOS = QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
@@ -84,7 +91,7 @@ QOS: Dict[str, QoSProfile] = {
     CLICKED_POINT: QUEUED_QOS, COLLISIONS: QUEUED_QOS,
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
-    GOAL_POSE: EVENT_QOS, STEERING_STATE: LATCHED_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,
+    GOAL_POSE: EVENT_QOS, STEERING_STATE: STATE_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,
     TELEPORT: EVENT_QOS,
     # Latched: only the newest answer counts, and one given before the simulator listens must reach it.
     STEERING_ACK: LATCHED_QOS, GRID_ACK: LATCHED_QOS, CROSSING_ACK: LATCHED_QOS,

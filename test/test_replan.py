@@ -107,6 +107,17 @@ def test_an_empty_answer_while_our_map_has_a_path_is_asked_again_after_a_pause()
     assert asked(policy, T0 + EMPTY_RETRY_S).why == 'goal'
 
 
+def test_a_put_off_plan_is_asked_again_at_once_at_the_same_time_when_asked_to():
+    policy = policy_on()
+    policy.set_goal(*GOAL)
+    assert answered_empty(policy).do is Do.WAIT
+    (again,) = policy.ask_again(T0)               # repeatable steering: the wait was in wall time
+    assert again.do is Do.ASK and again.why == 'goal' and policy.in_flight == again.ticket
+    assert policy.ask_again(T0) == ()             # one request at a time
+    assert policy.answer(again.ticket, centres(ROW), T0).do is Do.FOLLOW
+    assert policy.ask_again(T0) == ()             # nothing is put off any more
+
+
 def test_empty_answers_are_believed_after_max_empty_answers():
     policy = policy_on()
     policy.set_goal(*GOAL)

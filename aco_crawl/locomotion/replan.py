@@ -251,6 +251,18 @@ class ReplanPolicy:
                 actions.append(self._ask(PERIODIC, True, now))
         return Tick(command, tuple(a for a in actions if a != NOTHING))
 
+    def ask_again(self, now: float) -> Tuple[Action, ...]:
+        """Ask at once for the plan a WAIT put off, whatever the wait's end.
+
+        Repeatable steering holds the simulation while it waits for a doubted answer (the
+        planner had no map yet, or an older one) and asks again at the same simulated
+        time: however long the planner takes to get the map, the path lands at the
+        control time that asked for it.
+        """
+        if self.want is None or self.asking is not None:
+            return ()
+        return self._ask_wanted(now, True)
+
     def answer(self, ticket: int, points: Sequence[Point], now: float) -> Action:
         """Take the planner's answer to request ``ticket`` (cell centres; empty: no path)."""
         if self.asking is None or ticket != self.asking.ticket:       # superseded (a new goal or a new block)

@@ -29,7 +29,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from aco_crawl.msgs.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw
+from aco_crawl.msgs.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw, stamp_seconds
 from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, SpinCost, plan_from_heading, warm_up
 from aco_crawl.planning.endpoints import PlanError, check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
@@ -69,6 +69,7 @@ class AcoPlanner(Node):
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.grid: Optional[Grid] = None
+        self.map_stamp = 0.0               # the newest /map's stamp (s): a request stamped later waits for it
         self.path_pub = self.create_publisher(Path, PLANNED_PATH, QOS[PLANNED_PATH])
         self.convergence_pub = self.create_publisher(Float64MultiArray, PLANNER_CONVERGENCE,
                                                      QOS[PLANNER_CONVERGENCE])
@@ -146,7 +147,7 @@ class AcoPlanner(Node):
         except MapError as error:
             self.get_logger().error(f'ignoring a malformed /map: {error}')
             return
-        self.grid = grid
+        self.grid, self.map_stamp = grid, stamp_seconds(msg.header.stamp)
 
     def on_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
         """Answer every request: a path, or an empty one with the reason logged (never an exception)."""
@@ -167,6 +168,13 @@ class AcoPlanner(Node):
             return response
         response.plan.header.frame_id = grid.frame_id
         start, goal = request.start, request.goal
+        wanted = stamp_seconds(start.header.stamp)
+        if wanted > self.map_stamp + 1e-6:
+            # A request stamped with the /map it was made against (repeatable steering): one newer than
+            # ours is answered empty, so the asker asks again once we have that map too.
+            self.get_logger().warning(f'planning failed: {PlanError.NO_MAP}: the request is for the /map of '
+                                      f't={wanted:.3f} s, the newest here is of t={self.map_stamp:.3f} s')
+            return response
         for name, pose in (('start', start.pose), ('goal', goal.pose)):
             p, q = pose.position, pose.orientation
             bad = nonfinite_pose(name, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))

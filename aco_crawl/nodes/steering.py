@@ -47,23 +47,24 @@ the reason (the goal changes on ``goal_pose``).
 """
 import math
 import time
-from typing import List, Tuple
 from dataclasses import replace
-from typing import Optional
+from typing import List, Optional, Tuple
 
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import TimeReference
 from std_msgs.msg import String
 
-from aco_crawl.locomotion.replan import Action, Do, ReplanParams, ReplanPolicy, start_goal
+from aco_crawl.locomotion.replan import EMPTY_RETRY_S, Action, Do, ReplanParams, ReplanPolicy, start_goal
 from aco_crawl.locomotion.steering import PathFollower, State, SteeringParams
 from aco_crawl.msgs.barrier import barrier_msg
-from aco_crawl.msgs.conversions import msg_to_grid, quaternion_to_yaw, stamp_seconds, yaw_to_quaternion
+from aco_crawl.msgs.conversions import (msg_to_grid, quaternion_to_yaw, seconds_to_stamp, stamp_seconds,
+                                        yaw_to_quaternion)
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
 from aco_crawl.sim.pacer import ControlSchedule
@@ -103,6 +104,8 @@ class Steering(Node):
         self.schedule = ControlSchedule(rate)
         self.control_at = None            # repeatable: the stamp (s) of the control step not yet answered
         self.maps: List[Tuple[float, object]] = []     # repeatable: (stamp, grid) of /map not yet applied
+        self.map_stamp = 0.0                           # repeatable: the stamp of the /map applied last
+        self.retry_timer = None                        # repeatable: the wall-clock wait of a doubted answer
         self.goals: List[Tuple[float, float]] = []     # repeatable: goal_pose points not yet applied
 
         self.follower: Optional[PathFollower] = None
@@ -167,6 +170,7 @@ class Steering(Node):
         if self.repeatable and self.policy is not None:
             self.maps.append((stamp_seconds(msg.header.stamp), grid))   # applied at a control step
             return
+        self.map_stamp = stamp_seconds(msg.header.stamp)
         with publishing_guard(self):
             if self.policy is None:
                 self.follower = PathFollower(grid, self.rules, self.params)
@@ -193,7 +197,8 @@ class Steering(Node):
         t = self.control_at
         with publishing_guard(self):
             while self.maps and self.maps[0][0] < t - ControlSchedule.EPS:
-                self.act(self.policy.map_changed(self.maps.pop(0)[1]))
+                self.map_stamp, grid = self.maps.pop(0)
+                self.act(self.policy.map_changed(grid))
             for x, y in self.goals:
                 self.act(self.policy.set_goal(x, y))
             self.goals = []
@@ -253,6 +258,10 @@ class Steering(Node):
         req.goal.pose.position.x, req.goal.pose.position.y = grid.cell_center(self.follower.goal)
         req.goal.pose.orientation.w = 1.0
         req.tolerance = float(self.replan_params.goal_tolerance)
+        if self.repeatable:
+            # The map this request is planned against: a planner whose /map is older answers empty
+            # (a doubt, asked again) instead of planning on a map steering has left behind.
+            req.start.header.stamp = req.goal.header.stamp = seconds_to_stamp(self.map_stamp)
         if self.pending is not None:
             self.plan_client.remove_pending_request(self.pending[1])
         future = self.plan_client.call_async(req)
@@ -264,10 +273,26 @@ class Steering(Node):
         points = [(p.pose.position.x, p.pose.position.y) for p in response.plan.poses] if response else []
         now = self.control_at if self.repeatable and self.control_at is not None else time.monotonic()
         with publishing_guard(self):
-            self.act(self.policy.answer(ticket, points, now))
+            action = self.policy.answer(ticket, points, now)
+            self.act(action)
             self.publish_state(self.follower.state)
-            if self.repeatable:
+            if self.repeatable and action.do is Do.WAIT and self.control_at is not None:
+                # A doubted answer (the planner had no map yet, or an older one): ask again after
+                # EMPTY_RETRY_S of wall time with the simulation held, at the same simulated time.
+                self.retry_timer = self.create_timer(EMPTY_RETRY_S, self.ask_again,
+                                                     clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            elif self.repeatable:
                 self.answer_if_done()
+
+    def ask_again(self) -> None:
+        """Repeatable: the held control step asks again for the plan a WAIT put off (once per WAIT)."""
+        self.destroy_timer(self.retry_timer)
+        self.retry_timer = None
+        with publishing_guard(self):
+            for action in self.policy.ask_again(self.control_at):
+                self.act(action)
+            self.publish_state(self.follower.state)
+            self.answer_if_done()
 
     # -- control ------------------------------------------------------------------------
     def on_control(self, now: Optional[float] = None) -> None:
