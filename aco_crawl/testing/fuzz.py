@@ -347,7 +347,7 @@ class _Log:
 
 
 class PlannerStub:
-    """What AcoPlanner._plan uses of its node, without ROS: the map, small ACO settings, the spin cost, a clock, a log.
+    """What AcoPlanner._plan uses of its node, without ROS: the map and its stamp, ACO settings, a clock, a log.
 
     Any other attribute is the node's own method bound to the stub, and any ``*_pub``
     a publisher that drops its messages, so the stub follows the node as it grows.
@@ -358,6 +358,7 @@ class PlannerStub:
 
         from aco_crawl.planning.aco import AcoParams, SpinCost
         self.grid, self.rules, self.use_start_heading, self.seed = grid, MoveRules(), True, 0
+        self.map_stamp = 0.0
         self.params = AcoParams(ants=8, generations=4, time_limit_s=1.0)
         self.spin = SpinCost()
         self.log = _Log()
