@@ -22,6 +22,19 @@ def cell_arg(text: str):
         raise argparse.ArgumentTypeError(f'expected X,Y with integer X and Y, not {text!r}') from None
 
 
+def int_between(lo: int, hi: int, hi_text: str = ''):
+    """Return an argparse type for a whole number from ``lo`` to ``hi`` (``hi_text`` names ``hi``)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f'must be between {lo} and {hi_text or hi}, not {value}')
+        return value
+    return parse
+
+
 def finite_arg(text: str) -> float:
     """Parse a finite number for argparse."""
     try:

@@ -42,25 +42,13 @@ import sys
 import time
 from pathlib import Path
 
-from aco_crawl.commands import InputError, positive_arg, writable_folder
+from aco_crawl.commands import InputError, int_between, positive_arg, writable_folder
 from aco_crawl.crossing import CROSSING_CELL_M
 
 DEFAULT_WORKERS = 2
 DEFAULT_RETRIES = 2
 #: tcp://HOST:PORT or HOST:PORT (another scheme, tls://, is passed as given).
 ADDRESS = re.compile(r'^(?:[a-z0-9+]+://)?\[?[A-Za-z0-9_.:-]+\]?:\d{1,5}$')
-
-
-def _count(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f'must be between {lo} and {hi}, not {value}')
-        return value
-    return parse
 
 
 def _address(text: str) -> str:
@@ -75,7 +63,7 @@ def add_arguments(parser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.add_argument('specs', nargs='+', metavar='BOARD_OR_SPEC',
                         help='board file, folder of boards, name in config/boards, or random:WxH:K:N')
-    parser.add_argument('--seeds', type=_count(1, 100000), default=1, metavar='N',
+    parser.add_argument('--seeds', type=int_between(1, 100000), default=1, metavar='N',
                         help='planner seeds 0..N-1 per combination (default 1)')
     parser.add_argument('--scenario', action='append', default=[], metavar='FILE',
                         help='scenario YAML (a path or a name in config/scenarios; "none": none); repeatable')
@@ -83,13 +71,13 @@ def add_arguments(parser) -> None:
                         help=f'cpg_gait gait ({", ".join(GAITS)}; default params.yaml\'s); repeatable')
     parser.add_argument('--cell', action='append', type=positive_arg, default=[], metavar='M',
                         help=f'cell size of a text board in m (default {CROSSING_CELL_M:g}); repeatable')
-    parser.add_argument('--workers', type=_count(1, 256), default=None, metavar='N',
+    parser.add_argument('--workers', type=int_between(1, 256), default=None, metavar='N',
                         help=f'worker processes of the local cluster (default {DEFAULT_WORKERS}: one per core)')
     parser.add_argument('--address', type=_address, default=None, metavar='HOST:PORT',
                         help='a running Dask scheduler (tcp://HOST:PORT) instead of a local cluster')
     parser.add_argument('--shared-out', action='store_true',
                         help='with --address: DIR is the same path on every worker; write run folders there')
-    parser.add_argument('--retries', type=_count(0, 100), default=DEFAULT_RETRIES, metavar='N',
+    parser.add_argument('--retries', type=int_between(0, 100), default=DEFAULT_RETRIES, metavar='N',
                         help=f'runs again of a crossing that could not run (default {DEFAULT_RETRIES})')
     parser.add_argument('--timeout', type=positive_arg, default=DEFAULT_TIMEOUT_S, metavar='S',
                         help=f'wall s per crossing before it is TIMED_OUT (default {DEFAULT_TIMEOUT_S:g})')

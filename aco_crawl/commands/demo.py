@@ -43,7 +43,7 @@ import sys
 import time
 from pathlib import Path
 
-from aco_crawl.commands import InputError, cell_arg, positive_arg, writable_folder
+from aco_crawl.commands import InputError, cell_arg, int_between, positive_arg, writable_folder
 from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STATUS, RESTARTABLE, BoardError,
                                 resolve_crossing)
 from aco_crawl.environment import default_domain_id
@@ -59,22 +59,9 @@ STARTUP_TIMEOUT_S = 90.0
 MAX_DOMAIN_ID = 101
 
 
-def _int_between(lo: int, hi: int, hi_text: str = ''):
-    """Return an argparse type for a whole number from ``lo`` to ``hi`` (``hi_text`` names ``hi``)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f'must be between {lo} and {hi_text or hi}, not {value}')
-        return value
-    return parse
-
-
-_seed = _int_between(0, 2**31 - 1, '2^31 - 1')
-_restarts = _int_between(0, 1000)
-_domain = _int_between(0, MAX_DOMAIN_ID)
+_seed = int_between(0, 2**31 - 1, '2^31 - 1')
+_restarts = int_between(0, 1000)
+_domain = int_between(0, MAX_DOMAIN_ID)
 
 
 def add_arguments(parser) -> None:
