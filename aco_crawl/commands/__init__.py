@@ -2,6 +2,7 @@
 import argparse
 import math
 import tempfile
+import time
 from pathlib import Path
 
 BAD_INPUT = 2       # exit status of a usage error or bad input
@@ -52,6 +53,16 @@ def positive_arg(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f'must be a positive finite number, not {text!r}')
     return value
+
+
+def new_out_dir(prefix: str) -> Path:
+    """Return a folder under ./out/ that does not exist yet: ``out/<prefix>_<date>-<time>`` (``_2``, ``_3`` ...)."""
+    base = Path('out') / f'{prefix}_{time.strftime("%Y%m%d-%H%M%S")}'
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f'{base.name}_{n}')
+    return out
 
 
 def writable_folder(path, name: str) -> Path:

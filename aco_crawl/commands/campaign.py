@@ -42,7 +42,7 @@ import sys
 import time
 from pathlib import Path
 
-from aco_crawl.commands import InputError, int_between, positive_arg, writable_folder
+from aco_crawl.commands import InputError, int_between, new_out_dir, positive_arg, writable_folder
 from aco_crawl.crossing import CROSSING_CELL_M
 
 DEFAULT_WORKERS = 2
@@ -94,11 +94,7 @@ def add_arguments(parser) -> None:
 
 def _out_dir(args) -> Path:
     if args.out is None:
-        base = Path('out') / f'campaign_{time.strftime("%Y%m%d-%H%M%S")}'
-        out, n = base, 1
-        while out.exists():
-            n += 1
-            out = base.with_name(f'{base.name}_{n}')
+        out = new_out_dir('campaign')
     else:
         out = Path(args.out)
         if (out / 'results.csv').is_file() and not args.resume:

@@ -40,10 +40,9 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
-from aco_crawl.commands import InputError, cell_arg, int_between, positive_arg, writable_folder
+from aco_crawl.commands import InputError, cell_arg, int_between, new_out_dir, positive_arg, writable_folder
 from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STATUS, RESTARTABLE, BoardError,
                                 resolve_crossing)
 from aco_crawl.environment import default_domain_id
@@ -105,12 +104,7 @@ def add_arguments(parser) -> None:
 def _out_dir(args) -> Path:
     """Return the run folder, created and writable; InputError with one line if it cannot be."""
     if args.out is None:
-        stem = Path(args.board).stem or 'board'
-        base = Path('out') / f'demo_{stem}_{time.strftime("%Y%m%d-%H%M%S")}'
-        out, n = base, 1
-        while out.exists():
-            n += 1
-            out = base.with_name(f'{base.name}_{n}')
+        out = new_out_dir(f'demo_{Path(args.board).stem or "board"}')
     else:
         out = Path(args.out)
         if out.exists() and not out.is_dir():
