@@ -20,19 +20,22 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from nav_msgs.msg import OccupancyGrid, Odometry, Path as PathMsg
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from aco_crawl import cli, scene
 from aco_crawl.analysis import rerun_view
 from aco_crawl.bag import BagWriter, read_bag, typestore
-from aco_crawl.planning.grid import MoveRules, parse_text_map, to_occupancy_values
+from aco_crawl.msgs.conversions import grid_to_msg, path_to_msg
+from aco_crawl.planning.grid import MoveRules, parse_text_map
 
 CHROMIUM = Path('/usr/bin/chromium')
 BOARD = parse_text_map("""
@@ -50,23 +53,11 @@ CDP_TIMEOUT_S = 60.0
 
 
 def _grid_msg(grid):
-    msg = OccupancyGrid()
-    msg.header.frame_id = 'map'
-    msg.info.width, msg.info.height, msg.info.resolution = grid.width, grid.height, RESOLUTION
-    msg.info.origin.orientation.w = 1.0
-    msg.data = to_occupancy_values(grid).tolist()
-    return msg
+    return grid_to_msg(replace(grid, resolution=RESOLUTION), Time())
 
 
 def _path_msg(cells):
-    msg = PathMsg()
-    msg.header.frame_id = 'map'
-    for x, y in cells:
-        pose = PoseStamped()
-        pose.header.frame_id = 'map'
-        pose.pose.position.x, pose.pose.position.y = (x + 0.5) * RESOLUTION, (y + 0.5) * RESOLUTION
-        msg.poses.append(pose)
-    return msg
+    return path_to_msg(replace(BOARD, resolution=RESOLUTION), cells, Time())
 
 
 def _tf_bytes(t_s, x):
