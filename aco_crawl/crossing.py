@@ -17,11 +17,13 @@ import math
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from aco_crawl.analysis.crawl_metrics import Way
 from aco_crawl.locomotion.fall import has_fallen
 from aco_crawl.locomotion.steering import State
+from aco_crawl.msgs.conversions import quaternion_to_rpy
 from aco_crawl.planning.board import YAML_SUFFIXES, load_board
 from aco_crawl.planning.endpoints import check_cells
 from aco_crawl.planning.grid import Cell, Grid, MapError
@@ -187,12 +189,6 @@ def distance_off_board(grid: Grid, x: float, y: float) -> float:
     return max(0.0, -lx, lx - grid.width * grid.resolution, -ly, ly - grid.height * grid.resolution)
 
 
-def _roll_pitch(qx: float, qy: float, qz: float, qw: float) -> Tuple[float, float]:
-    """Roll and pitch (rad, fixed axes x-y-z) of a unit quaternion."""
-    roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    return roll, math.asin(max(-1.0, min(1.0, 2.0 * (qw * qy - qz * qx))))
-
-
 def judge_odom(values: Mapping[str, float], grid: Optional[Grid] = None,
                margin: float = OFF_BOARD_MARGIN_M) -> Optional[Tuple[Outcome, str]]:
     """Judge one /odom sample (:func:`odom_values`): None while the crawl is sound, else (outcome, one line).
@@ -217,7 +213,7 @@ def judge_odom(values: Mapping[str, float], grid: Optional[Grid] = None,
     norm = math.sqrt(sum(values[k] ** 2 for k in ('qx', 'qy', 'qz', 'qw')))
     if norm < 1e-6:
         return Outcome.EXPLODED, 'the simulation diverged: /odom orientation is not a rotation (zero quaternion)'
-    roll, pitch = _roll_pitch(*(values[k] / norm for k in ('qx', 'qy', 'qz', 'qw')))
+    roll, pitch, _ = quaternion_to_rpy(SimpleNamespace(**{k[1]: values[k] / norm for k in ('qx', 'qy', 'qz', 'qw')}))
     if has_fallen(roll, pitch, z):
         return Outcome.FELL, f'the robot fell: roll {roll:.2f} rad, pitch {pitch:.2f} rad, trunk {z:.2f} m high'
     return None
