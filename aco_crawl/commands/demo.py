@@ -107,8 +107,6 @@ def _out_dir(args) -> Path:
         out = new_out_dir(f'demo_{Path(args.board).stem or "board"}')
     else:
         out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise InputError(f'--out {args.out}: not a folder')
         if (out / 'bag').exists() or (out / 'summary.json').exists():
             raise InputError(f'--out {args.out} holds a run already (bag or summary.json): choose a new folder')
     return writable_folder(out, f'the run folder {out}')
