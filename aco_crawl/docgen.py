@@ -76,6 +76,8 @@ NOTES: Dict[str, Dict[str, str]] = {
         '/planned_path': 'cell centres, each pose facing its next move',
         '/planner_convergence': 'the generation-best objective per generation of the last request (NaN where '
                                 'no ant arrived), for `aco-crawl analyze`',
+        '/pheromone': "the colony's τ at the end of the last request, 0-100 (`round(100·τ/max τ)`), -1 on "
+                      "obstacles, with the map's geometry",
         '/map': 'the planner always plans on the latest map',
     },
     'simulator': {

@@ -71,6 +71,13 @@ CLOCK = '/clock'                         # rosgraph_msgs/Clock: absolute; remap 
 GOAL_POSE = 'goal_pose'                  # geometry_msgs/PoseStamped (RViz "2D Goal Pose"), to steering
 STEERING_STATE = 'steering_state'        # std_msgs/String, the path follower's state (locomotion.steering.State)
 PLANNER_CONVERGENCE = 'planner_convergence'  # std_msgs/Float64MultiArray, generation-best objective per generation
+PHEROMONE = 'pheromone'                  # nav_msgs/OccupancyGrid, the colony's τ at the end of each /plan, 0-100
+# The scene for RViz, Foxglove and the bags (scene_publisher): REP 105/120 frames, the model, the board in 3D.
+ROBOT_DESCRIPTION = 'robot_description'  # std_msgs/String, the URDF with package:// mesh URIs
+BOARD_MARKERS = 'board_markers'          # visualization_msgs/MarkerArray, the board's boxes, at each /map
+ROBOT_MARKERS = 'robot_markers'          # visualization_msgs/MarkerArray, every link's mesh and the trunk's trail
+TF = 'tf'                                # tf2_msgs/TFMessage (where tf2_msgs is importable)
+TF_STATIC = 'tf_static'                  # tf2_msgs/TFMessage, the fixed joints
 PUSH = 'push'                            # geometry_msgs/WrenchStamped: a force on the trunk (simulator)
 TELEPORT = 'teleport'                    # geometry_msgs/PoseStamped: the robot moved there rigidly (simulator)
 # Repeatable crossings (sim.pacer's barriers): sensor_msgs/TimeReference, header.stamp the state handled,
@@ -92,7 +99,9 @@ QOS: Dict[str, QoSProfile] = {
     CMD_VEL: STREAM_QOS, ODOM: STREAM_QOS, JOINT_STATES: STREAM_QOS, JOINT_COMMANDS: STREAM_QOS,
     CPG_STATE: STREAM_QOS, CLOCK: STREAM_QOS, DIAGNOSTICS: DIAGNOSTICS_QOS,
     GOAL_POSE: EVENT_QOS, STEERING_STATE: STATE_QOS, PLANNER_CONVERGENCE: LATCHED_QOS, PUSH: EVENT_QOS,
-    TELEPORT: EVENT_QOS,
+    TELEPORT: EVENT_QOS, PHEROMONE: LATCHED_QOS,
+    ROBOT_DESCRIPTION: LATCHED_QOS, BOARD_MARKERS: LATCHED_QOS, ROBOT_MARKERS: STREAM_QOS, TF: STREAM_QOS,
+    TF_STATIC: LATCHED_QOS,
     # Latched: only the newest answer counts, and one given before the simulator listens must reach it.
     STEERING_ACK: LATCHED_QOS, GRID_ACK: LATCHED_QOS, CROSSING_ACK: LATCHED_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},

@@ -463,3 +463,25 @@ def test_the_spin_costs_rates_must_be_positive():
             bad.validate()
     for f in fields(SpinCost):
         assert f.metadata['help'] and '\n' not in f.metadata['help'], f.name
+
+
+def test_plan_returns_the_colonys_final_pheromone_the_update_rule_left():
+    grid = Grid(np.zeros((5, 5), bool))
+    p = AcoParams.from_preset('thesis', ants=10, generations=1, optimise_path=False)
+    result = plan(grid, (0, 0), (4, 4), p, seed=4)
+    run = _one_generation(p, grid, (0, 0), (4, 4), seed=4)
+    assert result.found and result.pheromone.shape == (25,)
+    assert np.array_equal(result.pheromone, run.tau)           # the same colony, the same seed: the same τ
+    squares = run.ints[aco.BEST_SIZE]
+    on_path = {y * 5 + x for x, y in result.path}
+    for c in range(25):
+        assert result.pheromone[c] == pytest.approx(p.tau0 * (1 - p.rho) + (2.0 / squares if c in on_path else 0.0))
+
+
+def test_a_colony_that_found_nothing_still_returns_its_pheromone_and_an_endpoint_error_none():
+    lost = plan(POCKET, POCKET.start, POCKET.goal, AcoParams.from_preset('thesis', q0=1.0, ants=5, generations=3))
+    assert not lost.found and lost.generations == 3
+    assert lost.pheromone.shape == (POCKET.width * POCKET.height,) and np.all(lost.pheromone > 0)
+    walled = Grid(np.array([[False, True, False]] * 3))
+    assert plan(walled, (1, 1), (2, 2)).pheromone is None        # START_OCCUPIED: no colony ran
+    assert plan(walled, (0, 0), (2, 2)).pheromone is None        # no path under the move rules: none either

@@ -15,14 +15,18 @@ from aco_crawl.bag import BagError, BagWriter
 from aco_crawl.locomotion.icub import LIMB_LOAD
 from aco_crawl.nodes.cpg_gait import STATE_FIELDS
 from aco_crawl.msgs.diagnostics import ground_truth_array
+from aco_crawl.msgs.scene import pheromone_to_msg
+from aco_crawl.planning.grid import Grid
 
 LATCHED = [{'history': 'keep_last', 'depth': 1, 'reliability': 'reliable', 'durability': 'transient_local'}]
 TYPES = {'/map': 'nav_msgs/msg/OccupancyGrid', '/planned_path': 'nav_msgs/msg/Path',
          '/odom': 'nav_msgs/msg/Odometry', '/cpg_state': 'std_msgs/msg/Float64MultiArray',
          '/steering_state': 'std_msgs/msg/String', '/planner_convergence': 'std_msgs/msg/Float64MultiArray',
-         '/collision_count': 'std_msgs/msg/UInt32', '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+         '/collision_count': 'std_msgs/msg/UInt32', '/pheromone': 'nav_msgs/msg/OccupancyGrid',
+         '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
          **{f'/load/{limb}': 'geometry_msgs/msg/WrenchStamped' for limb in LIMB_LOAD}}
-LATCHED_TOPICS = ('/map', '/planned_path', '/steering_state', '/planner_convergence', '/collision_count')
+LATCHED_TOPICS = ('/map', '/planned_path', '/steering_state', '/planner_convergence', '/collision_count',
+                  '/pheromone')
 SAMPLES = 100                        # /odom, /cpg_state and each load at 10 Hz from t = 0.5 s
 NEW_OBSTACLE = (2, 1)                # appears at t = 5 s
 
@@ -56,6 +60,15 @@ def path(cells):
     return msg
 
 
+def pheromone(blocked, tau_on_path, path_cells):
+    """Return a /pheromone as aco_planner publishes it: τ 1 everywhere, ``tau_on_path`` on the path's cells."""
+    grid = Grid(np.zeros((3, 4), bool)).with_occupied(blocked, True)
+    tau = np.ones(12)
+    for x, y in path_cells:
+        tau[y * 4 + x] = tau_on_path
+    return pheromone_to_msg(grid, tau, stamp(0.0))
+
+
 def cpg_state(t):
     """Return a /cpg_state as cpg_gait publishes it: [cell][field] with the node's layout labels."""
     msg = Float64MultiArray()
@@ -81,7 +94,9 @@ def run_messages(with_cpg=True, with_loads=True, with_planner=True):
         out += [('/planned_path', 0.5, path([(0, 0), (1, 0), (2, 0), (3, 0)])),
                 ('/planned_path', 5.2, path([(1, 0), (2, 0), (3, 0)])),
                 ('/planner_convergence', 0.5, Float64MultiArray(data=[math.nan, 5.0, 4.0, 3.0, 3.0])),
-                ('/planner_convergence', 5.2, Float64MultiArray(data=[3.0, 2.0, 2.0]))]
+                ('/planner_convergence', 5.2, Float64MultiArray(data=[3.0, 2.0, 2.0])),
+                ('/pheromone', 0.5, pheromone([(1, 2)], 4.0, [(0, 0), (1, 0), (2, 0), (3, 0)])),
+                ('/pheromone', 5.2, pheromone([(1, 2), NEW_OBSTACLE], 10.0, [(1, 0), (2, 0), (3, 0)]))]
     for i in range(SAMPLES):
         t = 0.5 + 0.1 * i
         odom = Odometry()
@@ -119,7 +134,7 @@ def run_bag(tmp_path_factory):
 
 def test_the_bag_loads_into_arrays_with_the_counts_written(run_bag):
     run = load_run(run_bag)
-    assert len(run.maps) == 3 and len(run.paths) == 2 and len(run.convergence) == 2
+    assert len(run.maps) == 3 and len(run.paths) == 2 and len(run.convergence) == 2 and len(run.pheromone) == 2
     assert run.odom_xy.shape == (SAMPLES, 2) and run.odom_t[0] == pytest.approx(0.5)
     assert run.cpg.shape == (SAMPLES, 4, len(STATE_FIELDS)) and run.cpg_fields == STATE_FIELDS
     assert run.cpg[0, 2, STATE_FIELDS.index('m')] == 2.0                  # [sample, cell, field]
@@ -152,6 +167,13 @@ def test_the_convergence_keeps_the_generation_best_and_gives_the_best_so_far(run
     assert second.best_so_far.tolist() == [3.0, 2.0, 2.0]
 
 
+def test_the_pheromone_grids_are_read_as_0_to_100_with_obstacles_minus_1(run_bag):
+    first, last = load_run(run_bag).pheromone
+    assert first.t == pytest.approx(0.5) and first.values.shape == (3, 4) and first.extent == (0.0, 4.0, 0.0, 3.0)
+    assert first.values[0].tolist() == [100, 100, 100, 100] and first.values[1, 0] == 25 and first.values[2, 1] == -1
+    assert last.values[1, 2] == -1 and last.values[0, 0] == 10 and last.values[0, 1] == 100
+
+
 def test_the_summary_tells_outcome_replans_plans_and_distance(run_bag):
     summary = summarize(load_run(run_bag))
     assert summary['outcome'] == 'REACHED' and summary['final_state'] == 'REACHED'
@@ -174,7 +196,8 @@ def test_a_bag_without_cpg_state_loads_or_planner_still_draws_the_board(tmp_path
     report = analyze(bag, tmp_path / 'plots')
     assert list(report.plots) == ['board'] and (tmp_path / 'plots' / 'board.png').stat().st_size > 5000
     assert report.notes == ['gait.png skipped: no /cpg_state or /load/* messages in the bag',
-                            'convergence.png skipped: no /planner_convergence messages in the bag']
+                            'convergence.png skipped: no /planner_convergence messages in the bag',
+                            'pheromone.png skipped: no /pheromone messages in the bag']
     assert report.run.cpg.shape == (0, 4, len(CPG_FIELDS)) and report.summary['plans'] == 0
 
 
@@ -185,7 +208,8 @@ def test_the_fallback_cpg_fields_are_the_nodes(run_bag):
 def test_aco_crawl_analyze_prints_the_summary_and_the_plots(run_bag, tmp_path, capsys):
     assert cli.main(['analyze', str(run_bag), '--out', str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert 'outcome REACHED' in out and '1 replan' in out and 'board.png, gait.png, convergence.png' in out
+    assert 'outcome REACHED' in out and '1 replan' in out
+    assert 'board.png, gait.png, convergence.png, pheromone.png' in out
     assert 'trunk 2.50 m' in out
 
 

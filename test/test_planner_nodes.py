@@ -13,7 +13,7 @@ from aco_crawl.planning.grid import MoveRules, load_map
 from aco_crawl.orchestrate import RosClient
 from aco_crawl.environment import ros_env
 from aco_crawl.process import NodeProcess, wait_until
-from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, PLANNED_PATH
+from aco_crawl.topics import CLICKED_POINT, MAP, PHEROMONE, PLAN, PLANNED_PATH
 
 pytestmark = pytest.mark.timeout(120)
 PARAMS = str(config_dir() / 'params.yaml')
@@ -67,6 +67,22 @@ def test_plan_service_returns_an_optimal_legal_path(stack):
     assert MoveRules().path_problem(BOARD, cells) is None
     assert len(cells) - 1 == exact.optimum_steps(BOARD, BOARD.start, BOARD.goal)
     assert client.spin_until(lambda: paths and cells_of(paths[-1]) == cells, 10), '/planned_path not published'
+
+
+def test_every_plan_latches_the_colonys_pheromone_on_the_maps_cells_0_to_100(stack):
+    client, maps, _, _ = stack
+    response = client.call(GetPlan, PLAN, request((0.5, 0.5), (7.5, 7.5)))
+    late = client.subscribe(OccupancyGrid, PHEROMONE)           # after the plan: latched, it still comes
+    assert client.spin_until(lambda: late, 10), 'no latched /pheromone'
+    grid, board = late[-1], maps[-1]
+    assert grid.header.frame_id == 'map' and (grid.info.width, grid.info.height) == (8, 8)
+    assert grid.info.resolution == board.info.resolution
+    values = list(grid.data)
+    assert max(values) == 100 and min(v for v in values if v >= 0) >= 0
+    assert [i for i, v in enumerate(values) if v == -1] == [i for i, v in enumerate(board.data) if v >= 65]
+    on_path = [values[y * 8 + x] for x, y in cells_of(response.plan)]
+    free = [v for v in values if v >= 0]
+    assert sum(on_path) / len(on_path) > 2 * sum(free) / len(free)     # the ants' trail is on the answer
 
 
 def test_start_heading_limits_the_first_move(stack):

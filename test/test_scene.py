@@ -147,3 +147,73 @@ def test_a_trail_keeps_a_point_per_spacing_and_at_most_max_points():
     assert kept == [True, False, True, True, False, True, True]
     assert trail.points == [(0.3, 0.0, 0.3), (0.5, 0.0, 0.3), (0.7, 0.0, 0.3)]
     assert trail.add(math.nan, 0.0, 0.0) is False
+
+
+# --- the robot's links ------------------------------------------------------------
+@pytest.fixture(scope='module')
+def model(description):
+    return scene.RobotModel(description)
+
+
+def test_base_link_in_the_root_link_is_the_simulators_frame():
+    from aco_crawl.sim import world
+    assert np.array_equal(scene.ROOT_TO_BASE, world._ROOT_TO_BASE)
+
+
+def test_the_model_has_every_link_joint_and_visual_of_the_urdf(model):
+    assert len(model.links) == 39 and len(model.joints) == 38 and model.root == scene.ROOT_LINK
+    assert len(model.joint_names) == 32 and len(model.visuals) == 39
+    meshes = [v.mesh for v in model.visuals if v.mesh]
+    assert meshes and all(m.startswith('package://iCub/meshes/') for m in meshes)
+    from aco_crawl.locomotion import icub
+    assert set(icub.JOINTS) <= set(model.joint_names)
+
+
+def test_link_poses_are_pybullets_link_frames_for_any_joints_and_trunk_pose(model):
+    """The forward kinematics against PyBullet's own (getLinkStates' URDF link frames), 1e-6 m and rad."""
+    import pybullet as p
+    from aco_crawl.sim.world import stripped_urdf
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(stripped_urdf(), [0, 0, 0], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                          physicsClientId=client)
+        rng = np.random.default_rng(3)
+        angles, links = {}, {}
+        for i in range(p.getNumJoints(body, physicsClientId=client)):
+            info = p.getJointInfo(body, i, physicsClientId=client)
+            links[i] = info[12].decode()
+            if info[2] == p.JOINT_REVOLUTE:
+                angles[info[1].decode()] = float(rng.uniform(-1.2, 1.2))
+                p.resetJointState(body, i, angles[info[1].decode()], physicsClientId=client)
+        position, quaternion = (1.5, -0.7, 0.42), p.getQuaternionFromEuler((0.1, -0.3, 2.2))
+        root = scene.matrix_of(position, quaternion) @ scene.root_in_base()
+        root_pos, root_q = scene.pose_of(root)
+        inertial = p.getDynamicsInfo(body, -1, physicsClientId=client)[3:5]
+        p.resetBasePositionAndOrientation(body, *p.multiplyTransforms(root_pos, root_q, *inertial),
+                                          physicsClientId=client)
+        states = p.getLinkStates(body, list(links), physicsClientId=client)
+    finally:
+        p.disconnect(client)
+    poses = model.link_poses(position, quaternion, angles)
+    for i, link in links.items():
+        assert poses[link][0] == pytest.approx(states[i][4], abs=1e-6)
+        assert abs(np.dot(poses[link][1], states[i][5])) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_a_joint_not_given_or_not_finite_stays_at_zero(model):
+    zero = model.link_poses((0, 0, 0), (0, 0, 0, 1), {})
+    odd = model.link_poses((0, 0, 0), (0, 0, 0, 1), {'l_elbow': math.nan})
+    assert all(np.allclose(zero[k][0], odd[k][0]) for k in zero)
+
+
+def test_matrix_and_quaternion_round_trip():
+    for rpy in ((0.0, 0.0, 0.0), (math.pi, 0.0, 0.0), (0.3, -1.2, 2.9), (0.0, math.pi / 2, 0.0)):
+        m = scene.rpy_matrix(*rpy)
+        assert scene.quaternion_matrix(scene.matrix_quaternion(m)) == pytest.approx(m, abs=1e-12)
+
+
+def test_a_urdf_that_is_not_one_tree_is_a_value_error():
+    with pytest.raises(ValueError):
+        scene.RobotModel('<robot name="r"><link name="a"/><link name="b"/></robot>')
+    with pytest.raises(ValueError):
+        scene.RobotModel('not xml')

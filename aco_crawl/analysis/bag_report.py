@@ -20,7 +20,9 @@ their relative name, so a namespaced run (/icub/odom) reads the same.
   :data:`CONTACT_N`, cpg_gait's contact threshold), the CPG outputs x and z
   per cell and the four loads over time, the steering states shaded;
 - ``convergence.png``: the colony's best length so far per generation of every
-  plan request (the generation-best as dots), coloured by time.
+  plan request (the generation-best as dots), coloured by time;
+- ``pheromone.png``: the colony's pheromone (/pheromone, 0-100) at the end of the
+  first and of the last plan request, with the path planned then.
 
 A plot whose topics the bag lacks is skipped with a one-line note.
 :func:`summarize` gives the figures ``aco-crawl analyze`` prints.
@@ -49,11 +51,13 @@ CPG_FIELDS = ('x', 'z', 'omega', 'm', 'u', 'mode', 'y', 'load')
 #: The relative topic names read (the node names' topics.py values; no rclpy import here).
 TOPICS = {'map': 'map', 'path': 'planned_path', 'odom': 'odom', 'cpg': 'cpg_state', 'state': 'steering_state',
           'collisions': 'collisions', 'collision_count': 'collision_count', 'diagnostics': 'diagnostics',
-          'convergence': 'planner_convergence', **{limb: f'load/{limb}' for limb in LIMB_LOAD}}
+          'convergence': 'planner_convergence', 'pheromone': 'pheromone',
+          **{limb: f'load/{limb}' for limb in LIMB_LOAD}}
 #: The simulator's ground-truth status on /diagnostics (msgs.diagnostics.GROUND_TRUTH_NAME).
 GROUND_TRUTH_NAME = 'simulator: crawl ground truth'
 #: Plot files written by :func:`write_plots`.
-PLOT_FILES = {'board': 'board.png', 'gait': 'gait.png', 'convergence': 'convergence.png'}
+PLOT_FILES = {'board': 'board.png', 'gait': 'gait.png', 'convergence': 'convergence.png',
+              'pheromone': 'pheromone.png'}
 #: Shading of each steering state (locomotion.steering.State).
 STATE_COLOURS = {'IDLE': '#dddddd', 'PLANNING': '#f5e6a8', 'FOLLOWING': '#c8eac0', 'TURNING': '#bcdcf2',
                  'REPLANNING': '#f8c38a', 'TRAPPED': '#f29a9a', 'REACHED': '#d9c2ec'}
@@ -72,9 +76,14 @@ class MapSnapshot:
     @property
     def extent(self) -> Tuple[float, float, float, float]:
         """(left, right, bottom, top) in metres, for imshow."""
-        height, width = self.occupied.shape
-        x0, y0 = self.origin
-        return x0, x0 + width * self.resolution, y0, y0 + height * self.resolution
+        return _extent(self.occupied.shape, self.resolution, self.origin)
+
+
+def _extent(shape, resolution: float, origin) -> Tuple[float, float, float, float]:
+    """(left, right, bottom, top) in metres of a [height, width] grid of cells at ``origin``."""
+    height, width = shape
+    x0, y0 = origin
+    return x0, x0 + width * resolution, y0, y0 + height * resolution
 
 
 @dataclass
@@ -109,6 +118,15 @@ class Convergence:
 
 
 @dataclass
+class PheromoneGrid:
+    """One /pheromone: the colony's τ at the end of a plan request, 0-100 per cell (``values[y, x]``, -1 obstacles)."""
+
+    t: float
+    values: np.ndarray
+    extent: Tuple[float, float, float, float]          # (left, right, bottom, top) in metres, for imshow
+
+
+@dataclass
 class RunData:
     """A run's bag as plain arrays; every time is in seconds from the bag's first message."""
 
@@ -133,6 +151,7 @@ class RunData:
     diagnostics: Dict[str, object] = field(default_factory=dict)    # the last ground truth, dotted keys
     diagnostics_level: Optional[int] = None
     convergence: List[Convergence] = field(default_factory=list)
+    pheromone: List[PheromoneGrid] = field(default_factory=list)
 
     @property
     def trajectory_length_m(self) -> float:
@@ -278,6 +297,12 @@ def load_run(bag: Union[str, Path]) -> RunData:
                         run.diagnostics = {kv.key: _number(kv.value) for kv in status.values}
             elif key == 'convergence':
                 run.convergence.append(Convergence(t, np.asarray(msg.data, float)))
+            elif key == 'pheromone':
+                info_ = msg.info
+                values = np.asarray(msg.data, np.int16).reshape(info_.height, info_.width)
+                run.pheromone.append(PheromoneGrid(t, values, _extent(
+                    values.shape, float(info_.resolution),
+                    (float(info_.origin.position.x), float(info_.origin.position.y)))))
     except (KeyError, ValueError, AttributeError, IndexError) as error:    # a message not as the nodes publish it
         raise BagError(f'cannot read bag {str(path)!r}: {error.__class__.__name__}: {error}') from None
     if odom:
@@ -327,6 +352,7 @@ def summarize(run: RunData) -> Dict[str, object]:
         'displacement_m': round(float(np.hypot(*(xy[-1] - xy[0]))), 3) if len(xy) else 0.0,
         'odom_s': round(float(run.odom_t[-1] - run.odom_t[0]), 3) if len(run.odom_t) else 0.0,
         'map_changes': len(run.map_changes()),
+        'pheromone_grids': len(run.pheromone),
         'states': [state for _, state in run.states],
     }
     if run.diagnostics:
@@ -529,6 +555,26 @@ def plot_convergence(run: RunData, out: Union[str, Path]) -> None:
     _save(fig, out)
 
 
+def plot_pheromone(run: RunData, out: Union[str, Path]) -> None:
+    """Write the colony's pheromone after the first and the last plan request, each with the path planned then."""
+    from aco_crawl.analysis.plan_plot import draw_pheromone
+    plt = _pyplot()
+    shown = [run.pheromone[0]] + ([run.pheromone[-1]] if len(run.pheromone) > 1 else [])
+    fig, axes = plt.subplots(1, len(shown), figsize=(6.2 * len(shown), 5.2), squeeze=False)
+    for ax, grid, label in zip(axes[0], shown, ('first request', 'last request')):
+        draw_pheromone(ax, grid.values, extent=grid.extent)
+        planned = [p for p in run.paths if p.t <= grid.t + 1e-6]
+        if planned and len(planned[-1].xy):
+            ax.plot(planned[-1].xy[:, 0], planned[-1].xy[:, 1], '-o', color='tab:blue', lw=1.5, ms=3, alpha=0.8)
+        ax.set_title(f'pheromone at the end of the {label} ({grid.t:.1f} s)', fontsize=9)
+        ax.set_xlabel('x (m, map frame)')
+    axes[0, 0].set_ylabel('y (m)')
+    fig.suptitle(f'{_name(run)}: the colony\'s pheromone, {len(run.pheromone)} request'
+                 f'{"s" * (len(run.pheromone) != 1)} (blue: the path planned)', fontsize=10)
+    fig.tight_layout()
+    _save(fig, out)
+
+
 def _save(fig, out: Union[str, Path]) -> None:
     import matplotlib.pyplot as plt
     try:
@@ -548,7 +594,8 @@ def write_plots(run: RunData, out_dir: Union[str, Path]) -> Tuple[Dict[str, Path
     plots = (('board', plot_board, run.maps or run.paths or len(run.odom_t),
               'no /map, /planned_path or /odom messages in the bag'),
              ('gait', plot_gait, run.loads or len(run.cpg_t), 'no /cpg_state or /load/* messages in the bag'),
-             ('convergence', plot_convergence, run.convergence, 'no /planner_convergence messages in the bag'))
+             ('convergence', plot_convergence, run.convergence, 'no /planner_convergence messages in the bag'),
+             ('pheromone', plot_pheromone, run.pheromone, 'no /pheromone messages in the bag'))
     for name, plot, has_data, missing in plots:
         if not has_data:
             notes.append(f'{PLOT_FILES[name]} skipped: {missing}')

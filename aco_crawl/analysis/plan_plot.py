@@ -1,4 +1,4 @@
-"""A planning result as a picture: the map with the path, and the colony's convergence per generation."""
+"""A planning result as a picture: the map with the path, the colony's pheromone, its convergence per generation."""
 import math
 from typing import Optional, Sequence
 
@@ -7,13 +7,22 @@ from aco_crawl.planning.grid import Cell, Grid
 
 def plot_plan(grid: Grid, path: Sequence[Cell], history_best: Sequence[float],
               history_mean: Sequence[float], out: str, title: str = '',
-              optimum: Optional[int] = None) -> None:
-    """Write a PNG: left the map (obstacles black, path in red), right best and mean per generation."""
+              optimum: Optional[int] = None, pheromone=None) -> None:
+    """Write a PNG: the map (obstacles black, path in red), the pheromone if given, best and mean per generation.
+
+    ``pheromone`` is the colony's τ as OccupancyGrid values ([height, width] or
+    flat, 0-100, -1 on obstacles: :func:`aco_crawl.scene.pheromone_values`).
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     import numpy as np
-    fig, (ax_map, ax_hist) = plt.subplots(1, 2, figsize=(10, 4.6), gridspec_kw={'width_ratios': [1, 1.3]})
+    if pheromone is None:
+        fig, (ax_map, ax_hist) = plt.subplots(1, 2, figsize=(10, 4.6), gridspec_kw={'width_ratios': [1, 1.3]})
+    else:
+        fig, (ax_map, ax_tau, ax_hist) = plt.subplots(1, 3, figsize=(14.5, 4.6),
+                                                      gridspec_kw={'width_ratios': [1, 1.15, 1.3]})
+        draw_pheromone(ax_tau, np.asarray(pheromone).reshape(grid.height, grid.width), path)
     ax_map.imshow(grid.occupied, cmap='Greys', origin='lower', vmin=0, vmax=1.4,
                   extent=(0, grid.width, 0, grid.height))
     if path:
@@ -45,3 +54,21 @@ def plot_plan(grid: Grid, path: Sequence[Cell], history_best: Sequence[float],
         fig.savefig(out, dpi=80)
     finally:
         plt.close(fig)
+
+
+def draw_pheromone(ax, values, path: Sequence[Cell] = (), extent=None) -> None:
+    """Draw OccupancyGrid pheromone values ([height, width], 0-100, -1 obstacles) on ``ax``, obstacles black."""
+    import numpy as np
+    height, width = values.shape
+    extent = extent or (0, width, 0, height)
+    shown = np.ma.masked_less(values.astype(float), 0)
+    ax.set_facecolor('black')
+    image = ax.imshow(shown, cmap='YlOrRd', origin='lower', vmin=0, vmax=100, extent=extent,
+                      interpolation='nearest')
+    if path:
+        sx, sy = (extent[1] - extent[0]) / width, (extent[3] - extent[2]) / height
+        xs, ys = zip(*[(extent[0] + (x + 0.5) * sx, extent[2] + (y + 0.5) * sy) for x, y in path])
+        ax.plot(xs, ys, '-', color='tab:blue', lw=1, alpha=0.7)
+    ax.figure.colorbar(image, ax=ax, shrink=0.8, label='pheromone τ (% of the largest)')
+    ax.set_aspect('equal')
+    ax.set_title('pheromone at the end', fontsize=9)

@@ -52,8 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--preset', choices=PRESETS, default=PRESETS[0],
                         help="'thesis' switches every improvement over the thesis off")
     parser.add_argument('--json', action='store_true', help='print one JSON object instead of the map')
-    parser.add_argument('--plot', metavar='PNG', help='also draw the map with the path and the convergence '
-                                                      'history into this PNG file')
+    parser.add_argument('--plot', metavar='PNG', help='also draw the map with the path, the colony\'s pheromone '
+                                                      'and the convergence history into this PNG file')
 
 
 OVERRIDES = {'ants': 'ants', 'generations': 'generations', 'alpha': 'alpha', 'beta': 'beta', 'q0': 'q0',
@@ -119,7 +119,11 @@ def _plot(grid, result, args) -> None:
         optimum = optimum_steps(grid, result.path[0], result.path[-1], MoveRules(args.corner_rule, args.max_turn),
                                 args.start_heading)
     title = (f'{path.name}: {result.message}' if result.found else f'{path.name}: no path ({result.reason})')
+    from aco_crawl.scene import pheromone_values
+    pheromone = (None if result.pheromone is None
+                 else pheromone_values(result.pheromone, grid.width, grid.height, grid.occupied))
     try:
-        plot_plan(grid, result.path, result.history_best, result.history_mean, args.plot, title, optimum)
+        plot_plan(grid, result.path, result.history_best, result.history_mean, args.plot, title, optimum,
+                  pheromone)
     except OSError as error:
         raise InputError(f'cannot write --plot {args.plot}: {error.strerror or error}') from None

@@ -8,7 +8,9 @@ vocabulary: START_OUTSIDE_MAP, GOAL_OUTSIDE_MAP, START_OCCUPIED, GOAL_OCCUPIED,
 NO_VALID_PATH, TIMEOUT (and NO_MAP before the first /map). Every request that
 reaches the colony also publishes its convergence on /planner_convergence
 (latched std_msgs/Float64MultiArray: the generation-best objective per
-generation, NaN where no ant arrived), found or not.
+generation, NaN where no ant arrived), found or not, and the colony's pheromone
+τ at its end on /pheromone (latched nav_msgs/OccupancyGrid with the map's
+geometry: 0-100 proportional to τ, -1 on obstacles; aco_crawl.scene.pheromone_values).
 
 The start pose's yaw limits the first move (``use_start_heading``) and a turn
 on the spot before it is weighed (``spin_cost``, ``spin_turn_rate_deg_s``,
@@ -30,11 +32,12 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from aco_crawl.msgs.conversions import msg_to_grid, path_to_msg, quaternion_to_yaw, stamp_seconds
+from aco_crawl.msgs.scene import pheromone_to_msg
 from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, SpinCost, plan_from_heading, warm_up
 from aco_crawl.planning.endpoints import PlanError, check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
-from aco_crawl.topics import MAP, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS
+from aco_crawl.topics import MAP, PHEROMONE, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
@@ -73,6 +76,7 @@ class AcoPlanner(Node):
         self.path_pub = self.create_publisher(Path, PLANNED_PATH, QOS[PLANNED_PATH])
         self.convergence_pub = self.create_publisher(Float64MultiArray, PLANNER_CONVERGENCE,
                                                      QOS[PLANNER_CONVERGENCE])
+        self.pheromone_pub = self.create_publisher(OccupancyGrid, PHEROMONE, QOS[PHEROMONE])
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
         self.create_service(GetPlan, PLAN, self.on_plan, qos_profile=SERVICE_QOS)     # every request queued
@@ -192,6 +196,8 @@ class AcoPlanner(Node):
         result = plan_from_heading(grid, ends.start, ends.goal, self.params, self.rules, heading, self.seed,
                                    self.spin)
         self.publish_convergence(result.history_best)
+        if result.pheromone is not None:
+            self.pheromone_pub.publish(pheromone_to_msg(grid, result.pheromone, stamp))
         if not result.found:
             self.get_logger().error(f'planning failed: {result.reason}: {result.message}')
             return response

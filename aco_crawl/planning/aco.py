@@ -244,6 +244,9 @@ class PlanResult:
     restarts: int = 0              # stagnation restarts (all executions)
     seed: int = 0
     spin_deg: float = 0.0          # turn on the spot (deg, + left) before the first move; 0: within the limit
+    #: The colony's pheromone τ on every cell at the end (of the execution that gave the answer), flat,
+    #: index y·width + x; None when no colony ran (an endpoint error, start == goal, no move).
+    pheromone: Optional[np.ndarray] = field(default=None, repr=False, compare=False)
 
     def to_json(self) -> dict:
         """Return a JSON-ready dict (NaN becomes null)."""
@@ -700,10 +703,10 @@ def heuristic_table(grid: Grid, goal: Cell, beta: float, steps: np.ndarray, prog
 # Planning
 # ---------------------------------------------------------------------------
 def _failure(reason: str, message: str, t0: float, params: AcoParams, seed: int,
-             generations: int = 0, history=((), ())) -> PlanResult:
+             generations: int = 0, history=((), ()), pheromone: Optional[np.ndarray] = None) -> PlanResult:
     return PlanResult(False, [], 0, 0.0, generations, -1, time.perf_counter() - t0,
                       list(history[0]), list(history[1]), reason, message, params.objective,
-                      seed=seed)
+                      seed=seed, pheromone=pheromone)
 
 
 def _as_cell(value, name: str) -> Cell:
@@ -861,12 +864,13 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
     best = min(executions, key=lambda e: e.best_key)
     restarts = int(sum(e.ints[RESTARTS] for e in executions))
     history = (best.hist_best[:best.done].tolist(), best.hist_mean[:best.done].tolist())
+    tau = best.tau.copy()                   # the colony's final τ: what /pheromone and the plots show
     if best.ints[BEST_SIZE] == 0:
         if timed_out:
             return _failure(PlanError.TIMEOUT, f'no path found within the time limit of {params.time_limit_s:g} s',
-                            t0, params, seed, best.done, history)
+                            t0, params, seed, best.done, history, tau)
         return _failure(PlanError.NO_VALID_PATH, f'no ant reached the goal in {best.done} generations',
-                        t0, params, seed, best.done, history)
+                        t0, params, seed, best.done, history, tau)
     path = best.best_cells(width)
     colony_steps = path_steps(path)
     if params.optimise_path:
@@ -878,7 +882,7 @@ def plan(grid: Grid, start: Cell, goal: Cell, params: AcoParams = AcoParams(),
                       time.perf_counter() - t0, history[0], history[1], '',
                       f'path of {steps} steps, length {path_length(path):.2f}, found in generation '
                       f'{int(best.ints[BEST_GENERATION])} of {best.done}{note}',
-                      params.objective, colony_steps, len(executions), restarts, seed)
+                      params.objective, colony_steps, len(executions), restarts, seed, pheromone=tau)
 
 
 @dataclass(frozen=True)
