@@ -2,6 +2,8 @@
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=41 .venv/bin/python bench/bench_crawl.py
         [--figures docs] [--quick] [--json]
+    ... bench/bench_crawl.py --gaits all [--seconds 40] [--in-process] [--switches]
+
 
 The default trot crawls 60 s over DDS (the real simulator and cpg_gait nodes,
 lockstep, as fast as possible; the figures are the simulator's ground truth from
@@ -9,6 +11,12 @@ lockstep, as fast as possible; the figures are the simulator's ground truth from
 nodes' rates (``aco_crawl.analysis.trial``), deterministic, two at a time. Each
 target is printed with its figure and whether it is met; ``--figures DIR``
 also writes the footfall diagrams of the trot and the walk and a side-view GIF.
+
+``--gaits`` measures only the gaits named (``all``: walk, trot, pace, bound)
+against issue 19's targets (``analysis.crawl_metrics.GAIT_TARGETS``), each
+``--seconds`` over DDS (``--in-process``: the in-process trial), one after the
+other; ``--switches`` adds a run-time switch between every ordered pair of gaits
+(in process), judged by no fall.
 """
 import argparse
 import json
@@ -203,18 +211,82 @@ def feedback_table(core: dict) -> dict:
     return table
 
 
+def gait_runs(gaits: list, seconds: float, in_process: bool) -> dict:
+    """Crawl each gait ``seconds`` (over DDS, or in process); return its summary by gait."""
+    out = {}
+    for gait in gaits:
+        if in_process:
+            out[gait] = trial({'name': gait, 'seconds': seconds, 'gait': {'gait': gait}})
+        else:
+            from aco_crawl.orchestrate import CrawlRun
+            with CrawlRun(gait_params={'gait': gait}) as crawl:
+                out[gait] = crawl.run(seconds, 0.1, 0.0)
+    return out
+
+
+def switch_runs(gaits: list, seconds: float = 20.0) -> dict:
+    """Switch between every ordered pair of gaits at run time (in process), at half of ``seconds``."""
+    out = {}
+    for a in gaits:
+        for b in gaits:
+            if a != b:
+                out[f'{a}->{b}'] = trial({'name': f'{a}->{b}', 'seconds': seconds, 'gait': {'gait': a},
+                                          'switch': (seconds / 2.0, b)})
+    return out
+
+
+def gait_main(args, t0: float) -> int:
+    """Run the ``--gaits`` benchmark: issue 19's targets for each gait, and the run-time switches."""
+    from aco_crawl.analysis.crawl_metrics import gait_verdicts
+    gaits = list(GAITS) if args.gaits == 'all' else args.gaits.split(',')
+    bad = [g for g in gaits if g not in GAITS]
+    if bad:
+        print(f'bench_crawl: unknown gait {bad[0]!r}: one of {", ".join(GAITS)}', file=sys.stderr)
+        return 2
+    where = 'in process' if args.in_process else 'over DDS'
+    runs = gait_runs(gaits, args.seconds, args.in_process)
+    rows = []
+    for gait, r in runs.items():
+        slip = r.get('stance_slip_median_mps', {})
+        print(f'[{time.monotonic() - t0:5.0f} s] {gait} {args.seconds:.0f} s {where}: '
+              f'{r["speed_mps"]} m/s, lateral {r["lateral_m"]} m of {r["distance_m"]} m, '
+              f'limbs down 0-4 {r.get("limbs_down_share")}, slip median {slip}, '
+              f'> 2 cm/s {r.get("slip_over_2cm_share")}, stride {r.get("stride_hz")} Hz, '
+              f'duty {r.get("duty_factor")}, CoT {r.get("cost_of_transport")}, '
+              f'worst cap {r.get("torque_cap_worst")}', flush=True)
+        rows += gait_verdicts(r, gait)
+    if args.switches:
+        for name, r in switch_runs(gaits).items():
+            rows.append((f'switch {name} at run time: no fall', {'fell': r['fell'], 'speed_mps': r['speed_mps']},
+                         not r['fell']))
+    for target, figure, met in rows:
+        print(f'{"MET " if met else "MISS"}  {target}: {figure}')
+    print(f'\n{sum(m for _, _, m in rows)}/{len(rows)} targets met; {time.monotonic() - t0:.0f} s')
+    if args.json:
+        print(json.dumps({'gaits': runs, 'targets': [{'target': t, 'figure': f, 'met': m} for t, f, m in rows]},
+                         default=str))
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--figures', default='', help='write footfall_trot.png, footfall_walk.png, crawl.gif here')
     parser.add_argument('--quick', action='store_true', help='shorter trials (a smoke run, not the figures)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', action='store_true', help='print the whole result as JSON at the end')
+    parser.add_argument('--gaits', default='',
+                        help='only these gaits (comma-separated, or all) against issue 19\'s targets')
+    parser.add_argument('--seconds', type=float, default=40.0, help='simulated s of each --gaits run')
+    parser.add_argument('--in-process', action='store_true', help='--gaits in the in-process trial, not over DDS')
+    parser.add_argument('--switches', action='store_true', help='--gaits: also switch every ordered pair at run time')
     args = parser.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', '41')
     if args.figures:
         os.makedirs(args.figures, exist_ok=True)
     t0 = time.monotonic()
+    if args.gaits:
+        return gait_main(args, t0)
     dds = dds_runs(20.0 if args.quick else 60.0, 1 if args.quick else DDS_RUNS)
     print(f'[{time.monotonic() - t0:5.0f} s] DDS trot: speed {dds["speed_mps"]} m/s, '
           f'RTF {dds["real_time_factor_runs"]} (bare physics {dds["physics_real_time_factor_runs"]})', flush=True)

@@ -64,3 +64,30 @@ def test_the_way_leaves_out_the_sway_of_the_crawl_steps():
     assert way_length(swaying) == pytest.approx(1.0, rel=0.1)
     assert way_length(swaying, step=0.0) > 2.0                         # every step counted: the sway too
     assert way_length([(0.0, 0.0)]) == 0.0
+
+
+def crawl_summary(**changes):
+    summary = {'fell': False, 'speed_mps': 0.08, 'distance_m': 3.0, 'lateral_m': 0.1,
+               'two_plus_down_share': 0.95, 'stance_slip_median_max_mps': 0.015, 'slip_over_2cm_share': 0.2,
+               'clipped_share': 0.0, 'torque_cap_worst': {'joint': 'l_hip_pitch', 'share': 0.05}}
+    summary.update(changes)
+    return summary
+
+
+def test_a_crawl_inside_every_gait_target_meets_them_all():
+    from aco_crawl.analysis.crawl_metrics import GAIT_TARGETS, gait_verdicts
+    rows = gait_verdicts(crawl_summary(), 'walk')
+    assert len(rows) == 8 and len(GAIT_TARGETS) == 7
+    assert all(met for _, _, met in rows) and all(t.startswith('walk: ') for t, _, _ in rows)
+
+
+@pytest.mark.parametrize('change, missed', [
+    ({'fell': True}, 'no fall'), ({'speed_mps': 0.049}, 'forward'), ({'lateral_m': -0.3}, 'drift'),
+    ({'two_plus_down_share': 0.89}, '2+ limbs'), ({'stance_slip_median_max_mps': 0.021}, 'median stance slip'),
+    ({'slip_over_2cm_share': 0.26}, 'slipping'), ({'clipped_share': 1e-4}, 'clipped'),
+    ({'torque_cap_worst': {'joint': 'torso_yaw', 'share': 0.1}}, 'torque cap'),
+    ({'slip_over_2cm_share': None}, 'slipping')])
+def test_each_gait_target_is_missed_by_a_crawl_just_outside_it(change, missed):
+    from aco_crawl.analysis.crawl_metrics import gait_verdicts
+    misses = [t for t, _, met in gait_verdicts(crawl_summary(**change)) if not met]
+    assert len(misses) == 1 and missed in misses[0], misses

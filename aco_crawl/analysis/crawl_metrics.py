@@ -131,3 +131,49 @@ def _significant(value: Any, digits: int) -> Any:
     if not math.isfinite(value):
         return None
     return float(f'{value:.{digits}g}')
+
+
+#: Issue 19's targets for every gait, over 40 s of crawling: the crawl a roboticist would accept.
+GAIT_TARGETS = {
+    'speed_mps': 0.05,            # forward at least
+    'drift': 0.10,                # sideways drift under this share of the way
+    'two_plus_down_share': 0.90,  # two or more limbs down at least this share of the time
+    'slip_median_mps': 0.02,      # the worst limb's median stance slip at most
+    'slip_over_2cm_share': 0.25,  # slipping (> 2 cm/s) at most this share of stance time
+    'clipped_share': 0.0,         # clipped joint commands: none
+    'torque_cap_share': 0.10,     # every joint at its torque cap less than this share of the time
+}
+
+
+def gait_verdicts(summary: Mapping[str, Any], gait: str = '') -> list:
+    """Return (target, figure, met) for each of :data:`GAIT_TARGETS` from a crawl summary.
+
+    The summary is :func:`summarise`'s with the ground truth's figures
+    (:func:`ground_truth_figures`), as ``aco-crawl crawl``, ``CrawlRun.run`` and
+    ``analysis.trial.run_trial`` return it. A target whose figure is missing is not met.
+    """
+    t = GAIT_TARGETS
+    prefix = f'{gait}: ' if gait else ''
+    out = []
+
+    def check(target, key, met):
+        figure = summary.get(key) if isinstance(key, str) else key
+        out.append((prefix + target, figure, bool(figure is not None and met(figure))))
+
+    check('no fall', 'fell', lambda f: f is False)
+    check(f'forward >= {t["speed_mps"]} m/s', 'speed_mps', lambda f: f >= t['speed_mps'])
+    way = summary.get('distance_m')
+    drift = (round(abs(summary['lateral_m']) / way, 4)
+             if way and summary.get('lateral_m') is not None else None)
+    check(f'drift < {t["drift"]:.0%} of the way', drift, lambda f: f < t['drift'])
+    check(f'2+ limbs down >= {t["two_plus_down_share"]:.0%}', 'two_plus_down_share',
+          lambda f: f >= t['two_plus_down_share'])
+    check(f'worst limb median stance slip <= {t["slip_median_mps"]} m/s', 'stance_slip_median_max_mps',
+          lambda f: f <= t['slip_median_mps'])
+    check(f'slipping (> 2 cm/s) <= {t["slip_over_2cm_share"]:.0%} of stance', 'slip_over_2cm_share',
+          lambda f: f <= t['slip_over_2cm_share'])
+    check('0 % clipped commands', 'clipped_share', lambda f: f <= t['clipped_share'])
+    cap = summary.get('torque_cap_worst')
+    check(f'no joint at its torque cap >= {t["torque_cap_share"]:.0%}', cap,
+          lambda f: f['share'] < t['torque_cap_share'])
+    return out
