@@ -14,6 +14,7 @@ NODES = {
     'simulator': 'aco_crawl.nodes.simulator:main',
     'steering': 'aco_crawl.nodes.steering:main',
     'recorder': 'aco_crawl.nodes.recorder:main',
+    'scene_publisher': 'aco_crawl.nodes.scene_publisher:main',
 }
 
 setup(

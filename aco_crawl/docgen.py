@@ -32,7 +32,7 @@ from typing import Dict, List, Optional, Sequence
 from aco_crawl.environment import ros_env
 
 #: The nodes, in the order of the data flow (setup.py's executables).
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher')
 #: The source tree, and its docs/ folder.
 ROOT = Path(__file__).resolve().parent.parent
 DOCS_DIR = ROOT / 'docs'
@@ -60,6 +60,7 @@ SEE_ALSO = {
     'cpg_gait': '[crawl.md](crawl.md)',
     'steering': '[crossing.md](crossing.md)',
     'recorder': '[reliability.md](reliability.md) (the recorder), [formats.md](formats.md) (bags)',
+    'scene_publisher': '[viewer.md](viewer.md) (RViz, Foxglove, Rerun)',
 }
 
 #: What an interface means, where its name and type do not say it: {node: {interface: note}}.
@@ -108,6 +109,13 @@ NOTES: Dict[str, Dict[str, str]] = {
         '/steering_state': 'the state (`locomotion.steering.State`), on every change',
     },
     'recorder': {},
+    'scene_publisher': {
+        '/robot_description': 'the URDF the simulator loads, mesh URIs `package://iCub/...`',
+        '/board_markers': 'at each `/map`: DELETEALL, then a CUBE per floor tile, wall and obstacle (ns floor, '
+                          'walls, obstacles; an obstacle\'s id is its cell\'s OccupancyGrid index)',
+        '/robot_markers': "every link's mesh (ns robot; `links` markers) and the trunk's trail (ns trail)",
+        '/joint_states': 'the joints; a joint never named stays at 0',
+    },
 }
 
 PARAMETER_TYPES = {1: 'bool', 2: 'integer', 3: 'double', 4: 'string', 5: 'byte[]', 6: 'bool[]',

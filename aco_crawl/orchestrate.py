@@ -399,6 +399,7 @@ class CrossingRun(Session):
     (the same parameters) and the crossing goes on; ``restarts`` lists each restart.
     Any other node that ends, or one past its restarts, ends the crossing NODE_DIED.
     ``node_params`` adds or overrides parameters of a node ({'simulator': {...}}).
+    scene_publisher always runs (the scene for viewers and the bag).
 
     ``repeatable``: the same seed gives the same crossing, summary and bag /odom stamp
     for stamp. Every node runs on the simulator's clock; the planner has no wall-clock
@@ -416,7 +417,8 @@ class CrossingRun(Session):
 
     client_name = 'crossing_orchestrator'
     #: Start order; shutdown goes the other way round, so the recorder stops last.
-    NODE_ORDER = ('recorder', 'grid_publisher', 'aco_planner', 'cpg_gait', 'steering', 'simulator')
+    NODE_ORDER = ('recorder', 'grid_publisher', 'aco_planner', 'cpg_gait', 'steering', 'scene_publisher',
+                  'simulator')
 
     def __init__(self, domain_id: Optional[int] = None, run_dir: Union[str, Path, None] = None,
                  params_file: Optional[str] = PACKAGE_PARAMS, *, gui: bool = False, record: bool = True,
@@ -518,6 +520,8 @@ class CrossingRun(Session):
             'aco_planner': {'seed': self.seed},
             'cpg_gait': {},
             'steering': {'goal_x': gx, 'goal_y': gy, 'use_sim_time': True},
+            # The scene for viewers and the bag; it never counts among /odom's subscribers at the start.
+            'scene_publisher': {'use_sim_time': True},
             # The simulator's default board is read at 1 m cells: another cell size waits for /map.
             'simulator': {'lockstep': True, 'real_time_factor': 1.0 if self.gui else 0.0, 'lockstep_timeout': 0.0,
                           'gui': self.gui, 'wait_for_subscribers': subscribers,
@@ -652,6 +656,8 @@ class CrossingRun(Session):
             return subscribes('cmd_vel')
         if name == 'steering':
             return publishes('steering_state') and self.monitor.state is not None
+        if name == 'scene_publisher':
+            return publishes('robot_description') and subscribes('map')
         return publishes('odom')                          # the simulator: its world is built
 
     def _wait_until_up(self, names: List[str], deadline: float) -> None:

@@ -468,3 +468,22 @@ class ScenePublisherParams:
         'min': 0.001, 'max': 10.0, 'read_only': True})
     trail_points: int = field(default=5000, metadata={
         'help': 'Most points the trail keeps (the oldest go first).', 'min': 0, 'max': 100000, 'read_only': True})
+
+
+# --- a viewer and the simulation's start -------------------------------------------
+class StartWatch:
+    """Whether a simulation runs: a stamp has come that differs from the first one seen."""
+
+    def __init__(self):
+        self.first: Optional[Tuple[int, int]] = None
+        self.running = False
+
+    def seen(self, stamp: Optional[Tuple[int, int]]) -> bool:
+        """Take one stamp; return True the first time the stamps have moved on."""
+        if self.running or stamp is None:
+            return False
+        if self.first is None:
+            self.first = stamp
+            return False
+        self.running = stamp != self.first
+        return self.running

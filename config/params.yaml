@@ -166,3 +166,11 @@ steering:
     corner_cells: 0.2               # cells from a segment's end at which the next segment is taken
     goal_margin: 0.15               # cells inside the goal cell for REACHED
     off_route_cells: 0.8            # cells from the rest of the path for off route (thesis Fig. 4.9)
+
+# --- scene_publisher --------------------------------------------------------
+scene_publisher:
+  ros__parameters:
+    rate: 10.0                      # Hz of wall time: the links' poses from the newest /joint_states and /odom
+    links: auto                     # tf (needs tf2_msgs), markers (mesh markers on /robot_markers), auto: tf if importable
+    trail_spacing: 0.02             # m between the trunk trail's points
+    trail_points: 5000              # most points the trail keeps

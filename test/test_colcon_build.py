@@ -9,7 +9,8 @@ import pytest
 from aco_crawl.environment import ros_env
 
 REPO = Path(__file__).resolve().parent.parent
-NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder', 'orchestrate')
+NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder', 'scene_publisher',
+         'orchestrate')
 COLCON = Path(sys.executable).parent / 'colcon'
 
 

@@ -1,4 +1,4 @@
-"""aco-crawl demo end to end on config/boards/corner4x3.txt: six node processes, the outcome, the run folder.
+"""aco-crawl demo end to end on config/boards/corner4x3.txt: seven node processes, the outcome, the run folder.
 
 The corner board at the crossing's 1.2 m cells: S at (0, 1), G at (2, 2), one
 90 degree turn; about 30 simulated s, 25 wall s.
@@ -13,7 +13,7 @@ from aco_crawl.paths import board_path
 
 pytestmark = pytest.mark.timeout(240)
 BOARD = str(board_path('corner4x3'))
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher')
 
 
 def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills_the_run_folder(tmp_path, capsys):
@@ -34,11 +34,16 @@ def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills
     info = bag_info(out / 'bag')
     for topic in ('/odom', '/cmd_vel', '/map', '/steering_state'):
         assert info['topics'][topic]['count'] > 0, topic
+    # the scene (issue 18): the model, the board in 3D, the robot's links, the colony
+    assert {topic: info['topics'][topic]['count'] for topic in ('/robot_description', '/board_markers',
+                                                                '/pheromone')} == \
+        {'/robot_description': 1, '/board_markers': 1, '/pheromone': 1}
+    assert info['topics']['/robot_markers']['count'] >= 2 * summary['wall_s']      # 10 Hz of wall time, nominally
     assert all(code == 0 for code in summary['exit_codes'].values()), summary['exit_codes']
     for node in NODES:
         assert (out / f'{node}.log').stat().st_size > 0, node
     assert 'REACHED' in captured.err                     # the progress lines
-    for plot in ('board.png', 'gait.png', 'convergence.png'):    # aco-crawl analyze of the bag
+    for plot in ('board.png', 'gait.png', 'convergence.png', 'pheromone.png'):    # aco-crawl analyze of the bag
         assert (out / 'plots' / plot).stat().st_size > 0, plot
     from PIL import Image
     with Image.open(out / 'crossing.gif') as gif:        # the board from above, 2 frames per simulated s
