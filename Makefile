@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 77
 
-.PHONY: venv test check demo bench bench-crossing docs clean
+.PHONY: venv test check demo bench bench-crossing docs clean foxglove-client
 
 venv: $(STAMP)
 
@@ -21,8 +21,16 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(BIN)/pip install -q --no-deps -e .
 	touch $@
 
-test: venv
+test: venv foxglove-client
 	$(BIN)/python -m pytest -q test
+
+# The Foxglove client of test/test_foxglove_server.py (npm's @foxglove/ws-protocol and the ros2msg/CDR
+# decoders, versions pinned in its package-lock.json), installed from the npm registry with npm ci.
+FOXGLOVE_CLIENT := test/foxglove_client
+foxglove-client: $(FOXGLOVE_CLIENT)/node_modules/.package-lock.json
+
+$(FOXGLOVE_CLIENT)/node_modules/.package-lock.json: $(FOXGLOVE_CLIENT)/package-lock.json
+	cd $(FOXGLOVE_CLIENT) && npm ci --no-audit --no-fund
 
 # Lint and every test that starts no process (no node, no subprocess, no rclpy context): about a
 # minute on 2 cores. Tests are marked integration or crossing as they are collected (test/conftest.py);

@@ -15,6 +15,7 @@ NODES = {
     'steering': 'aco_crawl.nodes.steering:main',
     'recorder': 'aco_crawl.nodes.recorder:main',
     'scene_publisher': 'aco_crawl.nodes.scene_publisher:main',
+    'foxglove_server': 'aco_crawl.nodes.foxglove_server:main',
 }
 
 setup(

@@ -32,7 +32,8 @@ from typing import Dict, List, Optional, Sequence
 from aco_crawl.environment import ros_env
 
 #: The nodes, in the order of the data flow (setup.py's executables).
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher',
+         'foxglove_server')
 #: The source tree, and its docs/ folder.
 ROOT = Path(__file__).resolve().parent.parent
 DOCS_DIR = ROOT / 'docs'
@@ -61,6 +62,7 @@ SEE_ALSO = {
     'steering': '[crossing.md](crossing.md)',
     'recorder': '[reliability.md](reliability.md) (the recorder), [formats.md](formats.md) (bags)',
     'scene_publisher': '[viewer.md](viewer.md) (RViz, Foxglove, Rerun)',
+    'foxglove_server': '[viewer.md](viewer.md#live-in-foxglove)',
 }
 
 #: What an interface means, where its name and type do not say it: {node: {interface: note}}.
@@ -116,6 +118,7 @@ NOTES: Dict[str, Dict[str, str]] = {
         '/robot_markers': "every link's mesh (ns robot; `links` markers) and the trunk's trail (ns trail)",
         '/joint_states': 'the joints; a joint never named stays at 0',
     },
+    'foxglove_server': {},
 }
 
 PARAMETER_TYPES = {1: 'bool', 2: 'integer', 3: 'double', 4: 'string', 5: 'byte[]', 6: 'bool[]',

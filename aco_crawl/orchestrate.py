@@ -399,7 +399,9 @@ class CrossingRun(Session):
     (the same parameters) and the crossing goes on; ``restarts`` lists each restart.
     Any other node that ends, or one past its restarts, ends the crossing NODE_DIED.
     ``node_params`` adds or overrides parameters of a node ({'simulator': {...}}).
-    scene_publisher always runs (the scene for viewers and the bag).
+    ``live_port``: also start foxglove_server on that port (127.0.0.1; 0: any free one), so
+    a Foxglove client watches the crossing live; scene_publisher always runs (the scene
+    for viewers and the bag).
 
     ``repeatable``: the same seed gives the same crossing, summary and bag /odom stamp
     for stamp. Every node runs on the simulator's clock; the planner has no wall-clock
@@ -424,7 +426,9 @@ class CrossingRun(Session):
                  params_file: Optional[str] = PACKAGE_PARAMS, *, gui: bool = False, record: bool = True,
                  trapped_s: float = TRAPPED_S, stop_on_collision: bool = False,
                  restart: Union[Mapping[str, int], Sequence[str]] = (),
-                 node_params: Optional[Mapping[str, Mapping[str, object]]] = None, repeatable: bool = False):
+                 node_params: Optional[Mapping[str, Mapping[str, object]]] = None, repeatable: bool = False,
+                 live_port: Optional[int] = None):
+        self.live_port = live_port
         self.restart_policy = restart_policy_of(restart)
         super().__init__(domain_id, run_dir, params_file)
         self.gui, self.record, self.repeatable = bool(gui), bool(record), bool(repeatable)
@@ -487,6 +491,8 @@ class CrossingRun(Session):
         self._wall0 = time.monotonic()
         self._watch()
         names = [name for name in self.NODE_ORDER if self.record or name != 'recorder']
+        if self.live_port is not None:                    # the live Foxglove server, before the simulator
+            names.insert(names.index('simulator'), 'foxglove_server')
         params = self._node_params(crossing, start_heading)
         for name in names:
             self.add_node(name, {**params[name], **self.node_params.get(name, {})})
@@ -522,6 +528,7 @@ class CrossingRun(Session):
             'steering': {'goal_x': gx, 'goal_y': gy, 'use_sim_time': True},
             # The scene for viewers and the bag; it never counts among /odom's subscribers at the start.
             'scene_publisher': {'use_sim_time': True},
+            'foxglove_server': {'port': int(self.live_port or 0)},
             # The simulator's default board is read at 1 m cells: another cell size waits for /map.
             'simulator': {'lockstep': True, 'real_time_factor': 1.0 if self.gui else 0.0, 'lockstep_timeout': 0.0,
                           'gui': self.gui, 'wait_for_subscribers': subscribers,
@@ -658,6 +665,8 @@ class CrossingRun(Session):
             return publishes('steering_state') and self.monitor.state is not None
         if name == 'scene_publisher':
             return publishes('robot_description') and subscribes('map')
+        if name == 'foxglove_server':
+            return subscribes('map')
         return publishes('odom')                          # the simulator: its world is built
 
     def _wait_until_up(self, names: List[str], deadline: float) -> None:

@@ -56,6 +56,17 @@ def declare(node: Node, name: str, default: Any, description: str, *,
     return node.declare_parameter(name, default, descriptor).value
 
 
+def declare_topic_names(node: Node, name: str, description: str) -> List[str]:
+    """Declare a string-array parameter of topic names; return them as absolute names (ConfigError if not strings)."""
+    # A [] default would make it a byte array: dynamic typing takes strings from the command line.
+    value = node.declare_parameter(name, [], ParameterDescriptor(description=description,
+                                                                 dynamic_typing=True)).value
+    value = list(value or [])
+    if not all(isinstance(v, str) for v in value):
+        raise ConfigError(f'{name} must be a list of topic names, not {value!r}')
+    return [node.resolve_topic_name(v) for v in value]
+
+
 def parameter_fields(cls) -> Iterator[Tuple[str, Any]]:
     """(parameter name, field) of every dataclass field that is a node parameter: one with a 'help'.
 

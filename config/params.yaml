@@ -174,3 +174,14 @@ scene_publisher:
     links: auto                     # tf (needs tf2_msgs), markers (mesh markers on /robot_markers), auto: tf if importable
     trail_spacing: 0.02             # m between the trunk trail's points
     trail_points: 5000              # most points the trail keeps
+
+# --- foxglove_server --------------------------------------------------------
+foxglove_server:
+  ros__parameters:
+    host: 127.0.0.1                 # this machine only; 0.0.0.0 serves every interface
+    port: 8765                      # Foxglove's usual port; 0 = any free port (logged)
+    topics: []                      # [] = every topic, also those that appear later
+    exclude: []                     # topics never served
+    discovery_period: 1.0           # s between looks for new topics (steady clock)
+    message_backlog: 1024           # messages queued per client; a slower client loses the oldest
+    follow_start: true              # the odometry only once the simulation runs: a viewer never holds its start

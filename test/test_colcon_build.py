@@ -10,7 +10,7 @@ from aco_crawl.environment import ros_env
 
 REPO = Path(__file__).resolve().parent.parent
 NODES = ('grid_publisher', 'aco_planner', 'cpg_gait', 'simulator', 'steering', 'recorder', 'scene_publisher',
-         'orchestrate')
+         'foxglove_server', 'orchestrate')
 COLCON = Path(sys.executable).parent / 'colcon'
 
 

@@ -67,6 +67,19 @@ def test_demo_into_a_folder_it_cannot_create_or_write_is_bad_input_in_one_line(o
     assert err.startswith('aco-crawl demo: error: cannot ') and f'run folder {out}' in err
 
 
+def test_demo_live_on_a_port_in_use_is_bad_input_in_one_line_before_any_node_starts(tmp_path, capsys):
+    import socket
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        status = cli.main(['demo', '--board', BOARD, '--live', '--port', str(port), '--out', str(tmp_path / 'run')])
+    err = capsys.readouterr().err
+    assert status == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f'aco-crawl demo: error: --live: cannot listen on 127.0.0.1:{port}: ') and '--port' in err
+    assert not (tmp_path / 'run').exists()
+
+
 def test_demo_refuses_cells_the_crawling_robot_does_not_fit(tmp_path, capsys):
     status = cli.main(['demo', '--board', BOARD, '--cell', '0.05', '--out', str(tmp_path / 'run')])
     err = capsys.readouterr().err

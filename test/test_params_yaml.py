@@ -13,7 +13,8 @@ from aco_crawl.planning.aco import AcoParams
 from aco_crawl.ros_common import parameter_fields
 
 PARAMS = yaml.safe_load((config_dir() / 'params.yaml').read_text())
-NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher')
+NODES = ('grid_publisher', 'aco_planner', 'simulator', 'cpg_gait', 'steering', 'recorder', 'scene_publisher',
+         'foxglove_server')
 #: Parameters every rclpy node declares by itself.
 BUILT_IN = {'use_sim_time', 'start_type_description_service'}
 
@@ -63,7 +64,8 @@ def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, r
     module = importlib.import_module(f'aco_crawl.nodes.{name}')
     factory = {'grid_publisher': 'GridPublisher', 'aco_planner': 'AcoPlanner', 'simulator': 'Simulator',
                'cpg_gait': 'CpgGait', 'steering': 'Steering',
-               'recorder': 'Recorder', 'scene_publisher': 'ScenePublisher'}[name]
+               'recorder': 'Recorder', 'scene_publisher': 'ScenePublisher',
+               'foxglove_server': 'FoxgloveServer'}[name]
     node = getattr(module, factory)()
     try:
         declared = {n: p.value for n, p in node._parameters.items() if n not in BUILT_IN}

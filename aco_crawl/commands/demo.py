@@ -1,7 +1,7 @@
 """The iCub crosses a board: plan with the ants, crawl the path, replan, record (thesis ch. 4).
 
 Starts grid_publisher, aco_planner, simulator (lockstep, as fast as it can;
-real time with --gui), cpg_gait, steering and the recorder as processes on a
+real time with --gui), cpg_gait, steering, scene_publisher and the recorder as processes on a
 private ROS domain (aco_crawl.orchestrate.CrossingRun) and waits until the
 robot reaches the goal cell, is trapped, or time runs out. S and G of a text
 board are the default start and goal; cells are X,Y with X the column and Y
@@ -23,6 +23,10 @@ started by hand in the shell's domain.
 --repeatable makes the run a function of its inputs and seed: the same summary
 (outcome, simulated s, path, replans, collisions) and the same /odom in the bag,
 stamp for stamp (CrossingRun's repeatable mode). A restarted node is not repeatable.
+
+--live serves every topic of the run over the Foxglove WebSocket protocol on
+ws://127.0.0.1:PORT (--port, 8765 by default; foxglove_server) while it runs: Foxglove
+(app or web) shows the crossing live with docs/foxglove_layout.json.
 
 --restart aco_planner restarts the planner when it dies (at most --max-restarts
 times, with the same parameters) and the crossing goes on; any other node that
@@ -46,6 +50,7 @@ from aco_crawl.commands import InputError, cell_arg, int_between, new_out_dir, p
 from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STATUS, RESTARTABLE, BoardError,
                                 resolve_crossing)
 from aco_crawl.environment import default_domain_id
+from aco_crawl.live import DEFAULT_PORT as DEFAULT_LIVE_PORT
 
 #: The simulator's GIF of a crossing (--gif): the board from above, 5x faster than simulated time.
 GIF_NAME = 'crossing.gif'
@@ -61,6 +66,7 @@ MAX_DOMAIN_ID = 101
 _seed = int_between(0, 2**31 - 1, '2^31 - 1')
 _restarts = int_between(0, 1000)
 _domain = int_between(0, MAX_DOMAIN_ID)
+_port = int_between(1, 65535)
 
 
 def add_arguments(parser) -> None:
@@ -97,6 +103,10 @@ def add_arguments(parser) -> None:
                         help='the same seed gives the same crossing: every node on simulated time, the simulation '
                              'waiting for steering, the scenario and the planner (no planning time limit); '
                              'summary and bag /odom identical run after run (slower: see docs/crossing.md)')
+    parser.add_argument('--live', action='store_true',
+                        help='serve every topic live over the Foxglove WebSocket protocol on 127.0.0.1 (--port)')
+    parser.add_argument('--port', type=_port, default=DEFAULT_LIVE_PORT, metavar='N',
+                        help=f'port of the live Foxglove server (default {DEFAULT_LIVE_PORT})')
     parser.add_argument('--max-restarts', type=_restarts, default=DEFAULT_MAX_RESTARTS, metavar='N',
                         help=f'restarts per --restart node (default {DEFAULT_MAX_RESTARTS})')
 
@@ -132,6 +142,11 @@ def run(args) -> int:
     if args.gui and not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
         raise InputError('--gui needs a display (DISPLAY is not set); run without --gui')
     crossing = _crossing(args)                   # bad input is found before any node starts
+    if args.live:
+        from aco_crawl.live import DEFAULT_HOST, port_problem
+        problem = port_problem(DEFAULT_HOST, args.port)
+        if problem:
+            raise InputError(f'--live: {problem}; choose another --port')
     out = _out_dir(args)
 
     def tell(progress) -> None:
@@ -145,11 +160,14 @@ def run(args) -> int:
     node_params = {'simulator': {'record_gif': str((out / GIF_NAME).resolve()), **GIF}} if args.gif else None
     run_ = CrossingRun(domain_id=domain, run_dir=out, gui=args.gui,
                        restart={name: args.max_restarts for name in args.restart}, node_params=node_params,
-                       repeatable=args.repeatable)
+                       repeatable=args.repeatable, live_port=args.port if args.live else None)
     with run_:
         try:
             run_.start(crossing, seed=args.seed, timeout=STARTUP_TIMEOUT_S)
             print(f'aco-crawl demo: every node up in {run_.startup_s:.1f} s', file=sys.stderr, flush=True)
+            if args.live:
+                print(f'aco-crawl demo: live on ws://127.0.0.1:{args.port} (Foxglove: Open connection, '
+                      'Foxglove WebSocket; layout docs/foxglove_layout.json)', file=sys.stderr, flush=True)
             outcome = run_.wait_for_outcome(args.timeout, on_progress=tell)
         except RunFailed as error:
             outcome = run_.outcome or Outcome.NODE_DIED

@@ -12,15 +12,14 @@ import importlib
 from datetime import datetime
 from pathlib import Path
 from time import time_ns
-from typing import List
+from typing import Iterator, List, Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from aco_crawl.bag import BackgroundBagWriter, BagError, is_known_type
-from aco_crawl.ros_common import ConfigError, declare, run_node
+from aco_crawl.ros_common import ConfigError, declare, declare_topic_names, run_node
 
 #: Messages a subscription holds for the writer: a burst of this many is never dropped.
 SUBSCRIPTION_DEPTH = 100
@@ -32,6 +31,29 @@ def get_message(msgtype: str):
     """Return the rclpy message class of ``pkg/msg/Name`` (rosidl_runtime_py's, which the PyPI wheels lack)."""
     package, kind, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def new_topics(node: Node, taken, skipped: set, wanted: List[str], excluded: List[str],
+               doing: str) -> Iterator[Tuple[str, str, list]]:
+    """Yield (topic, type, its publishers' infos) of each topic of the graph not yet ``taken`` that can be had.
+
+    Left out: topics ``taken`` or ``skipped``, ``excluded``, not ``wanted`` (if any
+    are), and those with no publisher yet (the offered QoS is not known). A topic
+    of several types or of one without a Jazzy definition is added to ``skipped``,
+    with one warning ('not <doing> /topic: ...').
+    """
+    for topic, types in node.get_topic_names_and_types():
+        if topic in taken or topic in skipped or topic in excluded or (wanted and topic not in wanted):
+            continue
+        publishers = node.get_publishers_info_by_topic(topic)
+        if not publishers:
+            continue
+        if len(types) != 1 or not is_known_type(types[0]) or not Recorder.importable(types[0]):
+            skipped.add(topic)
+            node.get_logger().warning(f'not {doing} {topic}: type {" or ".join(types)} '
+                                      f'(one type with a Jazzy definition is needed)')
+            continue
+        yield topic, types[0], publishers
 
 
 def subscription_qos(offered: List[QoSProfile]) -> QoSProfile:
@@ -61,9 +83,9 @@ class Recorder(Node):
         output = declare(self, 'output', '',
                          'bag directory to create ("" = bag_<date> in the current directory); '
                          'an existing one is refused')
-        self.wanted = self.topic_names('topics', 'topics to record ([] = every topic, also those that '
-                                                 'appear while recording)')
-        self.excluded = self.topic_names('exclude', 'topics never recorded')
+        self.wanted = declare_topic_names(self, 'topics', 'topics to record ([] = every topic, also those that '
+                                          'appear while recording)')
+        self.excluded = declare_topic_names(self, 'exclude', 'topics never recorded')
         period = declare(self, 'discovery_period', 1.0, 'seconds between looks for new topics', lo=0.05, hi=3600.0)
         self.path = Path(output or datetime.now().strftime('bag_%Y_%m_%d-%H_%M_%S'))
         if self.path.exists():
@@ -75,16 +97,6 @@ class Recorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self.discover, clock=steady)
         self.first = self.create_timer(0.01, self.discover, clock=steady)
-
-    def topic_names(self, name: str, description: str) -> List[str]:
-        """Declare a string-array parameter of topic names; return them as absolute names."""
-        # A [] default would make it a byte array: dynamic typing takes strings from the command line.
-        value = self.declare_parameter(name, [], ParameterDescriptor(description=description,
-                                                                     dynamic_typing=True)).value
-        value = list(value or [])
-        if not all(isinstance(v, str) for v in value):
-            raise ConfigError(f'{name} must be a list of topic names, not {value!r}')
-        return [self.resolve_topic_name(v) for v in value]
 
     def open_bag(self) -> None:
         try:
@@ -100,19 +112,8 @@ class Recorder(Node):
             self.first = None
         if self.bag is None:
             self.open_bag()
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self.recorded or topic in self.skipped or topic in self.excluded \
-                    or (self.wanted and topic not in self.wanted):
-                continue
-            publishers = self.get_publishers_info_by_topic(topic)
-            if not publishers:
-                continue            # a subscriber only: the offered QoS is not known yet
-            if len(types) != 1 or not is_known_type(types[0]) or not self.importable(types[0]):
-                self.skipped.add(topic)
-                self.get_logger().warning(f'not recording {topic}: type {" or ".join(types)} '
-                                          f'(one type with a Jazzy definition is needed)')
-                continue
-            msgtype = types[0]
+        for topic, msgtype, publishers in new_topics(self, self.recorded, self.skipped, self.wanted, self.excluded,
+                                                     'recording'):
             offered = [p.qos_profile for p in publishers]
             qos = subscription_qos(offered)
             self.bag.add_topic(topic, msgtype, [qos_mapping(q) for q in offered])
