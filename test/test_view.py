@@ -202,6 +202,39 @@ def test_tf_frames_nest_as_the_tree_under_the_map(logged):
     assert _values(base[-1][1].translation) == [pytest.approx([0.75 + 0.02 * 39, 0, 0])]
 
 
+def test_the_robots_link_markers_become_its_meshes_at_their_poses_and_the_pheromone_tiles(tmp_path):
+    from aco_crawl.msgs import scene as scene_msgs
+    model = scene.robot_model()
+    markers = scene_msgs.RobotMarkers(model)
+    bag = tmp_path / 'bag'
+    tau = np.full(BOARD.width * BOARD.height, 0.5)                  # 5 % of the largest: not drawn
+    tau[:3] = 10.0                                                    # three cells the ants marked
+    with BagWriter(bag) as writer:
+        writer.add_topic('/robot_markers', 'visualization_msgs/msg/MarkerArray')
+        writer.add_topic('/pheromone', 'nav_msgs/msg/OccupancyGrid')
+        writer.write('/pheromone', 0, serialize_message(scene_msgs.pheromone_to_msg(BOARD, tau, Time())))
+        for k in range(2):
+            frames = model.link_matrices(scene.matrix_of((1.0 + k, 0.5, 0.35), (0, 0, 0, 1)), {})
+            writer.write('/robot_markers', (k + 1) * 10**9, serialize_message(
+                markers.update(frames, Time(sec=k), 'map', trail=[(0, 0, 0), (1, 0, 0)])))
+    rec = Recorder()
+    summary = rerun_view.ViewSummary(Path('x.rrd'))
+    rerun_view._log_all(rec, list(read_bag(bag)), summary)
+    assert summary.skipped == [] and summary.drawn == {'/robot_markers': 2, '/pheromone': 1}
+    links = sorted({e for _, e, _, s in rec.calls if e.startswith('world/robot/') and not s})
+    assert len(links) == len(model.visuals)                           # the trail marker is not a link
+    meshes = [a for _, e, a, s in rec.calls if s and e.endswith('/mesh') and type(a).__name__ == 'Asset3D']
+    assert len(meshes) == sum(1 for v in model.visuals if v.mesh)     # each mesh logged once
+    root = next(v for v in model.visuals if v.link == scene.ROOT_LINK)
+    poses = [pose for visual, pose in model.visual_poses(model.link_matrices(
+        scene.matrix_of((2.0, 0.5, 0.35), (0, 0, 0, 1)), {})) if visual is root]
+    entity = f'world/robot/link_{model.visuals.index(root)}'
+    assert _values(rec.at(entity)[-1][1].translation) == [pytest.approx(poses[0][0])]
+    (tiles,) = [a for _, a in rec.at('world/pheromone')]
+    free_marked = sum(1 for i in range(3) if not BOARD.occupied[0, i])
+    assert len(_values(tiles.centers)) == free_marked
+
+
 @pytest.mark.parametrize('topic, split', [
     ('/map', ('', 'map')), ('/r1/odom', ('r1', 'odom')), ('/r1/load/l_hand', ('r1', 'load/l_hand')),
     ('/load/r_knee', ('', 'load/r_knee')), ('/cmd_vel', ('', '')), ('/tf_static', ('', 'tf_static'))])

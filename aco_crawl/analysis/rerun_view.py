@@ -1,4 +1,4 @@
-"""A run's bag in Rerun: board, path, trunk and trail, loads, CPG and steering on the bag's timeline.
+"""A run's bag in Rerun: board, path, robot, trunk and trail, pheromone, loads, CPG and steering on its timeline.
 
 :func:`write_rrd` reads a bag (:func:`aco_crawl.bag.read_bag`) and writes a
 Rerun recording (``.rrd``); :class:`RerunServer` serves one with the ``rerun``
@@ -19,6 +19,10 @@ the entity paths of a namespaced set are ``world/<ns>/...``, ``plots/<ns>/...``)
 ``steering_state`` (std_msgs/String)   ``log/steering``: a text log line when the state changes
 ``tf``, ``tf_static`` (TFMessage)      ``world/tf/<parent>/.../<child>``: a transform per frame,
                                        ``map`` being ``world`` (REP 105)
+``robot_markers`` (MarkerArray)        ``world/robot/link_<id>``: each link's mesh (its STL from
+                                       icub-models, logged once) at the marker's pose
+``pheromone`` (nav_msgs/OccupancyGrid) ``world/pheromone``: a flat tile on every cell the colony
+                                       marked (value >= :data:`PHEROMONE_SHOWN`), yellow to red
 =====================================  ==============================================================
 
 Time: the timeline ``sim_time`` is each message's bag time (the recorder's
@@ -40,6 +44,7 @@ from typing import Dict, List, Optional, Tuple, Union
 import numpy as np
 
 from aco_crawl import scene
+from aco_crawl.analysis.marker_render import CUBE, MESH_RESOURCE
 from aco_crawl.bag import bag_info, read_bag
 
 #: The recording's application id and its timeline.
@@ -61,7 +66,11 @@ PATH_HEIGHT = 0.02
 TRAIL_SPACING = 0.03
 
 _LOAD = re.compile(r'^(.*)/load/([^/]+)$')
-_NAMES = ('map', 'planned_path', 'odom', 'cpg_state', 'steering_state', 'tf', 'tf_static')
+_NAMES = ('map', 'planned_path', 'odom', 'cpg_state', 'steering_state', 'tf', 'tf_static', 'robot_markers',
+          'pheromone')
+#: Pheromone values (0-100) drawn: the cells the colony marked; its tiles' height over the floor (m).
+PHEROMONE_SHOWN = 10
+PHEROMONE_HEIGHT = 0.004
 
 
 def split_topic(topic: str) -> Tuple[str, str]:
@@ -181,6 +190,43 @@ class _Logger:
 
     def tf_static(self, ns: str, msg) -> None:
         self.tf(ns, msg, static=True)
+
+    def robot_markers(self, ns: str, msg) -> None:
+        """Draw each link's visual at its marker's pose; its mesh (or box) logged once, with the marker's scale."""
+        rr = self.rr
+        for m in msg.markers:
+            if m.ns != 'robot' or m.type not in (MESH_RESOURCE, CUBE):
+                continue                              # the trail marker: world/trail draws /odom's
+            link = _under('world', ns, f'robot/link_{m.id}')
+            if link not in self.static_done:
+                self.static_done.add(link)
+                c = m.color
+                colour = _rgba((c.r, c.g, c.b, c.a or 1.0))
+                if m.type == MESH_RESOURCE:
+                    self.rec.log(f'{link}/mesh', rr.Transform3D(scale=[m.scale.x, m.scale.y, m.scale.z]),
+                                 static=True)
+                    self.rec.log(f'{link}/mesh', rr.Asset3D(path=scene.resolve_package_uri(m.mesh_resource),
+                                                            albedo_factor=colour), static=True)
+                else:
+                    self.rec.log(f'{link}/mesh', rr.Boxes3D(half_sizes=[[m.scale.x / 2, m.scale.y / 2,
+                                                                         m.scale.z / 2]], colors=[colour],
+                                                            fill_mode=rr.components.FillMode.Solid), static=True)
+            p, q = m.pose.position, m.pose.orientation
+            self.rec.log(link, rr.Transform3D(translation=[p.x, p.y, p.z], quaternion=[q.x, q.y, q.z, q.w]))
+
+    def pheromone(self, ns: str, msg) -> None:
+        """Draw the colony's pheromone as flat tiles over the floor, yellow (little) to red (the most)."""
+        info = msg.info
+        values = np.asarray(msg.data, dtype=np.int16).reshape(info.height, info.width)
+        ys, xs = np.nonzero(values >= PHEROMONE_SHOWN)
+        res, ox, oy = info.resolution, info.origin.position.x, info.origin.position.y
+        share = values[ys, xs] / 100.0
+        centres = np.stack([ox + (xs + 0.5) * res, oy + (ys + 0.5) * res, np.full(len(xs), PHEROMONE_HEIGHT)], 1)
+        colours = np.stack([np.full(len(xs), 255), 230 * (1 - share) + 20, 40 * (1 - share),
+                            np.full(len(xs), 170)], 1).astype(np.uint8)
+        self.rec.log(_under('world', ns, 'pheromone'), self.rr.Boxes3D(
+            centers=centres.reshape(-1, 3), half_sizes=np.tile([0.45 * res, 0.45 * res, 0.001], (len(xs), 1)),
+            colors=colours.reshape(-1, 4), fill_mode=self.rr.components.FillMode.Solid))
 
     def _frame(self, ns: str, child: str, parent: str) -> str:
         """Entity path of frame ``child`` under ``parent``'s, fixed when the frame is first seen."""

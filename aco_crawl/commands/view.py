@@ -1,4 +1,4 @@
-"""View a run's bag in Rerun's web viewer: the board, the path, the trunk, the loads, on the bag's timeline.
+"""View a run's bag in Rerun's web viewer: the board, the robot, the path, the pheromone, the loads, on its timeline.
 
 BAG is a bag directory written by the recorder (``aco-crawl demo`` puts it in
 DIR/bag) or its .mcap file. Writes the Rerun recording DIR/run.rrd next to the
