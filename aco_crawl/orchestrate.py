@@ -260,7 +260,8 @@ class CrawlRun(Session):
         rtf = real_time_factor if real_time_factor is not None else (1.0 if gui else 0.0)
         # The gait and this driver both see the first state: runs are repeatable.
         # The ground truth twice per simulated second: the last report is at most 0.5 s after the end.
-        sim = {'gui': gui, 'lockstep': lockstep, 'real_time_factor': float(rtf), 'lockstep_timeout': 0.0,
+        sim = {'gui': gui, 'lockstep': lockstep, 'pipeline': lockstep, 'real_time_factor': float(rtf),
+               'lockstep_timeout': 0.0,
                'default_board': 'none', 'wait_for_subscribers': 2, 'diagnostics_period': 0.5}
         sim.update(sim_params or {})
         self.sim_params = sim
@@ -530,7 +531,8 @@ class CrossingRun(Session):
             'scene_publisher': {'use_sim_time': True},
             'foxglove_server': {'port': int(self.live_port or 0)},
             # The simulator's default board is read at 1 m cells: another cell size waits for /map.
-            'simulator': {'lockstep': True, 'real_time_factor': 1.0 if self.gui else 0.0, 'lockstep_timeout': 0.0,
+            'simulator': {'lockstep': True, 'pipeline': True, 'real_time_factor': 1.0 if self.gui else 0.0,
+                          'lockstep_timeout': 0.0,
                           'gui': self.gui, 'wait_for_subscribers': subscribers,
                           'default_board': board_file if crossing.text_board and crossing.grid.resolution == 1.0
                           else 'none',

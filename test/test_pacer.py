@@ -1,4 +1,6 @@
 """sim.pacer: when the simulator steps (start hold, lockstep, real-time pacing), without ROS or PyBullet."""
+import pytest
+
 from aco_crawl.sim.pacer import Decision, Pacer
 
 
@@ -98,3 +100,27 @@ def test_the_control_schedule_is_due_on_the_first_state_at_or_after_each_multipl
     stamps = [round(0.025 * i, 9) for i in range(10)]
     assert [t for t in stamps if schedule.due(t)] == [0.0, 0.1, 0.2]
     assert schedule.next == 0.3 and not schedule.due(0.2)     # a state sent twice is not due twice
+
+
+def test_pipelined_lockstep_steps_from_each_state_with_the_answer_to_the_state_before():
+    pacer = Pacer(0.0, lockstep=True, real_time_factor=0.0, pipeline=True)
+    assert pacer.decide(0.0, 0.0) is Decision.HOLD          # the first step waits for the initial answer
+    assert pacer.answer(0.0, 0.0) is True
+    assert pacer.decide(0.0, 0.0) is Decision.STEP
+    assert pacer.command_until() == pytest.approx(0.0)      # ... and steps with it
+    # From t = 0.025 the step needs the answer to t = 0, which is in: no wait for the gait.
+    assert pacer.answered and pacer.decide(0.01, 0.025) is Decision.STEP
+    assert pacer.command_until() == pytest.approx(0.0)      # the answer to 0.025 is not used yet
+    assert pacer.decide(0.02, 0.05) is Decision.HOLD        # from 0.05 it needs the answer to 0.025
+    assert pacer.answer(0.025, 0.05) is True
+    assert pacer.decide(0.03, 0.05) is Decision.STEP and pacer.command_until() == pytest.approx(0.025)
+
+
+def test_an_answer_that_came_early_waits_for_its_step_in_the_pipeline():
+    pacer = Pacer(0.0, lockstep=True, real_time_factor=0.0, pipeline=True)
+    assert pacer.answer(0.0, 0.0) and pacer.decide(0.0, 0.0) is Decision.STEP
+    assert pacer.answer(0.025, 0.025) is False              # the step from 0.025 is not held by it
+    assert pacer.decide(0.01, 0.025) is Decision.STEP
+    assert pacer.command_until() == pytest.approx(0.0)      # it steps with the answer to 0
+    assert pacer.decide(0.02, 0.05) is Decision.STEP and pacer.command_until() == pytest.approx(0.025)
+    assert pacer.answer(0.0, 0.05) is False                 # an older answer changes nothing

@@ -55,9 +55,11 @@ Requests on /push and /teleport, and their default messages:
   quaternion, or all zeros) keeps the heading; to ask for heading 0 explicitly
   send (x, y, z, w) = (0, 0, 0, -1) (msgs.conversions.requested_heading).
 
-In lockstep a joint command stamped before the current state is stale and ignored
-(the initial state goes out twice: a late answer to its first copy must not
-overwrite the answer to the next state).
+In lockstep a joint command is kept until the step it answers: the step from
+each state (``pipeline``: from the next state) takes the newest command stamped at
+or before that state, and a command stamped before it is stale and ignored (the
+initial state goes out twice: a late answer to its first copy must not overwrite
+the answer to the next state).
 
 Refused with one line, the node staying up: joint commands that are empty, name
 unknown joints or hold non-finite positions (never integrated; a warning on the
@@ -157,13 +159,14 @@ class Simulator(Node):
         self.create_subscription(WrenchStamped, PUSH, self.on_push, QOS[PUSH])
         self.create_subscription(PoseStamped, TELEPORT, self.on_teleport, QOS[TELEPORT])
         self.push = None                  # a sim.terrain.Push on the trunk, while one acts
+        self.commands = []                # lockstep: (stamp s, positions, names) not yet stepped with
         self._refused = {}
         self.pub_collision_count.publish(collision_count(self.world.collision_count))
         self.publish_state()
         self.pacer = Pacer(time.monotonic(), lockstep=params.lockstep, lockstep_timeout=params.lockstep_timeout,
                            real_time_factor=params.real_time_factor,
                            wait_for_subscribers=params.wait_for_subscribers, barriers=params.barrier_topics,
-                           resend_after_start=not params.barrier_topics)
+                           resend_after_start=not params.barrier_topics, pipeline=params.pipeline)
         for topic in params.barrier_topics:       # last: a node's /map and /cmd_vel come before its answer
             self.create_subscription(TimeReference, topic, lambda msg, topic=topic: self.on_barrier(topic, msg),
                                      QOS.get(topic, QOS[ODOM]))
@@ -313,15 +316,30 @@ class Simulator(Node):
             if count % WARN_EVERY == 1:
                 self.get_logger().warning(f'ignoring a joint command: {reason} ({count} such so far)')
             return
-        if self.params.lockstep and stamp_seconds(msg.header.stamp) < self.sim_time - 1e-6:
-            return          # in lockstep, an answer to an older state (the initial state sent twice) is stale
+        stamp = stamp_seconds(msg.header.stamp)
+        if not self.params.lockstep:
+            self.apply_command(msg.position, msg.name)
+            return
+        if stamp <= self.pacer.newest:
+            return          # an answer to an older state (the initial state is sent twice) is stale
+        self.commands.append((stamp, msg.position, msg.name))
+        if self.pacer.answer(stamp, self.sim_time):
+            self.tick()
+
+    def apply_command(self, positions, names) -> None:
         try:
-            self.world.set_targets(msg.position, msg.name)
+            self.world.set_targets(positions, names)
         except ValueError as error:
             self.get_logger().warning(f'ignoring a joint command: {error}')
-            return
-        if self.pacer.answer(stamp_seconds(msg.header.stamp), self.sim_time):
-            self.tick()
+
+    def take_commands(self) -> None:
+        """Lockstep: set the targets of the newest command the coming step answers; later ones wait."""
+        until = self.pacer.command_until() + Pacer.EPS
+        due = [command for command in self.commands if command[0] <= until]
+        if due:
+            self.commands = self.commands[len(due):]
+            _, positions, names = due[-1]
+            self.apply_command(positions, names)
 
     def on_barrier(self, topic: str, msg: TimeReference) -> None:
         """Take a barrier node's answer to a state: step at once if it was the last one holding it."""
@@ -339,6 +357,8 @@ class Simulator(Node):
             return
         if decision is Decision.STEP_UNANSWERED:
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
+        if self.params.lockstep:
+            self.take_commands()
         for _ in range(self.params.steps_per_state):
             if self.push is not None and not self.push.apply(self.world.sim_time):
                 self.push = None                 # its window (from its arrival) has passed
@@ -348,6 +368,8 @@ class Simulator(Node):
             self.publish_state()
             self.publish_diagnostics()
             self.record_frame()
+        if self.pacer.pipeline and self.pacer.answered:
+            self.tick()     # the answer this step needs came with the last one's (only at the start)
 
     def build_deferred(self) -> None:
         """Build the boxes a /map put under the robot, once it has left their cells."""

@@ -10,6 +10,14 @@ every timer tick, and tells it when a joint command answers the current state.
   the current state (runs repeat exactly); the state is re-sent every 0.25 s
   in case the gait was not listening yet; after ``lockstep_timeout`` wall
   seconds without an answer the simulation steps on anyway (0 = never).
+- Pipelined lockstep (``pipeline``): the step from state k is made with the
+  answer to state k-1 (the first step's with the answer to the initial state),
+  so the gait computes its answer to state k while the physics steps from k on
+  the other core; the simulation waits only for an answer that is late. As
+  deterministic as plain lockstep: which command acts on which step is fixed by
+  the stamps, not by who is quicker. The cost is one state (1/state_rate s) of
+  control delay, as in a digital controller whose command goes out at the next
+  sample. :meth:`command_until` says which answers the coming step uses.
 - Real time: with ``real_time_factor`` > 0 a step waits until its simulated
   time is due; after a pause of more than 0.5 simulated s it does not race
   to catch up but restarts the clock.
@@ -49,8 +57,13 @@ class Pacer:
 
     def __init__(self, wall: float, *, lockstep: bool = False, lockstep_timeout: float = 2.0,
                  real_time_factor: float = 1.0, wait_for_subscribers: int = 0, barriers: Iterable[str] = (),
-                 resend_after_start: bool = True):
+                 resend_after_start: bool = True, pipeline: bool = False):
         """``wall`` is the (monotonic) time at which the initial state was published."""
+        self.pipeline = pipeline
+        #: the newest stamp the gait has answered (s); the state whose answer the next step needs
+        self.newest = -math.inf
+        self.needed = 0.0
+        self._stepping_with = 0.0
         #: name -> the time of the next state that barrier must answer before it is stepped from
         self.barriers = {name: 0.0 for name in barriers}
         self.resend_after_start = resend_after_start
@@ -60,19 +73,32 @@ class Pacer:
         self.rtf = real_time_factor
         self.wait_for_subscribers = wait_for_subscribers
         self.started = wait_for_subscribers == 0
-        # In lockstep even the first step waits for the gait's answer to the initial state,
-        # so every run starts from the same exchange (and the same CPG time).
-        self.answered = not lockstep
         self._last_publish = wall
         self._waiting_since = None
         self._wall0, self._sim0 = wall, 0.0
 
+    @property
+    def answered(self) -> bool:
+        """Whether the answer the next step needs is in (always, out of lockstep).
+
+        In lockstep even the first step waits for the gait's answer to the initial
+        state, so every run starts from the same exchange (and the same CPG time).
+        """
+        return not self.lockstep or self.newest >= self.needed - self.EPS
+
     def answer(self, stamp: float, sim_time: float) -> bool:
         """Take a joint command stamped ``stamp`` (s); True when the node should step at once."""
-        if stamp >= sim_time - 1e-6 and not self.answered:
-            self.answered = self._ever_answered = True
-            return self.lockstep and self.started and not self.held(sim_time)
-        return False
+        if stamp <= self.newest:
+            return False                    # an older state's answer, or this one's again
+        was_answered = self.answered
+        self.newest = stamp
+        self._ever_answered = True
+        return (not was_answered and self.answered and self.lockstep and self.started
+                and not self.held(sim_time))
+
+    def command_until(self) -> float:
+        """The state (s) whose answer the step just decided uses: answers stamped later wait."""
+        return self._stepping_with
 
     def barrier(self, name: str, until: float, sim_time: float) -> bool:
         """Take barrier ``name``'s answer: no state from ``until`` on before its next; True to step at once."""
@@ -80,7 +106,7 @@ class Pacer:
             return False
         was_held = self.held(sim_time)
         self.barriers[name] = until
-        return was_held and not self.held(sim_time) and self.started and (self.answered or not self.lockstep)
+        return was_held and not self.held(sim_time) and self.started and self.answered
 
     def held(self, sim_time: float) -> bool:
         """Whether a barrier holds the state at ``sim_time`` (its node has not answered it yet)."""
@@ -98,7 +124,7 @@ class Pacer:
             # Everyone is listening now: the new subscribers get the initial state again and
             # (in lockstep) the gait's answer to this copy is awaited.
             self.started = True
-            self.answered = not self.lockstep
+            self.newest = -math.inf           # an answer to an earlier copy does not count
             self._wall0, self._sim0 = wall, sim_time
             self._last_publish = wall
             return Decision.START
@@ -118,7 +144,11 @@ class Pacer:
                 return Decision.HOLD
             if due - sim_time > self.CATCH_UP_LIMIT:    # fell far behind (a pause): do not catch up
                 self._wall0, self._sim0 = wall, sim_time
-        self.answered = False
+        # This step uses the answer to this state (pipelined: to the one before). The next step
+        # needs the answer to this state (pipelined: it is computed while the physics steps) or
+        # to the next one (a stamp past this state's).
+        self._stepping_with = self.needed if self.pipeline else sim_time
+        self.needed = sim_time if self.pipeline else sim_time + 2 * self.EPS
         self._last_publish = wall
         return decision
 

@@ -36,6 +36,12 @@ class SimulatorParams:
         'help': 'When true, every physics step after a state waits for the joint command answering that state, '
                 'so a run does not depend on the machine\'s speed (deterministic runs).',
         'read_only': True})
+    pipeline: bool = field(default=False, metadata={
+        'help': 'In lockstep, step from each state with the answer to the state before it (the first step '
+                'with the answer to the initial state), so the gait computes the next answer while the physics '
+                'steps: one state of control delay, as deterministic as plain lockstep, and faster on two '
+                'cores. Needs lockstep.',
+        'read_only': True})
     lockstep_timeout: float = field(default=2.0, metadata={
         'help': 'In lockstep, step on anyway after this many wall seconds without an answering joint command '
                 '(warned once); 0 waits for ever.',
@@ -150,6 +156,8 @@ class SimulatorParams:
 
     def validate(self) -> None:
         """Raise ValueError (one line) when fields disagree with each other or with the file system."""
+        if self.pipeline and not self.lockstep:
+            raise ValueError('pipeline needs lockstep:=true')
         if self.barrier_topics and not self.lockstep:
             raise ValueError(f'lockstep_barriers ({self.lockstep_barriers!r}) needs lockstep:=true')
         for name in self.barrier_topics:
