@@ -57,6 +57,7 @@ simulator:
                                     # 40 Hz: RTF 4.3 over DDS vs 3.7 at 60 Hz, same gait figures (measured)
     real_time_factor: 1.0           # 0 = as fast as possible
     lockstep: false                 # true: wait for the gait's answer to every state (deterministic)
+    pipeline: false                 # in lockstep, step from each state with the answer to the one before (crossings: true)
     lockstep_timeout: 2.0           # wall s; 0 = wait for ever
     lockstep_barriers: ""           # in lockstep, also wait for these nodes' answers (repeatable crossings: steering_ack,grid_ack,crossing_ack)
     wait_for_subscribers: 0         # hold the first step until /odom has this many subscribers

@@ -97,7 +97,7 @@ class Pacer:
                 and not self.held(sim_time))
 
     def command_until(self) -> float:
-        """The state (s) whose answer the step just decided uses: answers stamped later wait."""
+        """Return the state (s) whose answer the step just decided uses: answers stamped later wait."""
         return self._stepping_with
 
     def barrier(self, name: str, until: float, sim_time: float) -> bool:
