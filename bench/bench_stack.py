@@ -11,7 +11,10 @@ cores they would slow each other):
 2. ``physics + gait``: the World and the CrawlGait in one process at the nodes'
    rates (analysis.trial), no DDS;
 3. ``stack over DDS``: the simulator and cpg_gait nodes in lockstep, as fast as
-   they go (orchestrate.CrawlRun: what ``aco-crawl crawl --json`` measures);
+   they go (orchestrate.CrawlRun: what ``aco-crawl crawl --json`` measures),
+   pipelined (the default: the gait answers state k while the physics steps from
+   k with the answer to k-1) and in plain lockstep (each step waits for the answer
+   to its own state), one after the other;
 4. ``crossing``: board8 from S to G with every node and the recorder
    (orchestrate.CrossingRun), its wall time against what the bare physics of its
    simulated seconds would take.
@@ -19,10 +22,11 @@ cores they would slow each other):
 Each is printed as a real-time factor and as a share of the bare physics
 (stepSimulation alone) of the same run: the machine's speed moves by a factor of
 two within an hour here, so only the ratios of one run compare. ``--no-profile``
-skips the per-state time budget, which crawls the DDS stack once more with the
-simulator and the gait under cProfile and splits one state's wall time into the
-physics, the simulator's other work, its publishing, the gait's step and what
-is left (DDS, the executors, waiting).
+skips the per-state time budget, which crawls the (pipelined) DDS stack once
+more with the simulator and the gait under cProfile and splits one state's wall
+time into the physics, the simulator's other work, its publishing and what is
+left (DDS, the executor, waiting for a late answer); the gait's step, made on the
+other core meanwhile, is given beside it.
 """
 import argparse
 import json
@@ -65,9 +69,9 @@ def physics_and_gait(seconds: float) -> dict:
             'physics_rtf': result.get('physics_real_time_factor')}
 
 
-def stack_over_dds(seconds: float) -> dict:
+def stack_over_dds(seconds: float, pipeline: bool = True) -> dict:
     from aco_crawl.orchestrate import CrawlRun
-    with CrawlRun() as crawl:
+    with CrawlRun(sim_params={'pipeline': pipeline}) as crawl:
         result = crawl.run(seconds, 0.1, 0.0)
     return {'sim_s': result['sim_s'], 'wall_s': result['wall_s'], 'rtf': result['real_time_factor'],
             'physics_rtf': result.get('physics_real_time_factor')}
@@ -119,10 +123,13 @@ def profiled_stack(seconds: float) -> dict:
             raise SystemExit(f'bench_stack: no profile of {node} ({path}): did it stop cleanly?')
         seconds_of[part] = _cumulative(pstats.Stats(str(path)), fragment, name)
     ms = {part: 1000.0 * value / states for part, value in seconds_of.items()}
+    # Pipelined, the gait steps on the other core while the physics steps: the simulator's own parts
+    # and what is left of its wall time (DDS, the executor, waiting for a late answer) make a state.
     budget = {'physics (stepSimulation)': ms['physics'],
               'World.step besides (contacts, loads, ground truth)': ms['World.step'] - ms['physics'],
-              'simulator publishing': ms['publishing'], 'gait step (cpg_gait)': ms['gait step']}
-    budget['rest (DDS, executors, waiting)'] = per_state_ms - sum(budget.values())
+              'simulator publishing': ms['publishing']}
+    budget['rest (DDS, executor, waiting)'] = per_state_ms - sum(budget.values())
+    budget['gait step (cpg_gait, on the other core)'] = ms['gait step']
     budget = {part: round(value, 3) for part, value in budget.items()}
     return {'rtf_under_profile': result['real_time_factor'], 'state_ms': round(per_state_ms, 3),
             'budget_ms': budget}
@@ -148,10 +155,10 @@ def main() -> int:
     figures['physics+gait'] = physics_and_gait(args.seconds)
     say('physics + gait', f'{figures["physics+gait"]["rtf"]:.2f}x real time '
         f'({figures["physics+gait"]["rtf"] / base:.2f} of the bare physics)')
-    figures['dds'] = stack_over_dds(args.seconds)
-    dds = figures['dds']
-    say('stack over DDS', f'{dds["rtf"]:.2f}x real time ({dds["rtf"] / base:.2f} of the bare physics; '
-        f'{dds["rtf"] / dds["physics_rtf"]:.2f} of its own run\'s stepSimulation, {dds["physics_rtf"]:.2f}x)')
+    for key, pipeline, name in (('dds', True, 'stack over DDS'), ('dds_plain', False, '  plain lockstep')):
+        figures[key] = dds = stack_over_dds(args.seconds, pipeline)
+        say(name, f'{dds["rtf"]:.2f}x real time ({dds["rtf"] / base:.2f} of the bare physics; '
+            f'{dds["rtf"] / dds["physics_rtf"]:.2f} of its own run\'s stepSimulation, {dds["physics_rtf"]:.2f}x)')
     if not args.no_crossing:
         figures['crossing'] = crossing()
         c = figures['crossing']

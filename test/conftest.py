@@ -5,17 +5,25 @@ Every test that starts a process is marked ``integration`` (a whole crossing als
 ``make check`` runs the others alone: ``pytest -m "not integration and not crossing"``
 with ACO_CRAWL_NO_PROCESSES=1, under which a test that starts a process anyway fails.
 """
+import contextlib
 import os
 from pathlib import Path
 
 import pytest
 
+from aco_crawl.campaign.run import domain_id
 from aco_crawl.environment import LOCALHOST_ENV, default_domain_id
 from aco_crawl.testing import tiers
 
 os.environ.update(LOCALHOST_ENV)
-# A domain of our own, so parallel runs on one machine do not see each other.
-os.environ.setdefault('ROS_DOMAIN_ID', str(default_domain_id()))
+# A domain of our own, so parallel runs on one machine do not see each other. Each pytest-xdist
+# worker (make test runs two) holds one for its whole run with the campaign's machine-wide lock
+# (campaign.run.domain_id), which no other worker, test run or campaign crossing then takes.
+if os.environ.get('PYTEST_XDIST_WORKER'):
+    _DOMAIN = contextlib.ExitStack()
+    os.environ['ROS_DOMAIN_ID'] = str(_DOMAIN.enter_context(domain_id()))
+else:
+    os.environ.setdefault('ROS_DOMAIN_ID', str(default_domain_id()))
 os.environ.setdefault('PYTHONUNBUFFERED', '1')
 
 TEST_DIR = Path(__file__).resolve().parent

@@ -1,10 +1,10 @@
-"""aco-crawl campaign on real Dask workers: two crossings on loopback, and a worker killed mid-crossing.
+"""aco-crawl campaign on real Dask workers: two crossings at once on loopback, one of their workers killed.
 
-Each test runs the command as a process (``python -m aco_crawl.cli campaign``) on
-corner4x3 (the short board, about 25 wall s a crossing here) and watches its
-process tree: every TCP connection and listener of it stays on 127.0.0.1/::1
-(``ss -tnp``, ``ss -tlnp``), and once it has ended none of its processes (workers,
-crossings, nodes) is left.
+The test runs the command as a process (``python -m aco_crawl.cli campaign``) on
+corner4x3 (the short board, about 25 wall s a crossing here), kills the worker of
+one crossing while its robot crawls, and watches its process tree: every TCP
+connection and listener of it stays on 127.0.0.1/::1 (``ss -tnp``, ``ss -tlnp``),
+and once it has ended none of its processes (workers, crossings, nodes) is left.
 """
 import json
 import os
@@ -98,14 +98,34 @@ def _runs(stdout: str):
     return json.loads(stdout.strip().splitlines()[-1])
 
 
-def test_two_crossings_on_two_local_workers_stay_on_loopback_and_leave_rows_report_and_run_folders(tmp_path):
+def _crossing_child(out: Path):
+    """Return (the process of a crossing of the campaign in ``out``, its run's name), or (None, None)."""
+    for proc in psutil.process_iter(['cmdline']):
+        cmdline = ' '.join(proc.info['cmdline'] or [])
+        if 'aco_crawl.campaign.run' in cmdline and str(out) in cmdline:
+            return proc, re.search(r'/runs/([^/ ]+)/task\.json', cmdline).group(1)
+    return None, None
+
+
+def test_two_crossings_on_two_workers_one_killed_mid_crossing_stay_on_loopback_retry_and_leave_nothing(tmp_path):
     out = tmp_path / 'campaign'
     watched = Watched(out, '--seeds', '2', '--workers', '2')
+    names = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
+    logs = [out / 'runs' / name / 'simulator.log' for name in names]
+    assert watched.wait(180, until=lambda: all(log.is_file() for log in logs)) is None, 'no two crossings started'
+    time.sleep(8.0)                                  # their nodes up, the robots crawling
+    child, killed = _crossing_child(out)
+    assert child is not None
+    child.parent().send_signal(signal.SIGKILL)       # the Dask worker that runs this crossing
     status, stdout, stderr = watched.wait(360)
     assert status == 0, stderr[-2000:]
     result = _runs(stdout)
-    names = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
     assert [run['name'] for run in result['runs']] == names
+    # the killed worker's crossing ran again (its first attempt's folder kept); the other once
+    attempts = {run['name']: run['attempts'] for run in result['runs']}
+    assert attempts == {name: 2 if name == killed else 1 for name in names}
+    assert (out / 'runs' / f'{killed}.attempt1').is_dir()
+    assert all(run['outcome'] != 'ERROR' for run in result['runs']), stderr[-2000:]
     assert result['summary']['crossings'] == 2
     assert 'ETA' in stderr and '[2/2]' in stderr
     rows = (out / 'results.csv').read_text().splitlines()
@@ -125,33 +145,4 @@ def test_two_crossings_on_two_local_workers_stay_on_loopback_and_leave_rows_repo
     assert (out / 'plots' / 'success_by_group.png').is_file()
     assert watched.sockets, 'no TCP socket of the campaign seen (scheduler, workers)'
     assert _off_loopback(watched.sockets) == []
-    assert watched.left_behind() == []
-
-
-def _crossing_child(out: Path):
-    for proc in psutil.process_iter(['cmdline']):
-        cmdline = proc.info['cmdline'] or []
-        if 'aco_crawl.campaign.run' in cmdline and str(out) in ' '.join(cmdline):
-            return proc
-    return None
-
-
-def test_a_worker_killed_mid_crossing_is_retried_and_the_crossing_completes(tmp_path):
-    out = tmp_path / 'campaign'
-    watched = Watched(out, '--seeds', '1', '--workers', '1')
-    name = 'corner4x3-trot-c1.2-s0'
-    odom_in_bag = out / 'runs' / name / 'simulator.log'
-    assert watched.wait(180, until=lambda: odom_in_bag.is_file()) is None, 'the crossing did not start'
-    time.sleep(8.0)                                  # its nodes up, the robot crawling
-    child = _crossing_child(out)
-    assert child is not None
-    worker = child.parent()
-    worker.send_signal(signal.SIGKILL)
-    status, stdout, stderr = watched.wait(360)
-    assert status == 0, stderr[-2000:]
-    runs = _runs(stdout)['runs']
-    assert [(run['name'], run['attempts']) for run in runs] == [(name, 2)]
-    assert runs[0]['outcome'] != 'ERROR', stderr[-2000:]
-    assert (out / 'runs' / f'{name}.attempt1').is_dir()       # the killed attempt's folder, kept
-    assert json.loads((out / 'runs' / name / 'summary.json').read_text())['outcome'] == runs[0]['outcome']
     assert watched.left_behind() == []
