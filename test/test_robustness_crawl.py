@@ -34,7 +34,12 @@ def gait(tmp_path_factory):
 
 
 def _feed(gait, seconds, t0, cmd=None):
-    """Publish states for ``seconds`` simulated s (at about 4x real time); the shoulder targets answered."""
+    """Publish states for ``seconds`` simulated s, each once the last is answered; the shoulder targets answered.
+
+    In step with the gait's answers (at most 1 wall s each), so no answer is lost in a
+    full queue however loaded the machine is, and /cmd_vel (every 4th state) comes
+    about every 4 round trips, well within cmd_vel_timeout.
+    """
     client, _, commands, states, cmd_vel = gait
     first = len(commands)
     for k in range(int(seconds * 40)):
@@ -42,10 +47,11 @@ def _feed(gait, seconds, t0, cmd=None):
         msg.header.stamp = seconds_to_stamp(t0 + k / 40)
         msg.name = list(icub.JOINTS)
         msg.position = [0.0] * len(icub.JOINTS)
-        states.publish(msg)
         if cmd is not None and k % 4 == 0:
             cmd_vel.publish(cmd)
-        client.spin_once(0.005)
+        answered = len(commands)
+        states.publish(msg)
+        client.spin_until(lambda: len(commands) > answered, 1.0)
     client.spin_once(0.2)
     return [c.position[SHOULDER] for c in commands[first:]]
 
@@ -53,12 +59,11 @@ def _feed(gait, seconds, t0, cmd=None):
 def test_no_motion_before_the_first_cmd_vel_then_a_stop_after_the_timeout(gait):
     client, node, _, _, _ = gait
     idle = _feed(gait, 4.0, 0.0)
-    # The state stream keeps the newest few messages: under load the gait answers fewer than all 160.
-    assert len(idle) > 60 and max(idle[-40:]) - min(idle[-40:]) < 1e-3, 'the gait moved without a /cmd_vel'
+    assert len(idle) > 150 and max(idle[-40:]) - min(idle[-40:]) < 1e-3, 'the gait moved without a /cmd_vel'
     forward = Twist()
     forward.linear.x = 0.1
     crawling = _feed(gait, 4.0, 4.0, forward)
-    assert len(crawling) > 60 and max(crawling[-60:]) - min(crawling[-60:]) > 0.1, 'the gait did not crawl'
+    assert len(crawling) > 150 and max(crawling[-60:]) - min(crawling[-60:]) > 0.1, 'the gait did not crawl'
     time.sleep(0.7)                  # the publisher goes quiet for longer than cmd_vel_timeout
     _feed(gait, 2.0, 8.0)
     assert 'the gait stops' in node.log_text()
