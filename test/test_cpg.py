@@ -88,12 +88,16 @@ def phase_lags(gait, seconds=30.0):
     return ((phase[0] - phase) / (2 * math.pi)) % 1.0
 
 
-@pytest.mark.parametrize('gait', sorted(GAITS))
-def test_each_gait_locks_into_its_phase_relation(gait):
-    lags = phase_lags(gait)
+def assert_gait_lags(gait, lags, tolerance):
+    """Each cell's lag behind LA is the gait's (GAIT_PHASES) within ``tolerance`` of a period."""
     expected = np.array(GAIT_PHASES[gait])
     error = np.abs((lags - expected + 0.5) % 1.0 - 0.5)
-    assert error.max() < 0.04, f'{gait}: lags {np.round(lags, 2)} instead of {expected}'
+    assert error.max() < tolerance, f'{gait}: lags {np.round(lags, 2)} instead of {expected}'
+
+
+@pytest.mark.parametrize('gait', sorted(GAITS))
+def test_each_gait_locks_into_its_phase_relation(gait):
+    assert_gait_lags(gait, phase_lags(gait), 0.04)
 
 
 def test_gaits_differ():
@@ -326,3 +330,108 @@ def test_reversing_a_turn_moves_the_lateral_sweep_at_a_bounded_rate():
     rate = gait.params.turn_sweep_rate
     assert max(abs(b - a) for a, b in zip([1.0] + sweeps, sweeps)) <= rate * 0.025 + 1e-9
     assert sweeps[int(1.9 / rate / 0.025)] > -1.0 and sweeps[-1] == pytest.approx(-1.0)   # 2 / rate s
+
+
+def touchdown_lags(zs, dt):
+    """Lags of each cell behind LA, as shares of LA's period: of its touch-down and lift-off, averaged.
+
+    Times, not phase angles: with ω_stance ≠ ω_swing the angle does not advance evenly.
+    Touch-down is z crossing up (swing to stance), lift-off z crossing down; their mean
+    lag is the cell's, also when strong couplings stretch one phase against the other.
+    """
+    zs = np.asarray(zs)
+
+    def lags(ups):
+        period = np.mean(np.diff(ups[0]))
+        ref = ups[0][1]
+        return np.array([((up[up >= ref][0] - ref) / period) % 1.0 for up in ups])
+    down = lags([np.flatnonzero((zs[:-1, i] < 0) & (zs[1:, i] >= 0)) * dt for i in range(4)])
+    up = lags([np.flatnonzero((zs[:-1, i] > 0) & (zs[1:, i] <= 0)) * dt for i in range(4)])
+    mean = np.angle(np.exp(2j * math.pi * down) + np.exp(2j * math.pi * up)) / (2 * math.pi)
+    return mean % 1.0
+
+
+def crawl_lags(gait_name, seconds=30.0, dt=0.005):
+    """Touch-down lags in the whole controller, whose arms swing a smaller √m than its legs."""
+    gait = CrawlGait(GaitParams(gait=gait_name))
+    gait.set_command(gait.params.speed_full, 0.0)
+    zs = []
+    for _ in range(int(seconds / dt)):
+        gait.step(dt)
+        zs.append(gait.network.z.copy())
+    return touchdown_lags(zs[len(zs) // 2:], dt)
+
+
+@pytest.mark.parametrize('gait', sorted(GAITS))
+def test_each_gait_keeps_its_phase_relation_with_unequal_arm_and_leg_amplitudes(gait):
+    assert_gait_lags(gait, crawl_lags(gait), 0.05)
+
+
+def test_unequal_amplitudes_skew_the_walk_unless_the_couplings_are_scaled():
+    amplitudes = np.array([0.15, 0.15, 0.262, 0.262])
+    lags = {}
+    for scaled in (False, True):
+        net = RhythmicNetwork('walk', omega_stance=3.1, omega_swing=4.9)
+        net.m[:] = amplitudes ** 2
+        if scaled:
+            net.set_scale(amplitudes)
+        _, zs = run_network(net, 30.0)
+        lags[scaled] = touchdown_lags(zs[len(zs) // 2:], DT)
+    assert abs(lags[False][2] - 0.75) > 0.08         # k_ij z_j as it is: a leg 0.12 behind its arm, not 0.25
+    assert abs(lags[True][2] - 0.75) < 0.04 and abs(lags[True][3] - 0.25) < 0.04, lags[True]
+
+
+def stance_speeds(linear_stance):
+    """Return the left hip pitch's speed (rad/s) at each step of its stance phases, with that blend."""
+    from aco_crawl.locomotion import cpg
+    shape = cpg.GAIT_SHAPES['trot']
+    cpg.GAIT_SHAPES['trot'] = cpg.GaitShape(linear_stance=linear_stance)
+    try:
+        gait = CrawlGait(GaitParams(gait='trot', f=1000.0))
+        gait.set_command(gait.params.speed_full, 0.0)
+        hip = gait._rhythmic[2]
+        out, prev = [], None
+        for _ in range(1200):
+            q = gait.step(0.005)[hip]
+            if prev is not None and gait.network.z[2] > 0.0:
+                out.append((q - prev) / 0.005)
+            prev = q
+    finally:
+        cpg.GAIT_SHAPES['trot'] = shape
+    return np.abs(np.array(out[len(out) // 2:]))
+
+
+def test_linear_stance_sweeps_the_stance_limb_back_at_one_speed():
+    def spread(speeds):                 # fastest tenth over slowest tenth of the stance
+        return np.percentile(speeds, 90) / np.percentile(speeds, 10)
+    # A cosine starts and ends its stance slowly (7.6 here); the linear stance's speed varies only
+    # with the phase speed, which the couplings modulate (2.1).
+    assert spread(stance_speeds(0.0)) > 5.0
+    assert spread(stance_speeds(1.0)) < 3.0
+
+
+def test_a_gait_switch_applies_the_new_gaits_shape():
+    from aco_crawl.locomotion.cpg import GAIT_SHAPES
+    gait = CrawlGait(GaitParams(gait='trot'))
+    gait.set_command(0.1, 0.0)
+    gait.set_gait('pace')
+    shape = GAIT_SHAPES['pace']
+    assert gait.network.omega_stance == pytest.approx(gait.params.omega_stance * shape.stance)
+    assert gait.network.omega_swing == pytest.approx(gait.params.omega_swing * shape.swing)
+    assert gait.network.m[2] == pytest.approx((shape.amplitude * gait.params.leg_amplitude) ** 2)
+    np.testing.assert_array_equal(gait.network.k != 0, GAITS['pace'] != 0)
+
+
+@pytest.mark.parametrize('before, after', [('trot', 'walk'), ('walk', 'pace'), ('pace', 'bound'), ('bound', 'trot')])
+def test_a_gait_switch_while_crawling_locks_into_the_new_gaits_phase_relation(before, after):
+    dt = 0.005
+    gait = CrawlGait(GaitParams(gait=before))
+    gait.set_command(gait.params.speed_full, 0.0)
+    for _ in range(int(10.0 / dt)):
+        gait.step(dt)
+    gait.set_gait(after)
+    zs = []
+    for _ in range(int(20.0 / dt)):
+        gait.step(dt)
+        zs.append(gait.network.z.copy())
+    assert_gait_lags(after, touchdown_lags(zs[len(zs) // 2:], dt), 0.05)

@@ -91,3 +91,15 @@ def test_each_gait_target_is_missed_by_a_crawl_just_outside_it(change, missed):
     from aco_crawl.analysis.crawl_metrics import gait_verdicts
     misses = [t for t, _, met in gait_verdicts(crawl_summary(**change)) if not met]
     assert len(misses) == 1 and missed in misses[0], misses
+
+
+def test_the_support_pattern_names_the_pair_a_gait_stands_on():
+    from aco_crawl.analysis.crawl_metrics import support_pattern
+    down = {'trot': (True, False, False, True), 'pace': (False, True, False, True),
+            'bound': (False, False, True, True), 'fore': (True, True, False, False)}
+    timeline = [(0.0, down['trot']), (0.1, down['pace']), (0.2, down['bound']), (0.3, down['fore']),
+                (0.4, (True, True, True, False)), (0.5, (True,) * 4), (0.6, (False, False, True, False)),
+                (0.7, down['trot'])]
+    assert support_pattern(timeline) == {'diagonal': 0.25, 'lateral': 0.125, 'fore': 0.125, 'hind': 0.125,
+                                         'three': 0.125, 'four': 0.125, 'other': 0.125}
+    assert support_pattern([])['diagonal'] == 0.0

@@ -177,3 +177,30 @@ def gait_verdicts(summary: Mapping[str, Any], gait: str = '') -> list:
     check(f'no joint at its torque cap >= {t["torque_cap_share"]:.0%}', cap,
           lambda f: f['share'] < t['torque_cap_share'])
     return out
+
+
+#: The limb pairs whose support patterns tell the gaits apart, limbs in LA, RA, LL, RL order.
+SUPPORT_PAIRS = {'diagonal': ((0, 3), (1, 2)), 'lateral': ((0, 2), (1, 3)), 'fore': ((0, 1),), 'hind': ((2, 3),)}
+
+
+def support_pattern(timeline: Sequence[Tuple[float, Sequence[bool]]]) -> Dict[str, float]:
+    """Share of the time each kind of pair (:data:`SUPPORT_PAIRS`) is down with nothing else, from a footfall timeline.
+
+    ``timeline`` is ``GroundTruth.timeline()``: (time, limbs down in LA, RA, LL, RL
+    order) at even steps. A trot stands on a diagonal pair alone between its
+    four-limb moments, a pace on a lateral pair, a bound on the fore or the hind pair
+    (Righetti & Ijspeert's gaits); ``three`` and ``four`` are the shares with three and
+    four limbs down, ``other`` the rest (one limb or none).
+    """
+    counts = {name: 0 for name in SUPPORT_PAIRS}
+    counts.update(three=0, four=0, other=0)
+    for _, down in timeline:
+        limbs = frozenset(k for k, d in enumerate(down) if d)
+        if len(limbs) >= 3:
+            counts['three' if len(limbs) == 3 else 'four'] += 1
+            continue
+        kind = next((name for name, pairs in SUPPORT_PAIRS.items() if limbs in {frozenset(p) for p in pairs}),
+                    'other')
+        counts[kind] += 1
+    n = max(len(timeline), 1)
+    return {name: round(c / n, 4) for name, c in counts.items()}

@@ -41,7 +41,7 @@ No ROS and no PyBullet here.
 """
 import math
 from dataclasses import dataclass, field
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence
 
 import numpy as np
 
@@ -65,17 +65,70 @@ GAIT_PHASES: Dict[str, Sequence[float]] = {
     'walk': (0.0, 0.5, 0.75, 0.25),
 }
 
-#: Per-gait timing, the manager layer's lever (thesis §3.1): multipliers of the tuned (trot)
-#: ω_stance and ω_swing, and of both amplitudes. A pace stands on one lateral pair at a time,
-#: a support line beside the trunk: it keeps two limbs down only with a long stance and a
-#: quick, short swing (duty factor 0.83 instead of 0.61; bench_crawl: 2+ down 81 % -> 94 %).
-GAIT_TIMING: Dict[str, Tuple[float, float, float]] = {
-    'trot': (1.0, 1.0, 1.0),
-    'walk': (1.0, 1.0, 1.0),
-    'bound': (1.0, 1.0, 1.0),
-    'pace': (1.5 / 3.1, 7.5 / 4.9, 0.78),
+
+@dataclass(frozen=True)
+class GaitShape:
+    """A gait's own settings, the manager layer's levers (thesis §3.1) beside its couplings k_ij.
+
+    ``coupling`` multiplies the k_ij: the load feedback's transitions (u_i) pull the
+    cells out of a gait whose couplings are weaker than them (with k_ij = ±1 the walk's
+    legs settled 0.39 of a period behind their arms instead of 0.75, the bound's right
+    arm 0.19 behind the left); ``stance`` and ``swing`` multiply the tuned (trot)
+    ω_stance and ω_swing of eq. 3.6
+    (the duty factor is about ω_swing / (ω_stance + ω_swing)); ``amplitude`` and
+    ``arm_amplitude`` multiply both units' √m and the arms' alone; ``linear_stance``
+    (0..1) blends each limb's stance sweep from the Hopf unit's cosine towards a
+    constant speed (its phase angle mapped linearly, see :meth:`CrawlGait._outputs`);
+    the lifts are added to the GaitParams' elbow, knee and hip-roll lifts at mid-swing;
+    ``sway`` and ``sway_arm`` (rad) roll the hips' and the shoulders' roll joints so the
+    trunk moves over the side in stance (the pace's support line is beside the trunk),
+    ``sway_lead`` (rad of phase) starts the move before that side's stance does.
+    """
+
+    coupling: float = 1.0
+    stance: float = 1.0
+    swing: float = 1.0
+    amplitude: float = 1.0
+    arm_amplitude: float = 1.0
+    linear_stance: float = 0.0
+    elbow_lift: float = 0.0
+    knee_lift: float = 0.0
+    hip_roll_lift: float = 0.0
+    sway: float = 0.0
+    sway_arm: float = 0.0
+    sway_lead: float = 0.0
+
+
+#: Each gait's shape. The trot is the tuned crawl (GaitParams' values alone). The others were
+#: searched (about 250 in-process trials of 20 s, analysis.trial, scored against issue 19's
+#: targets) from the levers their trouble called for, read off the ground truth per CPG phase:
+#: - all three: the linear stance (a walk's limbs are in stance at different phases, and with a
+#:   cosine sweep they move back at different speeds: the hands slid 0.15 m/s);
+#: - walk: couplings ×3 (with ×1 the load feedback held the legs 0.39 of a period behind their
+#:   arms, not the lateral sequence's 0.75), a long stance and a quick swing (duty 0.8 by eq. 3.6),
+#:   the arms' sweep ×1.3 (the hands were dragged forwards), a sway over the side in stance;
+#: - pace: the sway (a lateral pair's support line is beside the trunk: without it the trunk
+#:   rolled onto the swinging pair, which carried 140-180 N through their swing and walked the
+#:   robot backwards, −0.024 m/s with no limb slipping);
+#: - bound: couplings ×2 (with ×1 the right arm settled 0.19 of a period behind the left, half
+#:   a trot; from ×3 the bound's agreeing couplings, +3 k z_i in eq. 3.5, stop the oscillators
+#:   without load feedback, and ×2.5 already holds the legs 0.78 behind the arms, not 0.5),
+#:   smaller sweeps, more hip abduction in swing.
+GAIT_SHAPES: Dict[str, GaitShape] = {
+    'trot': GaitShape(),
+    'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
+                      linear_stance=1.0, elbow_lift=0.329, knee_lift=-0.03, hip_roll_lift=0.043,
+                      sway=0.383, sway_arm=0.218, sway_lead=-0.8),
+    'pace': GaitShape(stance=0.921, amplitude=0.68, arm_amplitude=1.047, linear_stance=1.0, elbow_lift=-0.145,
+                      knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41),
+    'bound': GaitShape(coupling=2.0, stance=0.926, swing=1.154, amplitude=0.815, arm_amplitude=0.7,
+                       linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073),
 }
 
+
+#: Share of the way to the new gait's phase relation a gait switch moves the cells at once
+#: (RhythmicNetwork.set_gait); the couplings do the rest within a few cycles.
+SWITCH_NUDGE = 0.1
 
 #: Fastest change of an applied amplitude factor (per s): the factors scale the limbs' output,
 #: so a factor set at once (a turn on the spot started from the crawl) would jump the pitch
@@ -154,7 +207,9 @@ class RhythmicNetwork:
         if gait not in GAITS:
             raise ValueError(f'unknown gait {gait!r}: one of {", ".join(GAITS)}')
         self.gait = gait
-        self.k = coupling * GAITS[gait]
+        self.coupling = float(coupling)
+        self.scale = np.ones(4)
+        self.k = self._couplings()
         self.alpha, self.f = float(alpha), float(f)
         self.omega_stance, self.omega_swing = float(omega_stance), float(omega_swing)
         self.feedback = feedback or LoadFeedback(enabled=False)
@@ -170,12 +225,42 @@ class RhythmicNetwork:
         self._lifted = np.zeros(4, bool)   # the limb has been off the ground during this swing
         self._loaded = np.zeros(4, bool)   # the limb has carried weight during this stance
 
-    def set_gait(self, gait: str, coupling: float = 1.0) -> None:
-        """Switch the couplings k_ij to another gait; the cells drift into its phase relation."""
+    def set_gait(self, gait: str, coupling: float = 1.0, y: Optional[Sequence[float]] = None,
+                 nudge: float = SWITCH_NUDGE) -> None:
+        """Switch the couplings k_ij to another gait; the cells drift into its phase relation.
+
+        With the units' offsets ``y``, each cell's phase is also moved ``nudge`` of the way
+        towards the new relation (radius kept): the bound's state, arms together and legs
+        together, is a symmetric equilibrium of the trot's couplings that they never leave.
+        """
         if gait not in GAITS:
             raise ValueError(f'unknown gait {gait!r}: one of {", ".join(GAITS)}')
         self.gait = gait
-        self.k = coupling * GAITS[gait]
+        self.coupling = float(coupling)
+        self.k = self._couplings()
+        if y is not None and nudge > 0.0:
+            xt = self.x - np.asarray(y, float)
+            r, theta = np.hypot(xt, self.z), np.arctan2(self.z, xt)
+            target = theta[0] - 2 * math.pi * np.array(GAIT_PHASES[gait])
+            theta = theta + nudge * np.array([math.remainder(a, 2 * math.pi) for a in target - theta])
+            self.x = np.asarray(y, float) + r * np.cos(theta)
+            self.z = r * np.sin(theta)
+
+    def set_scale(self, amplitudes: Sequence[float]) -> None:
+        """Take the cells' nominal amplitudes: each cell feels the others' z at its own scale.
+
+        Righetti & Ijspeert's cells all have one amplitude; here the arms swing √m = 0.15
+        and the legs 0.262 rad, and k_ij z_j taken as it is skews the asymmetric walk
+        matrix's quarter-period lags (0.12 instead of 0.25 between a leg and its arm).
+        k_ij · a_i / a_j couples the normalised states z_j / a_j, which restores them.
+        """
+        scale = np.asarray(amplitudes, float)
+        if np.all(scale > 0) and not np.allclose(scale, self.scale):
+            self.scale = scale.copy()
+            self.k = self._couplings()
+
+    def _couplings(self) -> np.ndarray:
+        return self.coupling * GAITS[self.gait] * np.outer(self.scale, 1.0 / self.scale)
 
     def omega(self) -> np.ndarray:
         """Eq. 3.6: ω_stance in stance (z > 0), ω_swing in swing (z < 0), a sigmoid in between."""
@@ -369,7 +454,8 @@ class CrawlGait:
         self.posture.update(posture or {})
         self.discrete = DiscreteUnits([self.posture[j] for j in icub.JOINTS], b=prm.b, d=prm.d)
         self.network = RhythmicNetwork(prm.gait, alpha=prm.alpha, omega_stance=prm.omega_stance,
-                                       omega_swing=prm.omega_swing, f=prm.f, coupling=prm.coupling,
+                                       omega_swing=prm.omega_swing, f=prm.f,
+                                       coupling=prm.coupling * GAIT_SHAPES[prm.gait].coupling,
                                        feedback=feedback)
         self._apply_timing()
         idx = {name: k for k, name in enumerate(icub.JOINTS)}
@@ -422,18 +508,24 @@ class CrawlGait:
         d = max(-1.0, min(1.0, self.turn / self.params.turn_full))
         return 0.0 if abs(d) < 0.05 else d
 
+    @property
+    def shape(self) -> GaitShape:
+        """Return the current gait's :class:`GaitShape`."""
+        return GAIT_SHAPES[self.params.gait]
+
     def set_gait(self, gait: str) -> None:
-        """Switch gait, the manager layer's job (thesis §3.1): new couplings and timing, same oscillators."""
-        self.network.set_gait(gait, self.params.coupling)
+        """Switch gait, the manager layer's job (thesis §3.1): new couplings, timing and shape, same oscillators."""
+        self.network.set_gait(gait, self.params.coupling * GAIT_SHAPES[gait].coupling,
+                              self.discrete.y[self._rhythmic])
         self.params.gait = gait
         self._apply_timing()
         self._update_goals()
 
     def _apply_timing(self) -> None:
-        """Set the network's stance and swing frequencies for the gait (:data:`GAIT_TIMING`)."""
-        stance, swing, _ = GAIT_TIMING[self.params.gait]
-        self.network.omega_stance = self.params.omega_stance * stance
-        self.network.omega_swing = self.params.omega_swing * swing
+        """Set the network's stance and swing frequencies for the gait (:data:`GAIT_SHAPES`)."""
+        shape = self.shape
+        self.network.omega_stance = self.params.omega_stance * shape.stance
+        self.network.omega_swing = self.params.omega_swing * shape.swing
 
     def set_command(self, forward: float, turn: float) -> None:
         self.forward, self.turn = float(forward), float(turn)
@@ -473,8 +565,10 @@ class CrawlGait:
         self.discrete.set_goals(goals)
         self._goals = goals
         drive = self.drive
-        base = GAIT_TIMING[prm.gait][2] * np.array([prm.arm_amplitude, prm.arm_amplitude,
-                                                    prm.leg_amplitude, prm.leg_amplitude])
+        shape = self.shape
+        arm = prm.arm_amplitude * shape.arm_amplitude
+        base = shape.amplitude * np.array([arm, arm, prm.leg_amplitude, prm.leg_amplitude])
+        self.network.set_scale(base)
         # Holding the heading steers like a turn, with the amplitude factors: > 0 turns left.
         hold = self.heading_correction
         factor = np.array([tr.left_factor - hold, tr.right_factor + hold,
@@ -515,6 +609,15 @@ class CrawlGait:
         q = self.discrete.y.copy()
         net = self.network
         xt = net.x - q[self._rhythmic]
+        shape = self.shape
+        if shape.linear_stance > 0.0:
+            # A constant-speed stance: the phase angle θ = atan2(z, x − y) runs 0 → π through
+            # the stance at about ω_stance; r (1 − 2θ/π) sweeps the limb back at one speed,
+            # where r cos θ starts and ends slowly. Limbs in stance at different phases (the
+            # walk's quarter lags) then move back at one speed and none of them must slide.
+            theta = np.arctan2(net.z, xt)
+            linear = np.hypot(net.z, xt) * (1.0 - 2.0 * theta / math.pi)
+            xt = np.where(net.z > 0.0, xt + shape.linear_stance * (linear - xt), xt)
         # Stance (z > 0, x decreasing) must move each limb backward: STANCE_SIGN orients the joint.
         q[self._rhythmic] += self._sign * self._factor * xt
         amp = np.maximum(net.amplitude, 1e-6)
@@ -523,7 +626,8 @@ class CrawlGait:
         limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
         for j, limb, attr in self._lift:
             k = limb_index[limb]
-            q[j] += getattr(self.params, attr) * swing[k] * (net.amplitude[k] > 0)
+            lift = getattr(self.params, attr) + getattr(shape, attr)
+            q[j] += lift * swing[k] * (net.amplitude[k] > 0)
         # Turning, the body rotates over the limbs in stance: seen from the trunk a stance hand moves
         # sideways towards the outside of the turn, a knee towards its inside. Each limb's roll joint
         # sweeps with its rhythmic unit (at the unit's full amplitude, whatever its factor), so the
@@ -533,6 +637,15 @@ class CrawlGait:
         if self.sweep != 0.0:
             gain = np.array([prm.turn_sweep_arm, prm.turn_sweep_arm, -prm.turn_sweep_leg, -prm.turn_sweep_leg])
             q[self._roll] += gain * self._side * self.sweep * xt
+        if shape.sway != 0.0 or shape.sway_arm != 0.0:
+            # Lean over the side in stance: σ > 0 while the left limbs are in stance (their phase
+            # θ in (0, π), advanced by sway_lead), < 0 while the right ones are. The trunk moves
+            # left over its limbs when the left limbs adduct and the right ones abduct.
+            theta = np.arctan2(net.z, net.x - self.discrete.y[self._rhythmic])
+            stance = np.sin(theta + shape.sway_lead) * (net.amplitude > 0)
+            sigma = float(np.sum(self._side * stance)) / 4.0
+            gain = np.array([shape.sway_arm, shape.sway_arm, shape.sway, shape.sway])
+            q[self._roll] -= self._side * gain * sigma
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
         for j, shoulder, gain, lo, hi in self._levelling:
