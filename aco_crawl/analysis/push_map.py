@@ -88,9 +88,9 @@ def plot(cells: Sequence[dict], path: str, title: str) -> None:
         ax.set_xlabel('duration (s)')
         ax.grid(alpha=0.3)
     axes[0].set_ylabel('force on the trunk (N)')
-    axes[-1].legend(loc='upper right', fontsize=8)
     fig.suptitle(title + ' (circles: the targets)')
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.legend(*axes[0].get_legend_handles_labels(), loc='lower center', ncol=2, fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
