@@ -71,6 +71,15 @@ def _qos_of(topic: str) -> QoSProfile:
     return QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
 
 
+def take_waiting(subscription) -> List:
+    """Take the messages waiting in ``subscription``'s queue now, oldest first, before the executor does."""
+    messages = []
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            messages.append(taken[0])
+    return messages
+
+
 class RosClient:
     """A client node with its own rclpy Context on ``domain_id`` (None: ROS_DOMAIN_ID's)."""
 
@@ -542,7 +551,7 @@ class CrossingRun(Session):
         if self.repeatable:
             from aco_crawl.topics import CROSSING_ACK, GRID_ACK, STEERING_ACK
             params['grid_publisher']['repeatable'] = True
-            params['steering']['repeatable'] = True
+            params['steering'].update({'repeatable': True, 'map_barrier': True})
             # No wall-clock bound on a search (0 = none): its answer depends on the request and the seed only.
             params['aco_planner'].update({'time_limit_s': 0.0, 'use_sim_time': True})
             params['cpg_gait'].update({'repeatable': True, 'use_sim_time': True})
@@ -609,12 +618,19 @@ class CrossingRun(Session):
                 self.monitor.on_state(msg.data)     # before steering's first answer: at t = 0 all the same
         self._answered = False
         self.client.subscribe(Odometry, ODOM, callback=on_odom)
-        self.client.subscribe(String, STEERING_STATE, callback=on_state)
+        self._state_sub = self.client.node.create_subscription(String, STEERING_STATE, on_state,
+                                                               _qos_of(STEERING_STATE))
         self.client.subscribe(PointStamped, COLLISIONS,
                               callback=lambda msg: self._contacts.append(stamp_seconds(msg.header.stamp)))
 
     def _on_steering_ack(self, msg) -> None:
         from aco_crawl.msgs.barrier import barrier_times
+        # Steering publishes a control step's states before its answer, and they arrive in that order,
+        # but this client's SingleThreadedExecutor takes ready topics in its own order: on a loaded
+        # machine the answer could be taken first and its states dated a control step late (a crossing
+        # walled in was TRAPPED at 7.1 or 7.2 simulated s). Take the states already here first.
+        for state in take_waiting(self._state_sub):
+            self._state_sub.callback(state)
         self._answers.append(barrier_times(msg))
         self._release()
 

@@ -151,6 +151,7 @@ steering:
     replan_every_cells: 5           # thesis 4.3: "recomputation ... for instance after every 5 steps"; 0 = never
     control_rate: 10.0              # Hz of the node clock (simulated under use_sim_time)
     repeatable: false               # true: control on /odom stamps, the policy on simulated time, answered on steering_ack
+    map_barrier: false              # repeatable: each control step waits for grid_ack (every earlier /map out)
     plan_timeout_s: 10.0            # wall s for a /plan answer (the planner's own bound is 5 s)
     spin_fallback: false            # true: an empty answer is asked again with any first move (aco_planner's spin_cost already weighs the turn on the spot)
     corner_rule: strict             # as aco_planner's

@@ -33,8 +33,13 @@ stamped after the map (grid_publisher stamps each /map with the state it handled
 the first /map at once, and no control step is answered before there is one. A
 goal on ``goal_pose`` waits for the next control step: it comes from a user at a
 time of its own, so a crossing with one is not repeatable (neither is a click on
-/clicked_point). Steering publishes its states (``steering_state``) before the
-answer, so a listener that orders by the answers (CrossingRun) dates them exactly.
+/clicked_point). With ``map_barrier`` (what CrossingRun sets) the control step at
+t also waits for grid_publisher's answer on grid_ack saying every /map stamped
+before t is out: the /map comes from grid_publisher and the /odom of the step from
+the simulator, and on a loaded machine the /odom can arrive first: the /map would
+be applied a control step late. Steering publishes its states (``steering_state``)
+before the answer, so a listener that orders by the answers (CrossingRun, which
+takes the states waiting before each answer) dates them exactly.
 Why the simulator waits for steering's answer (not for a stamped command): /cmd_vel
 stays the plain Twist every teleop sends; cpg_gait (repeatable) pairs each answer
 with the /cmd_vel received just before it and takes it at the next state, and a plan
@@ -62,13 +67,13 @@ from std_msgs.msg import String
 
 from aco_crawl.locomotion.replan import EMPTY_RETRY_S, Action, Do, ReplanParams, ReplanPolicy, start_goal
 from aco_crawl.locomotion.steering import PathFollower, State, SteeringParams
-from aco_crawl.msgs.barrier import barrier_msg
+from aco_crawl.msgs.barrier import barrier_msg, barrier_times
 from aco_crawl.msgs.conversions import (msg_to_grid, quaternion_to_yaw, seconds_to_stamp, stamp_seconds,
                                         yaw_to_quaternion)
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
 from aco_crawl.sim.pacer import ControlSchedule
-from aco_crawl.topics import CMD_VEL, GOAL_POSE, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE
+from aco_crawl.topics import CMD_VEL, GOAL_POSE, GRID_ACK, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE
 
 #: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
 STOP_ACK_S = 1.0
@@ -99,14 +104,23 @@ class Steering(Node):
                                   'simulated time and answer it on steering_ack, waiting for a plan in flight '
                                   '(with use_sim_time and a simulator whose lockstep_barriers has steering_ack: '
                                   'repeatable crossings)', read_only=True)
+        self.map_barrier = declare(self, 'map_barrier', False, 'repeatable: run the control step at t only once '
+                                   'grid_publisher has answered on grid_ack that every /map stamped before t is '
+                                   'out (its repeatable mode), so a /map that is slow to arrive is not applied a '
+                                   'control step late', read_only=True)
         if self.repeatable and not self.get_parameter('use_sim_time').value:
             raise ConfigError('repeatable:=true needs use_sim_time:=true (the control times are simulated time)')
+        if self.map_barrier and not self.repeatable:
+            raise ConfigError('map_barrier:=true needs repeatable:=true')
         self.schedule = ControlSchedule(rate)
         self.control_at = None            # repeatable: the stamp (s) of the control step not yet answered
         self.maps: List[Tuple[float, object]] = []     # repeatable: (stamp, grid) of /map not yet applied
         self.map_stamp = 0.0                           # repeatable: the stamp of the /map applied last
         self.retry_timer = None                        # repeatable: the wall-clock wait of a doubted answer
         self.goals: List[Tuple[float, float]] = []     # repeatable: goal_pose points not yet applied
+        #: map_barrier: grid_publisher's next event time (every /map stamped before it is out); a step waiting
+        self.maps_until = -math.inf if self.map_barrier else math.inf
+        self.waiting_for_maps = False
 
         self.follower: Optional[PathFollower] = None
         self.policy: Optional[ReplanPolicy] = None      # from the first /map on
@@ -121,6 +135,8 @@ class Steering(Node):
         self.create_subscription(PoseStamped, GOAL_POSE, self.on_goal_pose, QOS[GOAL_POSE])
         if self.repeatable:
             self.ack_pub = self.create_publisher(TimeReference, STEERING_ACK, QOS[STEERING_ACK])
+            if self.map_barrier:            # after /map: grid_publisher sends its /map before its answer
+                self.create_subscription(TimeReference, GRID_ACK, self.on_grid_ack, QOS[GRID_ACK])
         else:
             self.create_timer(1.0 / rate, self.on_control)
         #: ROS name -> (dataclass field, which dataclass), for the parameters applied at run time.
@@ -190,11 +206,23 @@ class Steering(Node):
             self.control_at = self.schedule.last
             self.control_step()
 
+    def on_grid_ack(self, msg: TimeReference) -> None:
+        """map_barrier: grid_publisher has sent every /map stamped before ``until``; run a step that waited."""
+        _, until = barrier_times(msg)
+        self.maps_until = max(self.maps_until, until)
+        if self.waiting_for_maps and self.control_at is not None:
+            self.control_step()
+
     def control_step(self) -> None:
         """Repeatable: the control step at the held stamp, once there is a map; answered unless a plan is asked."""
         if self.policy is None:
             return                           # no map yet: on_map runs it
         t = self.control_at
+        # map_barrier: a /map stamped before t may still be on its way (it comes from grid_publisher, the
+        # /odom that made this step from the simulator): wait for grid_publisher's answer that it is out.
+        self.waiting_for_maps = self.maps_until < t - ControlSchedule.EPS
+        if self.waiting_for_maps:
+            return
         with publishing_guard(self):
             while self.maps and self.maps[0][0] < t - ControlSchedule.EPS:
                 self.map_stamp, grid = self.maps.pop(0)
