@@ -47,7 +47,8 @@ def trial(spec: dict) -> dict:
     t = Trial(seconds=spec['seconds'], forward=spec.get('forward', 0.1), turn=spec.get('turn', 0.0), gait=params,
               feedback=LoadFeedback(enabled=spec.get('feedback', True)), world=spec.get('world', {}),
               push_n=spec.get('push_n'), push_at_s=spec.get('push_at_s', 8.0),
-              gait_switch=spec.get('switch'), frames_every_s=spec.get('frames_every_s', 0.0))
+              gait_switch=spec.get('switch'), frames_every_s=spec.get('frames_every_s', 0.0),
+              pipeline=spec.get('pipeline', False))
     result = run_trial(t)
     result['name'] = spec['name']
     frames = result.pop('frames')
@@ -212,12 +213,12 @@ def feedback_table(core: dict) -> dict:
     return table
 
 
-def gait_runs(gaits: list, seconds: float, in_process: bool) -> dict:
-    """Crawl each gait ``seconds`` (over DDS, or in process); return its summary by gait."""
+def gait_runs(gaits: list, seconds: float, in_process: bool, pipeline: bool = False) -> dict:
+    """Crawl each gait ``seconds`` over DDS or in process (pipelined as the nodes, if asked); return the summaries."""
     out = {}
     for gait in gaits:
         if in_process:
-            out[gait] = trial({'name': gait, 'seconds': seconds, 'gait': {'gait': gait}})
+            out[gait] = trial({'name': gait, 'seconds': seconds, 'gait': {'gait': gait}, 'pipeline': pipeline})
         else:
             from aco_crawl.orchestrate import CrawlRun
             with CrawlRun(gait_params={'gait': gait}) as crawl:
@@ -244,8 +245,8 @@ def gait_main(args, t0: float) -> int:
     if bad:
         print(f'bench_crawl: unknown gait {bad[0]!r}: one of {", ".join(GAITS)}', file=sys.stderr)
         return 2
-    where = 'in process' if args.in_process else 'over DDS'
-    runs = gait_runs(gaits, args.seconds, args.in_process)
+    where = ('in process' + (', pipelined' if args.pipeline else '')) if args.in_process else 'over DDS'
+    runs = gait_runs(gaits, args.seconds, args.in_process, args.pipeline)
     rows = []
     for gait, r in runs.items():
         slip = r.get('stance_slip_median_mps', {})
@@ -280,6 +281,8 @@ def main() -> int:
                         help='only these gaits (comma-separated, or all) against issue 19\'s targets')
     parser.add_argument('--seconds', type=float, default=40.0, help='simulated s of each --gaits run')
     parser.add_argument('--in-process', action='store_true', help='--gaits in the in-process trial, not over DDS')
+    parser.add_argument('--pipeline', action='store_true',
+                        help='--in-process: step each state with the answer to the one before, as the nodes do')
     parser.add_argument('--switches', action='store_true', help='--gaits: also switch every ordered pair at run time')
     args = parser.parse_args()
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -42,6 +42,9 @@ class Trial:
     frames_every_s: float = 0.0                                     # render every so many s (0: none)
     frame_size: Tuple[int, int] = (480, 360)
     camera: Dict[str, float] = field(default_factory=lambda: {'distance': 1.2, 'yaw': 0.0, 'pitch': -8.0})
+    #: Step each state with the gait's answer to the state before it, as the nodes' pipelined
+    #: lockstep does (sim.pacer, CrawlRun): the first step with the answer to the first state.
+    pipeline: bool = False
 
 
 def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]] = None) -> dict:
@@ -61,6 +64,7 @@ def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]
                 if trial.push_n is not None else None)
         samples: List[Dict[str, float]] = []
         frames, next_frame, measuring = [], 0.0, False
+        previous = None                             # the answer to the state before (pipeline)
         t0 = world.sim_time
         for _ in range(int(round(trial.seconds / (per_state * world.time_step)))):
             t = world.sim_time - t0
@@ -74,7 +78,9 @@ def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]
             if trial.gait_switch is not None and t >= trial.gait_switch[0] and gait.params.gait != trial.gait_switch[1]:
                 gait.set_gait(trial.gait_switch[1])
             gait.set_heading(trunk.heading)
-            world.set_targets(gait.step(per_state * world.time_step, [world.loads[n] for n in icub.LIMB_LOAD]))
+            answer = gait.step(per_state * world.time_step, [world.loads[n] for n in icub.LIMB_LOAD])
+            world.set_targets(answer if not trial.pipeline or previous is None else previous)
+            previous = answer
             for _ in range(per_state):
                 if push is not None:
                     push.apply(world.sim_time - t0)
