@@ -265,7 +265,13 @@ def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
                 pytest.fail(f'the study wrote no 20 rows in 60 s (status {proc.poll()})')
             time.sleep(0.2)
         os.killpg(proc.pid, signal.SIGINT)     # what a terminal's Ctrl-C does: the whole group
-        _, stderr = proc.communicate(timeout=20)
+        try:                                   # seconds alone; once over 20 s on two loaded workers
+            _, stderr = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            _, stderr = proc.communicate()
+            pytest.fail('the study did not stop within 60 s of Ctrl-C; its stderr ends: '
+                        + stderr.decode()[-1500:])
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
