@@ -255,9 +255,15 @@ def test_interrupted_run_keeps_the_rows_it_finished(tmp_path, jobs):
 def test_ctrl_c_stops_the_workers_and_exits_130(tmp_path):
     out = tmp_path / 'full'
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, '-m', 'aco_crawl.cli', 'study', '--jobs', '2', '--out', str(out)],
-                            cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    # As from a terminal: SIGINT not ignored in the child (a child inherits an ignored signal, and a test
+    # run earlier in this process, e.g. on a pytest-xdist worker, may have left SIGINT ignored).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([sys.executable, '-m', 'aco_crawl.cli', 'study', '--jobs', '2', '--out', str(out)],
+                                cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     try:
         deadline = time.monotonic() + 60
         while not ((out / 'results.csv').exists() and len(csv_rows(out / 'results.csv')) >= 20):
