@@ -21,11 +21,11 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(BIN)/pip install -q --no-deps -e .
 	touch $@
 
-# Two pytest-xdist workers: most of a test that starts nodes is waiting (start-up, discovery, the
-# lockstep exchange), so two at a time use both cores (the suite took 774 s alone and 493 s on two
-# workers, back to back under the same load). Each worker holds a ROS domain of its own (test/conftest.py).
+# One process. On two pytest-xdist workers (pytest -n 2: each worker holds a ROS domain of its own,
+# test/conftest.py) the suite takes about half the time (279 s against 572 s), but two of five such runs
+# failed a repeatability check under that load (docs/development.md): back to one worker until fixed.
 test: venv foxglove-client
-	$(BIN)/python -m pytest -q -n 2 test
+	$(BIN)/python -m pytest -q test
 
 # The Foxglove client of test/test_foxglove_server.py (npm's @foxglove/ws-protocol and the ros2msg/CDR
 # decoders, versions pinned in its package-lock.json), installed from the npm registry with npm ci.
