@@ -13,6 +13,7 @@ from aco_crawl.planning.grid import MoveRules, load_map
 from aco_crawl.orchestrate import RosClient
 from aco_crawl.environment import ros_env
 from aco_crawl.process import NodeProcess, wait_until
+from aco_crawl.testing.nodes import refused_at_start
 from aco_crawl.topics import CLICKED_POINT, MAP, PHEROMONE, PLAN, PLANNED_PATH
 
 pytestmark = pytest.mark.timeout(120)
@@ -168,12 +169,7 @@ def test_scenario_events_change_the_map_on_time(tmp_path):
     ('aco_planner', {'corner_rule': 'sideways'}, 'corner rule'),
 ])
 def test_bad_parameters_end_the_node_with_one_line_and_status_2(name, params, message, tmp_path):
-    node = NodeProcess(name, params, run_dir=tmp_path).start()
-    try:
-        node.wait(30)
-    finally:
-        code = node.stop()
-    err = node.log_text().strip()
+    code, err = refused_at_start(name, params, tmp_path, timeout=30)
     assert code == 2
     assert message in err and len(err.splitlines()) == 1 and 'Traceback' not in err
 

@@ -16,6 +16,7 @@ from aco_crawl.msgs.conversions import grid_to_msg
 from aco_crawl.orchestrate import RosClient
 from aco_crawl.planning.grid import parse_text_map
 from aco_crawl.process import NodeProcess
+from aco_crawl.testing.nodes import refused_at_start
 from aco_crawl.topics import BOARD_MARKERS, JOINT_STATES, MAP, ODOM, ROBOT_DESCRIPTION, ROBOT_MARKERS
 
 pytestmark = pytest.mark.timeout(120)
@@ -108,11 +109,6 @@ def test_the_links_wait_for_the_simulation_to_run_then_follow_the_joints_and_the
     ({'rate': 0.0}, 'rate'),
 ] + ([] if scene_msgs.tf2_available() else [({'links': 'tf'}, 'links tf needs tf2_msgs')]))
 def test_bad_parameters_end_the_node_with_one_line_and_status_2(params, message, tmp_path):
-    node = NodeProcess('scene_publisher', params, env=ros_env(), run_dir=tmp_path).start()
-    try:
-        node.wait(60)
-    finally:
-        code = node.stop()
-    err = node.log_text().strip()
+    code, err = refused_at_start('scene_publisher', params, tmp_path)
     assert code == 2
     assert message in err and len(err.splitlines()) == 1 and 'Traceback' not in err

@@ -19,6 +19,7 @@ from std_msgs.msg import String, UInt32
 from aco_crawl.orchestrate import Session
 from aco_crawl.planning.grid import load_map
 from aco_crawl.paths import board_path
+from aco_crawl.testing.nodes import refused_at_start
 from aco_crawl.topics import CLICKED_POINT, CMD_VEL, COLLISION_COUNT, ODOM, STEERING_STATE
 
 pytestmark = pytest.mark.timeout(120)
@@ -161,13 +162,7 @@ def test_a_goal_pose_on_an_obstacle_is_refused_naming_the_cell(tmp_path):
 
 
 def test_goal_x_without_goal_y_ends_the_node_with_one_line_naming_both(tmp_path):
-    from aco_crawl.process import NodeProcess
-    node = NodeProcess('steering', {'goal_x': 1.0}, run_dir=tmp_path).start()
-    try:
-        node.wait(30)
-    finally:
-        code = node.stop()
-    err = node.log_text().strip()
+    code, err = refused_at_start('steering', {'goal_x': 1.0}, tmp_path, timeout=30)
     assert code == 2 and len(err.splitlines()) == 1 and 'Traceback' not in err, err
     assert 'goal_x is set and goal_y is not' in err and 'goal_x and goal_y' in err
 
