@@ -81,16 +81,21 @@ def test_normal_force_at_rest_is_one_body_weight(client):
     assert s['normal_force_max_bw'] == pytest.approx(1.0, abs=0.05)
 
 
-def test_a_box_pushed_over_the_floor_slips_at_its_speed(client):
-    floor, box = _floor(client, friction=0.05), _box(client, friction=0.05)   # μ = 0.0025: speed barely drops
-    truth = _truth(client, box, floor)
+def _driven(client, body, floor, steps, linear, angular):
+    """The ground truth of ``body`` held at (``linear``, ``angular``) velocity for ``steps`` after settling."""
+    truth = _truth(client, body, floor)
     _run(client, truth, 60)
     truth.reset()
 
-    def push(i):
-        p.resetBaseVelocity(box, [0.3, 0, 0], [0, 0, 0], physicsClientId=client)
-    _run(client, truth, 240, before=push)
-    s = truth.summary()
+    def drive(i):
+        p.resetBaseVelocity(body, linear, angular, physicsClientId=client)
+    _run(client, truth, steps, before=drive)
+    return truth.summary()
+
+
+def test_a_box_pushed_over_the_floor_slips_at_its_speed(client):
+    floor, box = _floor(client, friction=0.05), _box(client, friction=0.05)   # μ = 0.0025: speed barely drops
+    s = _driven(client, box, floor, 240, [0.3, 0, 0], [0, 0, 0])
     assert s['stance_slip_median_mps']['LA'] == pytest.approx(0.3, abs=0.003)
     assert s['slip_over_2cm_share'] == 1.0
     assert s['speed_mps'] == pytest.approx(0.3, abs=0.005)
@@ -98,27 +103,14 @@ def test_a_box_pushed_over_the_floor_slips_at_its_speed(client):
 
 def test_a_box_spinning_on_the_spot_slips_at_its_corners(client):
     floor, box = _floor(client, friction=0.05), _box(client, friction=0.05)
-    truth = _truth(client, box, floor)
-    _run(client, truth, 60)
-    truth.reset()
-
-    def spin(i):
-        p.resetBaseVelocity(box, [0, 0, 0], [0, 0, 3.0], physicsClientId=client)
-    _run(client, truth, 120, before=spin)
+    s = _driven(client, box, floor, 120, [0, 0, 0], [0, 0, 3.0])
     corner_speed = 3.0 * HALF * math.sqrt(2.0)          # ω × r at the four corner contacts
-    assert truth.summary()['stance_slip_median_mps']['LA'] == pytest.approx(corner_speed, rel=0.02)
+    assert s['stance_slip_median_mps']['LA'] == pytest.approx(corner_speed, rel=0.02)
 
 
 def test_a_rolling_ball_does_not_slip(client):
     floor, ball = _floor(client), _sphere(client)
-    truth = _truth(client, ball, floor)
-    _run(client, truth, 60)
-    truth.reset()
-
-    def roll(i):
-        p.resetBaseVelocity(ball, [0.3, 0, 0], [0, 0.3 / 0.1, 0], physicsClientId=client)
-    _run(client, truth, 120, before=roll)
-    s = truth.summary()
+    s = _driven(client, ball, floor, 120, [0.3, 0, 0], [0, 0.3 / 0.1, 0])
     assert s['speed_mps'] == pytest.approx(0.3, abs=0.01)             # it moves ...
     assert s['stance_slip_median_mps']['LA'] < 0.01                    # ... but its contact point does not
 

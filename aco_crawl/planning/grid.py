@@ -244,15 +244,23 @@ def _read_image(path: Path) -> np.ndarray:
         raise MapError(f'{path}: cannot read image: {first}') from None
 
 
-def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
-    """Return a map_server map (YAML beside an image), trinary mode, as a Grid."""
+def read_yaml(path: Path, what: str):
+    """Return a YAML file's data; MapError with one line if it cannot be read or is not YAML.
+
+    ``what`` names the file in the error ('the map', 'the scenario').
+    """
     import yaml
     try:
-        meta = yaml.safe_load(path.read_text())
+        return yaml.safe_load(Path(path).read_text())
     except (OSError, UnicodeDecodeError) as error:
-        raise MapError(f'{path}: cannot read the map ({error.__class__.__name__})') from None
+        raise MapError(f'{path}: cannot read {what} ({error.__class__.__name__})') from None
     except yaml.YAMLError as error:
         raise MapError(f'{path}: not valid YAML ({str(error).splitlines()[0]})') from None
+
+
+def load_map_server_yaml(path: Path, unknown_is_obstacle: bool = True) -> Grid:
+    """Return a map_server map (YAML beside an image), trinary mode, as a Grid."""
+    meta = read_yaml(path, 'the map')
     if not isinstance(meta, dict) or 'image' not in meta or 'resolution' not in meta:
         raise MapError(f'{path}: a map YAML needs at least "image" and "resolution"')
     if not isinstance(meta['image'], (str, int, float)) or isinstance(meta['image'], bool):

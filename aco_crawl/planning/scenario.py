@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from .grid import Cell, Grid, MapError
+from .grid import Cell, Grid, MapError, read_yaml
 
 ACTIONS = ('add', 'remove', 'toggle')
 #: Values quoted in messages are cut short: a YAML file of a few hundred bytes can alias a list
@@ -138,14 +138,8 @@ def scenario_path(name: str) -> Path:
 
 def load_scenario(path) -> Scenario:
     """Read a scenario YAML file; raise MapError with one line if it is missing or malformed."""
-    import yaml
     path = Path(path)
     if not path.is_file():
         raise MapError(f'{path}: scenario file not found')
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError) as error:
-        raise MapError(f'{path}: cannot read the scenario ({error.__class__.__name__})') from None
-    except yaml.YAMLError as error:
-        raise MapError(f'{path}: not valid YAML ({str(error).splitlines()[0]})') from None
+    data = read_yaml(path, 'the scenario')
     return parse_scenario(data if data is not None else {}, str(path))
