@@ -44,12 +44,24 @@ def crossing(run_dir: Path, board: str, scenario: Optional[str] = None, seed: in
     return summary, odom_track(run_dir / 'bag')
 
 
+def describe(track: list) -> str:
+    """One line on an /odom track: its first and last stamps and the gaps between states (a state not recorded)."""
+    if not track:
+        return 'no state'
+    times = [sec + nanosec * 1e-9 for (sec, nanosec), _ in track]
+    steps = sorted(b - a for a, b in zip(times, times[1:]))
+    step = steps[len(steps) // 2] if steps else 0.0
+    gaps = [(a, b) for a, b in zip(times, times[1:]) if step and b - a > 1.5 * step]
+    where = ', '.join(f'{a:.3f}-{b:.3f}' for a, b in gaps[:3]) + (' ...' if len(gaps) > 3 else '')
+    return f'{times[0]:.3f} to {times[-1]:.3f} s, ' + (f'{len(gaps)} gaps: {where}' if gaps else 'no gap')
+
+
 def differences(first: Tuple[dict, list], second: Tuple[dict, list]) -> List[str]:
     """Return what differs between two crossings (summary figures, /odom track); [] when they are the same."""
     (a, track_a), (b, track_b) = first, second
     out = [f'{key}: {a.get(key)!r} != {b.get(key)!r}' for key in REPEATED if a.get(key) != b.get(key)]
     if len(track_a) != len(track_b):
-        out.append(f'/odom: {len(track_a)} != {len(track_b)} states')
+        out.append(f'/odom: {len(track_a)} != {len(track_b)} states ({describe(track_a)}; {describe(track_b)})')
     else:
         out += [f'/odom at {sa}: {pa} != {pb} (stamp {sb})' for (sa, pa), (sb, pb) in zip(track_a, track_b)
                 if (sa, pa) != (sb, pb)][:3]
