@@ -309,7 +309,7 @@ class World:
         self.sim_time = self.steps * self.time_step
         contacts = p.getContactPoints(bodyA=self.robot, **self._p)
         self._update_loads(contacts)
-        self._update_collisions()
+        self._update_collisions(contacts)
         if self.truth is not None:
             self.truth.record(self.commanded, self.targets, contacts)
 
@@ -332,19 +332,33 @@ class World:
             force = min(force, self.load_spike_cap)   # single-step spikes exceed 1 kN
             self.loads[name] += alpha * (force - self.loads[name])
 
-    def _update_collisions(self) -> None:
-        obstacles = {b: 'wall' for b in self._walls}
-        obstacles.update({b: f'box {x},{y}' for (x, y), b in self._boxes.items()})
+    def _update_collisions(self, contacts) -> None:
+        """Count the robot's new contacts with a wall or a box among this step's ``contacts`` (robot's, as bodyA).
+
+        One contact query a step serves the loads, the ground truth and this: the
+        walls and boxes are looked up only when the robot touches something other
+        than the ground (a query per obstacle body, as before, cost 9 PyBullet calls
+        a physics step on board8).
+        """
         now = set()
-        for body, what in obstacles.items():
-            for c in p.getContactPoints(bodyA=self.robot, bodyB=body, **self._p):
-                key = (body, c[3])
-                now.add(key)
-                if key not in self._touching:
-                    self.collision_count += 1
-                    self.last_collision = Collision(self.collision_count, self._link_names.get(c[3], '?'),
-                                                    tuple(c[6]), what)
-                    self.new_collisions.append(self.last_collision)
+        obstacles = None
+        for c in contacts:
+            body = c[2]
+            if body == self.robot or body == self.ground:
+                continue
+            if obstacles is None:
+                obstacles = {b: 'wall' for b in self._walls}
+                obstacles.update({b: f'box {x},{y}' for (x, y), b in self._boxes.items()})
+            what = obstacles.get(body)
+            if what is None:
+                continue
+            key = (body, c[3])
+            now.add(key)
+            if key not in self._touching:
+                self.collision_count += 1
+                self.last_collision = Collision(self.collision_count, self._link_names.get(c[3], '?'),
+                                                tuple(c[6]), what)
+                self.new_collisions.append(self.last_collision)
         if len(self.new_collisions) > MAX_PENDING_COLLISIONS:
             del self.new_collisions[:-MAX_PENDING_COLLISIONS]
         self._touching = now
