@@ -186,4 +186,5 @@ foxglove_server:
     exclude: []                     # topics never served
     discovery_period: 1.0           # s between looks for new topics (steady clock)
     message_backlog: 1024           # messages queued per client; a slower client loses the oldest
+    stream_rate_hz: 20.0            # each stream (/odom, /joint_states, the loads, /tf ...) at most 20 a wall s, its newest; 0 = every message
     follow_start: true              # the odometry only once the simulation runs: a viewer never holds its start

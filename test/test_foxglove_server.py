@@ -57,8 +57,9 @@ def server(tmp_path_factory):
     assert code == 0, f'foxglove_server did not exit cleanly on SIGINT: {code}'
 
 
-def run_client(client: RosClient, port: int, assets, timeout: float = 40.0):
-    """Run client.mjs while the test publishes /joint_states and /odom; return (exit status, its JSON)."""
+def run_client(client: RosClient, port: int, assets, timeout: float = 40.0, period: float = 0.05):
+    """Run client.mjs while the test publishes /joint_states and /odom every ``period`` s; return (exit status,
+    its JSON, how many of each were published)."""
     states, odom = client.publisher(JointState, JOINT_STATES), client.publisher(Odometry, ODOM)
     proc = subprocess.Popen(['node', str(CLIENT / 'client.mjs'), f'ws://127.0.0.1:{port}', str(timeout - 5),
                              *assets], cwd=CLIENT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -72,19 +73,19 @@ def run_client(client: RosClient, port: int, assets, timeout: float = 40.0):
         msg.header.frame_id, msg.header.stamp = 'map', Time(sec=k)
         msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.orientation.w = 1.25, 0.5, 1.0
         odom.publish(msg)
-        client.spin_once(0.05)
+        client.spin_once(period)
     try:
         out, err = proc.communicate(timeout=10)
     except subprocess.TimeoutExpired:
         proc.kill()
         out, err = proc.communicate()
     lines = out.strip().splitlines()
-    return proc.returncode, (json.loads(lines[-1]) if lines else {'stderr': err[-2000:]})
+    return proc.returncode, (json.loads(lines[-1]) if lines else {'stderr': err[-2000:]}), k
 
 
 def test_a_foxglove_client_lists_subscribes_decodes_odom_and_map_and_fetches_a_mesh(server):
     node, client, port = server
-    code, got = run_client(client, port, [MESH, *OUTSIDE])
+    code, got, _ = run_client(client, port, [MESH, *OUTSIDE])
     assert code == 0, got
     assert 'assets' in got['capabilities'] and got['server'] == 'aco_crawl'
     for topic, schema in (('/odom', 'nav_msgs/msg/Odometry'), ('/map', 'nav_msgs/msg/OccupancyGrid'),
@@ -97,6 +98,19 @@ def test_a_foxglove_client_lists_subscribes_decodes_odom_and_map_and_fetches_a_m
     assert got['assets'][MESH] == {'status': 'ok', 'bytes': scene.resolve_package_uri(MESH).stat().st_size}
     for uri in OUTSIDE:
         assert got['assets'][uri]['status'] == 'error', uri
+
+
+def test_a_stream_goes_out_at_most_stream_rate_hz_times_a_second_and_a_latched_topic_once(server):
+    node, client, port = server
+    seconds = 4.0
+    # /joint_states and /odom published about 200 times a second: the server sends each at most 20 a second
+    code, got, published = run_client(client, port, ['--watch', '/joint_states,/odom,/map'], timeout=seconds + 5,
+                                      period=0.005)
+    assert code == 0, got
+    assert published > 300, published
+    for topic in ('/joint_states', '/odom'):
+        assert 10 <= got['counts'][topic] <= 20 * seconds + 5, (topic, got['counts'], published)
+    assert got['counts']['/map'] == 1                # latched: sent once, on the subscribe
 
 
 def ws_handshake(port: int, protocol: str) -> socket.socket:
@@ -138,7 +152,7 @@ def test_bad_clients_never_break_the_server(server):
     for _ in range(20):                                   # and a client that connects and vanishes at once
         socket.create_connection(('127.0.0.1', port), timeout=5).close()
     assert node.alive
-    code, got = run_client(client, port, [MESH])          # a good client is served as before
+    code, got, _ = run_client(client, port, [MESH])       # a good client is served as before
     assert code == 0 and got['decoded']['/odom']['x'] == 1.25, got
     assert node.alive
 

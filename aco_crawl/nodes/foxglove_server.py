@@ -20,7 +20,19 @@ serves other machines. A port in use ends the node with one line at start-up.
 What a client does (a wrong subprotocol, a malformed request, a disconnect
 in the middle of a message, an asset outside the package) is the server's
 business: the run never waits for a client, and a slow one loses the oldest
-messages (``message_backlog``). With ``follow_start`` the odometry is
+messages (``message_backlog``).
+
+A stream (a topic the stack publishes every state: /odom, /joint_states, the
+loads, /tf, the link markers, /clock ...) goes out at most ``stream_rate_hz``
+times a wall second, its newest message each time: the simulation runs several
+times faster than real time, and a viewer draws at screen rates. The node then
+takes nothing else of it: a stream's subscription keeps only its newest message
+(depth 1) and is never waited on by the executor (``Polled``); a timer takes it.
+Each message taken from rclpy costs the server about 0.45 ms of CPU, so this is
+what bounds its cost. ``stream_rate_hz:=0.0`` sends every message as it comes.
+Other topics (latched, steering's states, contacts, diagnostics) go out whole.
+
+With ``follow_start`` the odometry is
 subscribed only once a /joint_states stamp has moved on (the simulation runs;
 /joint_states is watched until then), so the server never counts among the
 /odom subscribers a simulator's ``wait_for_subscribers`` holds its start for.
@@ -32,15 +44,16 @@ from time import time_ns
 from typing import Dict, List, Optional
 
 import foxglove
+from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from aco_crawl import live
 from aco_crawl.nodes.recorder import get_message, new_topics, subscription_qos
 from aco_crawl.ros_common import ConfigError, declare, declare_topic_names, run_node
 from aco_crawl.scene import StartWatch
-from aco_crawl.topics import JOINT_STATES, ODOM
+from aco_crawl.topics import JOINT_STATES, ODOM, QOS, STREAM_QOS
 
 
 class ClientSubscriptions(foxglove.websocket.ServerListener):
@@ -81,6 +94,34 @@ class Served:
         return self.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
 
+class Polled(CallbackGroup):
+    """Subscriptions no executor waits on: a timer takes their messages (``take_newest``)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def take_newest(subscription):
+    """Return (data, info) of the newest message waiting in ``subscription`` (the rest dropped), or None."""
+    newest = None
+    with subscription.handle:
+        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            newest = taken
+    return newest
+
+
+def is_stream(topic: str) -> bool:
+    """Whether ``topic`` is one the stack publishes every state (its QoS is topics.STREAM_QOS), any namespace."""
+    parts = topic.strip('/').split('/')
+    return any(QOS.get('/'.join(parts[i:])) is STREAM_QOS for i in range(len(parts)))
+
+
 def relative(topic: str) -> str:
     """Return a topic's last name (/icub/odom -> odom, /load/l_hand -> l_hand)."""
     return topic.rsplit('/', 1)[-1]
@@ -102,6 +143,10 @@ class FoxgloveServer(Node):
         self.follow_start = declare(self, 'follow_start', True, 'serve the odometry only once the simulation runs '
                                     '(a /joint_states stamp has moved on): a viewer never holds or releases a '
                                     'simulator\'s start', read_only=True)
+        rate = declare(self, 'stream_rate_hz', 20.0, 'most messages a wall second sent of each stream (a topic '
+                       'published every state: /odom, /joint_states, the loads, /tf ...), its newest each time; '
+                       '0 = every message as it comes', lo=0.0, hi=1000.0, read_only=True)
+        self.polled = Polled() if rate > 0.0 else None
         self.watchers = ClientSubscriptions()
         self.latched: Dict[str, bytes] = {}    # topic -> its last message, for a client that subscribes later
         try:
@@ -115,6 +160,8 @@ class FoxgloveServer(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self.discover, clock=steady)
         self.create_timer(0.1, self.follow_clients, clock=steady)
+        if self.polled is not None:
+            self.create_timer(1.0 / rate, self.take_streams, clock=steady)
         self.get_logger().info(f'serving every topic on ws://{host}:{self.server.port} (Foxglove WebSocket '
                                f'protocol, ros2msg schemas, CDR messages, package://iCub assets)')
 
@@ -136,14 +183,29 @@ class FoxgloveServer(Node):
             watching = self.follow_start and relative(topic) == relative(JOINT_STATES) and not self.start.running
             want = not held and (served.latched or watching or topic in watched)
             if want and served.subscription is None:
+                qos, group = served.qos, None
+                if self.polled is not None and not served.latched and is_stream(topic):
+                    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability,
+                                     durability=qos.durability)
+                    group = self.polled
                 served.subscription = self.create_subscription(get_message(served.msgtype), topic,
-                                                               self.forward(topic, served), served.qos, raw=True)
+                                                               self.forward(topic, served), qos, raw=True,
+                                                               callback_group=group)
             elif not want and served.subscription is not None:
                 self.destroy_subscription(served.subscription)
                 served.subscription = None
         for topic in dict.fromkeys(new):
             if topic in self.latched:
                 self.served[topic].channel.log(self.latched[topic], log_time=time_ns())
+
+    def take_streams(self) -> None:
+        """Send each polled stream's newest message, if a new one came."""
+        for served in list(self.served.values()):
+            subscription = served.subscription
+            if subscription is not None and subscription.callback_group is self.polled:
+                taken = take_newest(subscription)
+                if taken is not None:
+                    subscription.callback(*taken)
 
     def forward(self, topic: str, served: Served):
         """Return the raw callback of ``topic``: the CDR bytes to the channel (and kept, if latched)."""
