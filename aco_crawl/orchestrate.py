@@ -60,6 +60,7 @@ from aco_crawl.paths import config_dir
 from aco_crawl.planning.endpoints import check_cells
 from aco_crawl.planning.grid import Cell
 from aco_crawl.process import NodeGroup, NodeProcess
+from aco_crawl.ros_common import take_waiting
 from aco_crawl.topics import QOS, STREAM_QOS
 
 
@@ -69,15 +70,6 @@ class RunFailed(Exception):
 
 def _qos_of(topic: str) -> QoSProfile:
     return QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
-
-
-def take_waiting(subscription) -> List:
-    """Take the messages waiting in ``subscription``'s queue now, oldest first, before the executor does."""
-    messages = []
-    with subscription.handle:
-        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
-            messages.append(taken[0])
-    return messages
 
 
 class RosClient:
@@ -629,7 +621,7 @@ class CrossingRun(Session):
         # but this client's SingleThreadedExecutor takes ready topics in its own order: on a loaded
         # machine the answer could be taken first and its states dated a control step late (a crossing
         # walled in was TRAPPED at 7.1 or 7.2 simulated s). Take the states already here first.
-        for state in take_waiting(self._state_sub):
+        for state, _ in take_waiting(self._state_sub):
             self._state_sub.callback(state)
         self._answers.append(barrier_times(msg))
         self._release()

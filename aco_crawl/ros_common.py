@@ -13,6 +13,7 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -112,6 +113,35 @@ def publishing_guard(node: Node):
     except RCLError:
         if node.context.ok():
             raise
+
+
+class Polled(CallbackGroup):
+    """A callback group that rclpy's SingleThreadedExecutor never waits on or runs: its node takes them itself.
+
+    A subscription in it costs nothing per message (DDS keeps what its depth
+    allows) until :func:`take_waiting` takes them, e.g. from a timer: a viewer
+    that needs a 40 Hz stream only at 10 or 20 Hz of wall time takes the newest
+    then. The EventsExecutor does not know callback groups: a node with polled
+    subscriptions spins in the SingleThreadedExecutor (``events_executor=False``).
+    """
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+def take_waiting(subscription) -> List[Tuple[Any, Any]]:
+    """Take the (message, info) pairs waiting in ``subscription``'s queue now, oldest first, before any executor."""
+    taken = []
+    with subscription.handle:
+        while (pair := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
+            taken.append(pair)
+    return taken
 
 
 def make_executor(context, events: bool = True):

@@ -27,7 +27,7 @@ loads, /tf, the link markers, /clock ...) goes out at most ``stream_rate_hz``
 times a wall second, its newest message each time: the simulation runs several
 times faster than real time, and a viewer draws at screen rates. The node then
 takes nothing else of it: a stream's subscription keeps only its newest message
-(depth 1) and is never waited on by the executor (``Polled``); a timer takes it.
+(depth 1) and is never waited on by the executor (ros_common.Polled); a timer takes it.
 Each message taken from rclpy costs the server about 0.45 ms of CPU, so this is
 what bounds its cost. ``stream_rate_hz:=0.0`` sends every message as it comes.
 Other topics (latched, steering's states, contacts, diagnostics) go out whole.
@@ -44,14 +44,13 @@ from time import time_ns
 from typing import Dict, List, Optional
 
 import foxglove
-from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from aco_crawl import live
 from aco_crawl.nodes.recorder import get_message, new_topics, subscription_qos
-from aco_crawl.ros_common import ConfigError, declare, declare_topic_names, run_node
+from aco_crawl.ros_common import ConfigError, Polled, declare, declare_topic_names, run_node, take_waiting
 from aco_crawl.scene import StartWatch
 from aco_crawl.topics import JOINT_STATES, ODOM, QOS, STREAM_QOS
 
@@ -92,28 +91,6 @@ class Served:
     @property
     def latched(self) -> bool:
         return self.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
-
-
-class Polled(CallbackGroup):
-    """Subscriptions no executor waits on: a timer takes their messages (``take_newest``)."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    def beginning_execution(self, entity) -> bool:
-        return False
-
-    def ending_execution(self, entity) -> None:
-        pass
-
-
-def take_newest(subscription):
-    """Return (data, info) of the newest message waiting in ``subscription`` (the rest dropped), or None."""
-    newest = None
-    with subscription.handle:
-        while (taken := subscription.handle.take_message(subscription.msg_type, subscription.raw)) is not None:
-            newest = taken
-    return newest
 
 
 def is_stream(topic: str) -> bool:
@@ -203,9 +180,9 @@ class FoxgloveServer(Node):
         for served in list(self.served.values()):
             subscription = served.subscription
             if subscription is not None and subscription.callback_group is self.polled:
-                taken = take_newest(subscription)
-                if taken is not None:
-                    subscription.callback(*taken)
+                taken = take_waiting(subscription)         # its depth is 1: the newest, if one came
+                if taken:
+                    subscription.callback(*taken[-1])
 
     def forward(self, topic: str, served: Served):
         """Return the raw callback of ``topic``: the CDR bytes to the channel (and kept, if latched)."""

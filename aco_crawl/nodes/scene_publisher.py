@@ -19,6 +19,12 @@ latched from the start, and the board of every /map (floor tiles, walls, a box
 per obstacle cell, the simulator's sizes and colours) is latched on
 /board_markers, replacing the last one.
 
+/joint_states and /odom come at 40 Hz of simulated time, several times faster
+than real time; the node takes only the newest of each at every tick (their
+subscriptions keep one message and no executor waits on them: ros_common.Polled),
+so it costs the run the same at any simulation speed. The trail gets a point at
+those ticks.
+
 A viewer must not hold or release a simulation: the node subscribes to /odom
 only once a /joint_states stamp has moved on (the simulation is running), so it
 never counts among the /odom subscribers a simulator's ``wait_for_subscribers``
@@ -31,6 +37,7 @@ import numpy as np
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -39,7 +46,7 @@ from aco_crawl import scene
 from aco_crawl.msgs import scene as scene_msgs
 from aco_crawl.msgs.conversions import msg_to_grid
 from aco_crawl.planning.grid import MapError
-from aco_crawl.ros_common import ConfigError, declare_fields, publishing_guard, run_node
+from aco_crawl.ros_common import ConfigError, Polled, declare_fields, publishing_guard, run_node, take_waiting
 from aco_crawl.topics import (BOARD_MARKERS, JOINT_STATES, MAP, ODOM, QOS, ROBOT_DESCRIPTION, ROBOT_MARKERS, TF,
                               TF_STATIC)
 
@@ -76,7 +83,8 @@ class ScenePublisher(Node):
             self.tf_static_pub = self.create_publisher(TFMessage, TF_STATIC, QOS[TF_STATIC])
         self.static_sent = False
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
-        self.create_subscription(JointState, JOINT_STATES, self.on_joint_states, QOS[JOINT_STATES])
+        self.polled = Polled()
+        self.joints_sub = self.polled_subscription(JointState, JOINT_STATES, self.on_joint_states)
         self.odom_sub = None
         self.create_timer(1.0 / self.params.rate, self.on_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'publishing /robot_description ({len(self.model.links)} links), /board_markers at '
@@ -96,7 +104,22 @@ class ScenePublisher(Node):
         self.angles.update(zip(msg.name, msg.position))
         self.joint_stamp, self.fresh = msg.header.stamp, True
         if self.start.seen((msg.header.stamp.sec, msg.header.stamp.nanosec)):   # it runs: follow the trunk
-            self.odom_sub = self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
+            self.odom_sub = self.polled_subscription(Odometry, ODOM, self.on_odom)
+
+    def polled_subscription(self, msg_type, topic: str, callback):
+        """A subscription that keeps the newest message of ``topic`` for :meth:`take_newest`; no executor runs it."""
+        qos = QOS[topic]
+        return self.create_subscription(msg_type, topic, callback, QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability, durability=qos.durability),
+            callback_group=self.polled)
+
+    @staticmethod
+    def take_newest(subscription) -> None:
+        """Give ``subscription``'s callback its newest message, if one came since the last tick."""
+        if subscription is not None:
+            taken = take_waiting(subscription)
+            if taken:
+                subscription.callback(taken[-1][0])
 
     def on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose.position
@@ -105,6 +128,8 @@ class ScenePublisher(Node):
 
     def on_tick(self) -> None:
         """Publish the links at the newest joints and trunk pose, if anything changed."""
+        self.take_newest(self.joints_sub)
+        self.take_newest(self.odom_sub)
         if not self.fresh or self.odom is None:
             return
         self.fresh = False
@@ -132,7 +157,7 @@ class ScenePublisher(Node):
 
 
 def main(args=None):
-    run_node(ScenePublisher, args, 'scene_publisher')
+    run_node(ScenePublisher, args, 'scene_publisher', events_executor=False)    # polled subscriptions
 
 
 if __name__ == '__main__':
