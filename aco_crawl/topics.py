@@ -14,8 +14,9 @@ the set's, e.g. /r1/clicked_point). Only /clock is absolute, because rclpy's
 use_sim_time listens on /clock whatever the namespace; several sets each get
 their own with the remap ``-r /clock:=/<robot>/clock`` on every node of the set
 (the simulator publishes through the same remap), so no /clock has two
-publishers (see the simulator's docstring). A recorder subscribes to each topic
-with ``QOS[topic]``, the profile its publisher uses.
+publishers (see the simulator's docstring). A subscriber of a topic uses
+``QOS[topic]``; its publisher offers ``publisher_qos(topic)``, the same profile
+but for a stream's history (STREAM_HISTORY: a lagging reader gets what it missed).
 """
 from typing import Dict
 
@@ -53,6 +54,11 @@ SERVICE_QOS = QUEUED_QOS
 #: subscriber waits for the next report), so rqt_robot_monitor and diagnostic_aggregator match it.
 DIAGNOSTICS_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
+
+#: Messages a stream's publisher keeps for a reader that has not acknowledged them yet: a recorder
+#: stalled on a loaded machine (a campaign's bag lost 6 /odom states in a row with 5) gets them again by
+#: DDS reliability. A reader keeps its own depth (STREAM_QOS's 5: a controller wants the newest).
+STREAM_HISTORY = 100
 
 # --- names --------------------------------------------------------------------------
 MAP = 'map'                              # nav_msgs/OccupancyGrid
@@ -106,3 +112,12 @@ QOS: Dict[str, QoSProfile] = {
     STEERING_ACK: LATCHED_QOS, GRID_ACK: LATCHED_QOS, CROSSING_ACK: LATCHED_QOS,
     **{load_topic(limb): STREAM_QOS for limb in LOAD_LINKS},
 }
+
+
+def publisher_qos(topic: str) -> QoSProfile:
+    """Return the QoS a publisher of ``topic`` offers: QOS[topic], a stream's with STREAM_HISTORY kept."""
+    qos = QOS[topic]
+    if qos is STREAM_QOS:
+        return QoSProfile(depth=STREAM_HISTORY, history=qos.history, reliability=qos.reliability,
+                          durability=qos.durability)
+    return qos

@@ -160,3 +160,32 @@ def test_an_orchestrator_killed_by_sigkill_leaves_no_orphan_and_the_bag_is_close
         parent.wait(5.0)
     assert 'closed' in log.read_text(), log.read_text()[-1500:]
     assert bag_info(bag)['topics']['/twist_stream']['count'] == STREAM
+
+
+def test_a_recorder_stopped_for_a_moment_loses_no_message_of_a_stream(tmp_path):
+    """SIGSTOP the recorder for 0.2 s twice while 8 kB /joint_states-like messages come at 400 a second (700 kB
+    in a stall: more than Fast DDS's shared-memory segment of a publisher holds, fewer messages than the
+    real streams' publishers keep): every message is in the bag, the stalled ones sent again by reliability."""
+    from sensor_msgs.msg import JointState
+    from aco_crawl.topics import JOINT_STATES, publisher_qos
+    bag, sent = tmp_path / 'run1', 1200
+    names = [f'joint_{k:03d}' for k in range(200)]
+    with RosClient('recorder_test_client', domain()) as client:
+        stream = client.publisher(JointState, '/stall_stream', publisher_qos(JOINT_STATES))
+        node = recorder(tmp_path, output=str(bag))
+        assert client.wait_for_subscribers(stream, 20.0), node.log_text()
+        client.spin_until(lambda: False, 0.3)
+        for i in range(sent):
+            if i in (300, 700):
+                os.killpg(node.proc.pid, signal.SIGSTOP)
+            if i in (380, 780):
+                os.killpg(node.proc.pid, signal.SIGCONT)
+            msg = JointState(name=names, position=[0.1] * 200, velocity=[0.2] * 200, effort=[0.3] * 200)
+            msg.header.stamp.sec = i
+            stream.publish(msg)
+            client.spin_once(0.0025)
+        client.spin_until(lambda: False, 1.0)
+        os.killpg(node.proc.pid, signal.SIGINT)
+        assert node.wait(10.0) == 0, node.log_text()
+    got = sorted(m.message.header.stamp.sec for m in read_bag(bag, ['/stall_stream']))
+    assert got == list(range(sent)), f'{sent - len(set(got))} of {sent} lost'

@@ -37,7 +37,7 @@ from aco_crawl.planning.aco import THESIS_OVERRIDES, AcoParams, SpinCost, plan_f
 from aco_crawl.planning.endpoints import PlanError, check_request, nonfinite_pose
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, Grid, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, run_node
-from aco_crawl.topics import MAP, PHEROMONE, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS
+from aco_crawl.topics import MAP, PHEROMONE, PLAN, PLANNED_PATH, PLANNER_CONVERGENCE, QOS, SERVICE_QOS, publisher_qos
 
 # A service must answer: unlike the CLI, the node bounds planning time by default.
 NODE_DEFAULTS = {'time_limit_s': 5.0}
@@ -73,10 +73,10 @@ class AcoPlanner(Node):
 
         self.grid: Optional[Grid] = None
         self.map_stamp = 0.0               # the newest /map's stamp (s): a request stamped later waits for it
-        self.path_pub = self.create_publisher(Path, PLANNED_PATH, QOS[PLANNED_PATH])
+        self.path_pub = self.create_publisher(Path, PLANNED_PATH, publisher_qos(PLANNED_PATH))
         self.convergence_pub = self.create_publisher(Float64MultiArray, PLANNER_CONVERGENCE,
-                                                     QOS[PLANNER_CONVERGENCE])
-        self.pheromone_pub = self.create_publisher(OccupancyGrid, PHEROMONE, QOS[PHEROMONE])
+                                                     publisher_qos(PLANNER_CONVERGENCE))
+        self.pheromone_pub = self.create_publisher(OccupancyGrid, PHEROMONE, publisher_qos(PHEROMONE))
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         warm_up()
         self.create_service(GetPlan, PLAN, self.on_plan, qos_profile=SERVICE_QOS)     # every request queued

@@ -27,7 +27,8 @@ from aco_crawl.msgs.barrier import barrier_times
 from aco_crawl.msgs.conversions import quaternion_to_yaw, stamp_seconds
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.sim.pacer import Pacer
-from aco_crawl.topics import CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, STEERING_ACK, load_topic
+from aco_crawl.topics import (CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, STEERING_ACK, load_topic,
+                              publisher_qos)
 
 #: Default cmd_vel_timeout (s). ROS velocity controllers use 0.5 s; 1.0 s is twice the 0.5 wall-s period at
 #: which orchestrate.CrawlRun re-publishes its constant /cmd_vel (the gait runs on wall time there).
@@ -81,8 +82,8 @@ class CpgGait(Node):
         self.last_time = None
         self.last_cmd_vel = None          # node-clock time of the newest /cmd_vel; None: none yet (no motion)
         self.timed_out = False
-        self.pub_cmd = self.create_publisher(JointState, JOINT_COMMANDS, QOS[JOINT_COMMANDS])
-        self.pub_state = self.create_publisher(Float64MultiArray, CPG_STATE, QOS[CPG_STATE])
+        self.pub_cmd = self.create_publisher(JointState, JOINT_COMMANDS, publisher_qos(JOINT_COMMANDS))
+        self.pub_state = self.create_publisher(Float64MultiArray, CPG_STATE, publisher_qos(CPG_STATE))
         self.create_subscription(Twist, CMD_VEL, self.on_cmd_vel, QOS[CMD_VEL])
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self.create_subscription(JointState, JOINT_STATES, self.on_joint_states, QOS[JOINT_STATES])

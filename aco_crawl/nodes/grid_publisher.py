@@ -49,7 +49,7 @@ from aco_crawl.planning.scenario import ObstacleEvent, Scenario
 from aco_crawl.ros_common import ConfigError, declare, run_node
 from aco_crawl.sim.footprint import ObstacleDeferral, footprint_cells
 from aco_crawl.sim.pacer import Pacer
-from aco_crawl.topics import CLICKED_POINT, GRID_ACK, MAP, ODOM, QOS
+from aco_crawl.topics import CLICKED_POINT, GRID_ACK, MAP, ODOM, QOS, publisher_qos
 
 #: The parameters that make the map; each can be set at run time (the map is reloaded and republished).
 MAP_PARAMS = ('map', 'resolution', 'frame_id', 'scenario')
@@ -84,8 +84,9 @@ class GridPublisher(Node):
         self.values = values
         self.handled = 0.0                # repeatable: the stamp of the newest state handled
         self.until = 0.0                  # repeatable: the next state to answer on grid_ack
-        self.ack_pub = self.create_publisher(TimeReference, GRID_ACK, QOS[GRID_ACK]) if self.repeatable else None
-        self.publisher = self.create_publisher(OccupancyGrid, MAP, QOS[MAP])
+        self.ack_pub = (self.create_publisher(TimeReference, GRID_ACK, publisher_qos(GRID_ACK)) if self.repeatable
+                        else None)
+        self.publisher = self.create_publisher(OccupancyGrid, MAP, publisher_qos(MAP))
         self.create_subscription(PointStamped, CLICKED_POINT, self.on_clicked_point, QOS[CLICKED_POINT])
         self.events: List[ObstacleEvent] = []
         self.refused_points = 0

@@ -48,7 +48,7 @@ from aco_crawl.msgs.conversions import msg_to_grid
 from aco_crawl.planning.grid import MapError
 from aco_crawl.ros_common import ConfigError, Polled, declare_fields, publishing_guard, run_node, take_waiting
 from aco_crawl.topics import (BOARD_MARKERS, JOINT_STATES, MAP, ODOM, QOS, ROBOT_DESCRIPTION, ROBOT_MARKERS, TF,
-                              TF_STATIC)
+                              TF_STATIC, publisher_qos)
 
 
 class ScenePublisher(Node):
@@ -72,15 +72,15 @@ class ScenePublisher(Node):
         self.start = scene.StartWatch()
         self.odom: Optional[Odometry] = None
         self.fresh = False                 # a message since the last publish
-        self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, QOS[ROBOT_DESCRIPTION])
+        self.description_pub = self.create_publisher(String, ROBOT_DESCRIPTION, publisher_qos(ROBOT_DESCRIPTION))
         self.description_pub.publish(scene_msgs.description_msg(urdf))
-        self.board_pub = self.create_publisher(MarkerArray, BOARD_MARKERS, QOS[BOARD_MARKERS])
-        self.robot_pub = self.create_publisher(MarkerArray, ROBOT_MARKERS, QOS[ROBOT_MARKERS])
+        self.board_pub = self.create_publisher(MarkerArray, BOARD_MARKERS, publisher_qos(BOARD_MARKERS))
+        self.robot_pub = self.create_publisher(MarkerArray, ROBOT_MARKERS, publisher_qos(ROBOT_MARKERS))
         self.tf_pub = self.tf_static_pub = None
         if self.route == 'tf':
             from tf2_msgs.msg import TFMessage
-            self.tf_pub = self.create_publisher(TFMessage, TF, QOS[TF])
-            self.tf_static_pub = self.create_publisher(TFMessage, TF_STATIC, QOS[TF_STATIC])
+            self.tf_pub = self.create_publisher(TFMessage, TF, publisher_qos(TF))
+            self.tf_static_pub = self.create_publisher(TFMessage, TF_STATIC, publisher_qos(TF_STATIC))
         self.static_sent = False
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self.polled = Polled()

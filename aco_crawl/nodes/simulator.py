@@ -98,7 +98,7 @@ from aco_crawl.ros_common import ConfigError, declare_fields, parameter_fields, 
 from aco_crawl.sim.params import SimulatorParams
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
-                              ODOM, PUSH, QOS, TELEPORT, load_topic)
+                              ODOM, PUSH, QOS, TELEPORT, load_topic, publisher_qos)
 
 __all__ = ['Simulator', 'command_problem', 'main']
 
@@ -144,14 +144,14 @@ class Simulator(Node):
         self._next_frame = 0.0
         self.messages = StateMessages(icub.JOINTS, icub.LOAD_LINKS)
 
-        self.pub_odom = self.create_publisher(Odometry, ODOM, QOS[ODOM])
-        self.pub_joints = self.create_publisher(JointState, JOINT_STATES, QOS[JOINT_STATES])
-        self.pub_clock = self.create_publisher(Clock, CLOCK, QOS[CLOCK]) if params.publish_clock else None
-        self.pub_loads = {name: self.create_publisher(WrenchStamped, load_topic(name), QOS[load_topic(name)])
+        self.pub_odom = self.create_publisher(Odometry, ODOM, publisher_qos(ODOM))
+        self.pub_joints = self.create_publisher(JointState, JOINT_STATES, publisher_qos(JOINT_STATES))
+        self.pub_clock = self.create_publisher(Clock, CLOCK, publisher_qos(CLOCK)) if params.publish_clock else None
+        self.pub_loads = {name: self.create_publisher(WrenchStamped, load_topic(name), publisher_qos(load_topic(name)))
                           for name in icub.LOAD_LINKS}
-        self.pub_collision = self.create_publisher(PointStamped, COLLISIONS, QOS[COLLISIONS])
-        self.pub_collision_count = self.create_publisher(UInt32, COLLISION_COUNT, QOS[COLLISION_COUNT])
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, QOS[DIAGNOSTICS])
+        self.pub_collision = self.create_publisher(PointStamped, COLLISIONS, publisher_qos(COLLISIONS))
+        self.pub_collision_count = self.create_publisher(UInt32, COLLISION_COUNT, publisher_qos(COLLISION_COUNT))
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS, publisher_qos(DIAGNOSTICS))
         reporting = self.world.truth is not None and params.diagnostics_period > 0.0
         self._next_report = params.diagnostics_period if reporting else math.inf
         self.create_subscription(JointState, JOINT_COMMANDS, self.on_command, QOS[JOINT_COMMANDS])

@@ -73,7 +73,8 @@ from aco_crawl.msgs.conversions import (msg_to_grid, quaternion_to_yaw, seconds_
 from aco_crawl.planning.grid import CORNER_RULES, LETHAL_THRESHOLD, MapError, MoveRules
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, parameter_fields, publishing_guard, run_node
 from aco_crawl.sim.pacer import ControlSchedule
-from aco_crawl.topics import CMD_VEL, GOAL_POSE, GRID_ACK, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE
+from aco_crawl.topics import (CMD_VEL, GOAL_POSE, GRID_ACK, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE,
+                              publisher_qos)
 
 #: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
 STOP_ACK_S = 1.0
@@ -127,14 +128,14 @@ class Steering(Node):
         self.pose = None                  # (x, y, yaw) from /odom
         self.pending = None               # (ticket, future) of the plan request in flight
         self.published_state = None
-        self.cmd_pub = self.create_publisher(Twist, CMD_VEL, QOS[CMD_VEL])
-        self.state_pub = self.create_publisher(String, STEERING_STATE, QOS[STEERING_STATE])
+        self.cmd_pub = self.create_publisher(Twist, CMD_VEL, publisher_qos(CMD_VEL))
+        self.state_pub = self.create_publisher(String, STEERING_STATE, publisher_qos(STEERING_STATE))
         self.plan_client = self.create_client(GetPlan, PLAN)
         self.create_subscription(OccupancyGrid, MAP, self.on_map, QOS[MAP])
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self.create_subscription(PoseStamped, GOAL_POSE, self.on_goal_pose, QOS[GOAL_POSE])
         if self.repeatable:
-            self.ack_pub = self.create_publisher(TimeReference, STEERING_ACK, QOS[STEERING_ACK])
+            self.ack_pub = self.create_publisher(TimeReference, STEERING_ACK, publisher_qos(STEERING_ACK))
             if self.map_barrier:            # after /map: grid_publisher sends its /map before its answer
                 self.create_subscription(TimeReference, GRID_ACK, self.on_grid_ack, QOS[GRID_ACK])
         else:
