@@ -141,6 +141,7 @@ recorder:
     topics: []                      # [] = every topic, also those that appear while recording
     exclude: []                     # topics never recorded
     discovery_period: 1.0           # s between looks for new topics (steady clock)
+    take_period: 0.02               # s (wall) between two takes of every message that came, in the order of reception
 
 # --- steering -------------------------------------------------------------
 steering:

@@ -1,12 +1,21 @@
 """recorder: every topic (or the chosen ones) into a rosbag2 bag with MCAP storage (aco_crawl.bag).
 
-Raw subscriptions: the serialized messages go to the bag as they come, never
-deserialized. Topics are discovered every ``discovery_period`` s, so topics that
-appear while it runs are recorded too; each is subscribed with its publishers'
-offered QoS (a latched /map gets a transient-local subscription and so its last
-message). Each message is stamped with the node clock at reception (simulated
-time under ``use_sim_time``) and keeps its reception time on the system clock as
-the MCAP publish time (``bag.receive_times``). SIGINT and SIGTERM close the bag.
+Raw subscriptions: the serialized messages go to the bag, never deserialized.
+Topics are discovered every ``discovery_period`` s, so topics that appear while
+it runs are recorded too; each is subscribed with its publishers' offered QoS (a
+latched /map gets a transient-local subscription and so its last message).
+
+The messages wait in their subscriptions (up to SUBSCRIPTION_DEPTH each; no
+executor waits on them: ros_common.Polled) and every ``take_period`` s of wall
+time the node takes all that came, in the order DDS received them, and queues
+them for the bag's writer thread. A message taken by the executor one at a time
+cost about 0.58 ms of CPU (rclpy's SingleThreadedExecutor rebuilds its wait set
+for each); taken in bulk, a fraction of that. Each message is stamped with its
+reception time (``bag.receive_times``: the MCAP publish time, system clock) and,
+as the MCAP log time, the node's clock at its reception: under ``use_sim_time``
+the simulated time of the newest /clock received before it (the node takes
+/clock too, for that), else the system time. SIGINT and SIGTERM take what is
+still waiting, then close the bag.
 """
 import importlib
 from datetime import datetime
@@ -19,10 +28,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from aco_crawl.bag import BackgroundBagWriter, BagError, is_known_type
-from aco_crawl.ros_common import ConfigError, declare, declare_topic_names, run_node
+from aco_crawl.live import cdr_stamp
+from aco_crawl.ros_common import ConfigError, Polled, declare, declare_topic_names, run_node, take_waiting
+from aco_crawl.topics import CLOCK
 
-#: Messages a subscription holds for the writer: a burst of this many is never dropped.
-SUBSCRIPTION_DEPTH = 100
+#: Messages a subscription holds between two takes: a burst (or a stall of the node) of this many is never dropped.
+SUBSCRIPTION_DEPTH = 200
 #: Seconds the bag may take to write what is queued and close on shutdown.
 CLOSE_TIMEOUT_S = 10.0
 
@@ -87,16 +98,30 @@ class Recorder(Node):
                                           'appear while recording)')
         self.excluded = declare_topic_names(self, 'exclude', 'topics never recorded')
         period = declare(self, 'discovery_period', 1.0, 'seconds between looks for new topics', lo=0.05, hi=3600.0)
+        take_period = declare(self, 'take_period', 0.02, 'seconds (wall) between two takes of every message that '
+                              'came, in the order of reception; each topic holds %d meanwhile' % SUBSCRIPTION_DEPTH,
+                              lo=0.001, hi=1.0, read_only=True)
         self.path = Path(output or datetime.now().strftime('bag_%Y_%m_%d-%H_%M_%S'))
         if self.path.exists():
             raise ConfigError(f'output {str(self.path)!r} exists already (a bag is never overwritten)')
         self.bag = None             # opened by the first discovery: building the node writes nothing
         self.recorded = {}          # topic -> subscription
         self.skipped = set()        # topics that cannot be recorded (told once)
+        self.polled = Polled()
+        # Under simulated time, the log time of a message is the /clock newest at its reception: the
+        # /clock messages, taken with the rest, say when each simulated time began (system ns, sim ns).
+        self.clock_sub = None
+        self.sim_ns = None
+        if self.get_parameter('use_sim_time').value:
+            from rosgraph_msgs.msg import Clock as ClockMsg
+            self.clock_sub = self.create_subscription(ClockMsg, CLOCK, lambda *_: None, QoSProfile(
+                depth=SUBSCRIPTION_DEPTH, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE),
+                raw=True, callback_group=self.polled)
         # Discovery on the steady clock: a simulation's /clock that stops must not stop it.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self.discover, clock=steady)
         self.first = self.create_timer(0.01, self.discover, clock=steady)
+        self.create_timer(take_period, self.take, clock=steady)
 
     def open_bag(self) -> None:
         try:
@@ -117,8 +142,8 @@ class Recorder(Node):
             offered = [p.qos_profile for p in publishers]
             qos = subscription_qos(offered)
             self.bag.add_topic(topic, msgtype, [qos_mapping(q) for q in offered])
-            self.recorded[topic] = self.create_subscription(get_message(msgtype), topic, self.writer_of(topic),
-                                                            qos, raw=True)
+            self.recorded[topic] = self.create_subscription(get_message(msgtype), topic, lambda *_: None, qos,
+                                                            raw=True, callback_group=self.polled)
             self.get_logger().info(f'recording {topic} ({msgtype}, {qos.reliability.name.lower()}, '
                                    f'{qos.durability.name.lower()})')
 
@@ -130,13 +155,37 @@ class Recorder(Node):
         except (ImportError, AttributeError, ValueError):
             return False
 
-    def writer_of(self, topic: str):
-        """Return the raw callback of ``topic``: stamp the serialized message, queue it for the bag."""
-        clock, write = self.get_clock(), self.bag.write
+    def take(self) -> None:
+        """Queue every message that came since the last take for the bag, in the order of reception."""
+        if self.bag is None:
+            return
+        came = [(info.get('received_timestamp') or time_ns(), topic, data)
+                for topic, subscription in self.recorded.items() for data, info in take_waiting(subscription)]
+        came.sort(key=lambda message: message[0])
+        ticks = []                  # (received, simulated ns) of each /clock, in the order of reception
+        if self.clock_sub is not None:
+            for data, info in take_waiting(self.clock_sub):
+                stamp = cdr_stamp(data)
+                if stamp is not None:
+                    ticks.append((info.get('received_timestamp') or time_ns(), stamp[0] * 10**9 + stamp[1]))
+            ticks.sort()
+            if self.sim_ns is None:
+                self.sim_ns = self.get_clock().now().nanoseconds
+        write, k = self.bag.write, 0
+        for received, topic, data in came:
+            if self.clock_sub is None:
+                write(topic, received, data, received)
+                continue
+            while k < len(ticks) and ticks[k][0] <= received:
+                self.sim_ns = max(self.sim_ns, ticks[k][1])
+                k += 1
+            write(topic, self.sim_ns, data, received)
+        for _, sim_ns in ticks[k:]:
+            self.sim_ns = max(self.sim_ns, sim_ns)
 
-        def on_message(data: bytes, info: dict) -> None:
-            write(topic, clock.now().nanoseconds, data, info.get('received_timestamp') or time_ns())
-        return on_message
+    def on_stop(self) -> None:
+        """A signal ended the spin: take what is still waiting (the bag closes in destroy_node)."""
+        self.take()
 
     def destroy_node(self) -> None:
         """Close the bag (also after a signal shut the context down), log the messages per topic."""
