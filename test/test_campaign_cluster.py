@@ -1,10 +1,13 @@
-"""aco-crawl campaign on real Dask workers: two crossings at once on loopback, one of their workers killed.
+"""aco-crawl campaign on real Dask workers, on loopback: a local cluster with a worker killed, and a cluster by hand.
 
-The test runs the command as a process (``python -m aco_crawl.cli campaign``) on
-corner4x3 (the short board, about 25 wall s a crossing here), kills the worker of
-one crossing while its robot crawls, and watches its process tree: every TCP
-connection and listener of it stays on 127.0.0.1/::1 (``ss -tnp``, ``ss -tlnp``),
-and once it has ended none of its processes (workers, crossings, nodes) is left.
+The tests run the command as a process (``python -m aco_crawl.cli campaign``) on
+corner4x3 (the short board, about 25 wall s a crossing here), in repeatable mode.
+The local campaign crosses with two seeds on two workers and the worker of one
+crossing is killed while its robot crawls; a cluster started as a user would
+(``dask scheduler`` and ``dask worker`` on 127.0.0.1) then crosses with seed 0
+through ``--address`` and must give the local run's row. Both watch their process
+trees: every TCP connection and listener stays on 127.0.0.1/::1 (``ss -tnp``,
+``ss -tlnp``), and once a campaign has ended none of its crossings' processes is left.
 """
 import json
 import os
@@ -19,6 +22,7 @@ import psutil
 import pytest
 
 from aco_crawl.environment import LOCALHOST_ENV
+from aco_crawl.testing.repeat import differences, odom_track
 
 # The tiers know the command-line campaign only from a process started here: a whole crossing runs.
 pytestmark = [pytest.mark.crossing, pytest.mark.timeout(420)]
@@ -85,6 +89,13 @@ def _not_zombie(pid: int) -> bool:
         return False
 
 
+def _cmdline(pid: int):
+    try:
+        return psutil.Process(pid).cmdline()
+    except psutil.Error:
+        return []
+
+
 def _off_loopback(sockets):
     """Return the sockets with an address other than loopback (a listener's peer is '*:*' or '0.0.0.0:*')."""
     bad = []
@@ -107,17 +118,27 @@ def _crossing_child(out: Path):
     return None, None
 
 
-def test_two_crossings_on_two_workers_one_killed_mid_crossing_stay_on_loopback_retry_and_leave_nothing(tmp_path):
-    out = tmp_path / 'campaign'
-    watched = Watched(out, '--seeds', '2', '--workers', '2')
-    names = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
-    logs = [out / 'runs' / name / 'simulator.log' for name in names]
+NAMES = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
+
+
+@pytest.fixture(scope='module')
+def local(tmp_path_factory):
+    """The local campaign: two seeds on two workers, the worker of one crossing killed mid-crossing."""
+    out = tmp_path_factory.mktemp('local') / 'campaign'
+    watched = Watched(out, '--seeds', '2', '--workers', '2', '--repeatable')
+    logs = [out / 'runs' / name / 'simulator.log' for name in NAMES]
     assert watched.wait(180, until=lambda: all(log.is_file() for log in logs)) is None, 'no two crossings started'
     time.sleep(8.0)                                  # their nodes up, the robots crawling
     child, killed = _crossing_child(out)
     assert child is not None
     child.parent().send_signal(signal.SIGKILL)       # the Dask worker that runs this crossing
     status, stdout, stderr = watched.wait(360)
+    return out, watched, killed, status, stdout, stderr
+
+
+def test_two_crossings_on_two_workers_one_killed_mid_crossing_stay_on_loopback_retry_and_leave_nothing(local):
+    out, watched, killed, status, stdout, stderr = local
+    names = NAMES
     assert status == 0, stderr[-2000:]
     result = _runs(stdout)
     assert [run['name'] for run in result['runs']] == names
@@ -146,3 +167,83 @@ def test_two_crossings_on_two_workers_one_killed_mid_crossing_stay_on_loopback_r
     assert watched.sockets, 'no TCP socket of the campaign seen (scheduler, workers)'
     assert _off_loopback(watched.sockets) == []
     assert watched.left_behind() == []
+
+
+class HandStartedCluster:
+    """``dask scheduler`` and a ``dask worker`` (one process, one thread) on 127.0.0.1, as docs/campaign.md has it."""
+
+    def __init__(self, folder: Path):
+        dask = str(Path(sys.executable).with_name('dask'))
+        env = {**os.environ, **LOCALHOST_ENV}
+        file = folder / 'scheduler.json'
+        loopback = ['--host', '127.0.0.1', '--dashboard-address', '127.0.0.1:0']
+        self.logs = [open(folder / 'scheduler.log', 'w'), open(folder / 'worker.log', 'w')]
+        self.scheduler = subprocess.Popen([dask, 'scheduler', '--port', '0', '--scheduler-file', str(file), *loopback],
+                                          env=env, stdout=subprocess.DEVNULL, stderr=self.logs[0])
+        deadline = time.monotonic() + 60
+        while not file.is_file() and time.monotonic() < deadline and self.scheduler.poll() is None:
+            time.sleep(0.2)
+        assert file.is_file(), (folder / 'scheduler.log').read_text()[-2000:]
+        time.sleep(0.2)                                    # the file written whole
+        self.address = json.loads(file.read_text())['address']
+        self.worker = subprocess.Popen([dask, 'worker', self.address, '--nworkers', '1', '--nthreads', '1', *loopback],
+                                       env=env, stdout=subprocess.DEVNULL, stderr=self.logs[1])
+        self.processes = [self.scheduler, self.worker]
+
+    def pids(self):
+        """The scheduler's and the worker's processes (the nanny and its worker), now."""
+        pids = set()
+        for proc in self.processes:
+            try:
+                pids |= {proc.pid} | {p.pid for p in psutil.Process(proc.pid).children(recursive=True)}
+            except psutil.Error:
+                pass
+        return pids
+
+    def stop(self):
+        for proc in reversed(self.processes):
+            proc.send_signal(signal.SIGINT)
+        for proc in reversed(self.processes):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for log in self.logs:
+            log.close()
+
+
+def test_a_hand_started_cluster_gives_the_local_campaigns_row_and_stays_on_loopback(local, tmp_path):
+    out, _, _, status, stdout, stderr = local
+    assert status == 0, stderr[-2000:]
+    expected = next(run for run in _runs(stdout)['runs'] if run['name'] == NAMES[0])
+    cluster = HandStartedCluster(tmp_path)
+    try:
+        assert cluster.address.startswith('tcp://127.0.0.1:'), cluster.address
+        watched = Watched(tmp_path / 'campaign', '--address', cluster.address, '--repeatable')
+        crossings = set()
+
+        def sample():                                  # the cluster's sockets, and the crossing run on its worker
+            pids = cluster.pids()
+            watched.seen |= pids
+            crossings.update(pid for pid in pids if 'aco_crawl' in ' '.join(_cmdline(pid)))
+            return False
+        status, stdout, stderr = watched.wait(300, until=sample)
+        assert status == 0, stderr[-2000:]
+        (run,) = _runs(stdout)['runs']
+        for key in ('name', 'outcome', 'reached_goal', 'collisions', 'replans', 'sim_s'):
+            assert run[key] == expected[key], (key, run, expected)
+        folder = tmp_path / 'campaign' / 'runs' / NAMES[0]        # the worker's artefacts, copied back
+        assert {'summary.json', 'steering.log', 'bag'} <= {p.name for p in folder.iterdir()}
+        # the same crossing: its summary's figures and its bag's /odom, state for state
+        here, there = (out / 'runs' / NAMES[0], folder)
+        assert differences(*[(json.loads((d / 'summary.json').read_text()), odom_track(d / 'bag'))
+                             for d in (here, there)]) == []
+        assert _off_loopback(watched.sockets) == []
+        assert crossings, 'no crossing process seen on the worker'    # the worker lives on, its crossing not
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and any(psutil.pid_exists(p) and _not_zombie(p) for p in crossings):
+            time.sleep(0.5)
+        assert [pid for pid in crossings if psutil.pid_exists(pid) and _not_zombie(pid)] == []
+    finally:
+        cluster.stop()
