@@ -123,7 +123,7 @@ NAMES = ['corner4x3-trot-c1.2-s0', 'corner4x3-trot-c1.2-s1']
 
 @pytest.fixture(scope='module')
 def local(tmp_path_factory):
-    """The local campaign: two seeds on two workers, the worker of one crossing killed mid-crossing."""
+    """Run the local campaign: two seeds on two workers, the worker of one crossing killed mid-crossing."""
     out = tmp_path_factory.mktemp('local') / 'campaign'
     watched = Watched(out, '--seeds', '2', '--workers', '2', '--repeatable')
     logs = [out / 'runs' / name / 'simulator.log' for name in NAMES]
@@ -191,7 +191,7 @@ class HandStartedCluster:
         self.processes = [self.scheduler, self.worker]
 
     def pids(self):
-        """The scheduler's and the worker's processes (the nanny and its worker), now."""
+        """Return the scheduler's and the worker's processes (the nanny and its worker) now."""
         pids = set()
         for proc in self.processes:
             try:

@@ -58,8 +58,10 @@ def server(tmp_path_factory):
 
 
 def run_client(client: RosClient, port: int, assets, timeout: float = 40.0, period: float = 0.05):
-    """Run client.mjs while the test publishes /joint_states and /odom every ``period`` s; return (exit status,
-    its JSON, how many of each were published)."""
+    """Run client.mjs while the test publishes /joint_states and /odom every ``period`` s.
+
+    Return (exit status, its JSON, how many of each were published).
+    """
     states, odom = client.publisher(JointState, JOINT_STATES), client.publisher(Odometry, ODOM)
     proc = subprocess.Popen(['node', str(CLIENT / 'client.mjs'), f'ws://127.0.0.1:{port}', str(timeout - 5),
                              *assets], cwd=CLIENT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -82,7 +82,7 @@ def test_normal_force_at_rest_is_one_body_weight(client):
 
 
 def _driven(client, body, floor, steps, linear, angular):
-    """The ground truth of ``body`` held at (``linear``, ``angular``) velocity for ``steps`` after settling."""
+    """Return the ground truth of ``body`` held at (``linear``, ``angular``) for ``steps`` after settling."""
     truth = _truth(client, body, floor)
     _run(client, truth, 60)
     truth.reset()

@@ -163,9 +163,11 @@ def test_an_orchestrator_killed_by_sigkill_leaves_no_orphan_and_the_bag_is_close
 
 
 def test_a_recorder_stopped_for_a_moment_loses_no_message_of_a_stream(tmp_path):
-    """SIGSTOP the recorder for 0.2 s twice while 8 kB /joint_states-like messages come at 400 a second (700 kB
-    in a stall: more than Fast DDS's shared-memory segment of a publisher holds, fewer messages than the
-    real streams' publishers keep): every message is in the bag, the stalled ones sent again by reliability."""
+    """Stop the recorder (SIGSTOP) for 0.2 s twice while 8 kB messages come at 400 a second: none is lost.
+
+    A stall holds 700 kB, more than Fast DDS's shared-memory segment of a publisher holds, and fewer
+    messages than the real streams' publishers keep: the stalled ones come again by reliability.
+    """
     from sensor_msgs.msg import JointState
     from aco_crawl.topics import JOINT_STATES, publisher_qos
     bag, sent = tmp_path / 'run1', 1200

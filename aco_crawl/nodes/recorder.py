@@ -184,7 +184,7 @@ class Recorder(Node):
             self.sim_ns = max(self.sim_ns, sim_ns)
 
     def on_stop(self) -> None:
-        """A signal ended the spin: take what is still waiting (the bag closes in destroy_node)."""
+        """Take what is still waiting once a signal ended the spin (the bag closes in destroy_node)."""
         self.take()
 
     def destroy_node(self) -> None:

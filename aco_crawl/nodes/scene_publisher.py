@@ -107,7 +107,7 @@ class ScenePublisher(Node):
             self.odom_sub = self.polled_subscription(Odometry, ODOM, self.on_odom)
 
     def polled_subscription(self, msg_type, topic: str, callback):
-        """A subscription that keeps the newest message of ``topic`` for :meth:`take_newest`; no executor runs it."""
+        """Return a subscription holding the newest message of ``topic`` for :meth:`take_newest` (no executor)."""
         qos = QOS[topic]
         return self.create_subscription(msg_type, topic, callback, QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability, durability=qos.durability),
