@@ -6,7 +6,7 @@ toggles/s for 3 s; the recorder at 250, 500 and 1,000 messages/s on each of 8 to
 and a whole crossing of corner4x3, every simulator state in the bag.
 
     .venv/bin/python bench/bench_load.py [--clients 4] [--requests 25] [--rate 1000] [--seconds 3]
-                                         [--recorder-rates 250,500,1000] [--recorder-topics 8] [--recorder-depth 5]
+                                         [--recorder-rates 250,500,1000] [--recorder-topics 8] [--recorder-depth 100]
 
 test/test_load.py runs the first two at a smaller size.
 """
@@ -18,7 +18,7 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', '86')
 
 from aco_crawl.testing import load  # noqa: E402  (rclpy reads the environment above)
-from aco_crawl.topics import STREAM_QOS  # noqa: E402
+from aco_crawl.topics import STREAM_HISTORY  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -31,8 +31,8 @@ def main(argv=None) -> int:
     parser.add_argument('--recorder-rates', default='250,500,1000',
                         help='messages per second per topic for the recorder runs (comma-separated)')
     parser.add_argument('--recorder-topics', type=int, default=8, help='topics published at once to the recorder')
-    parser.add_argument('--recorder-depth', type=int, default=STREAM_QOS.depth,
-                        help=f'history depth of the publishers (default {STREAM_QOS.depth}, the real streams\')')
+    parser.add_argument('--recorder-depth', type=int, default=STREAM_HISTORY,
+                        help=f'history depth of the publishers (default {STREAM_HISTORY}, the real streams\')')
     parser.add_argument('--skip', action='append', default=[], choices=('plan', 'toggle', 'recorder', 'crossing'),
                         help='leave a part out (repeatable)')
     args = parser.parse_args(argv)
@@ -59,7 +59,7 @@ def main(argv=None) -> int:
               f'{t["wrong_cells"]} cells wrong)')
         ok &= t['consistent'] and t['alive']
     if 'recorder' not in args.skip:
-        real = ' as the real streams' if args.recorder_depth == STREAM_QOS.depth else ''
+        real = ' as the real streams' if args.recorder_depth == STREAM_HISTORY else ''
         print(f'recorder: {args.recorder_topics} topics at once ({", ".join(load.RECORDER_KINDS)} in turn; reliable, '
               f'keep last {args.recorder_depth}{real}), {args.seconds:g} s per rate')
         print(f'  {"per topic":>9s} {"total":>7s} {"achieved":>8s} {"published":>9s} {"recorded":>8s} '

@@ -15,7 +15,7 @@
 3. ``recorder_load``: the recorder as a process; a publisher sends known counts on
    several topics at once (an Odometry, a 32-joint JointState, a WrenchStamped
    and a UInt32 topic in turn, each message numbered, with the QoS of the real
-   streams, ``topics.STREAM_QOS``: reliable, the newest 5 kept) at a given rate
+   streams, ``topics.publisher_qos``: reliable, the newest 100 kept) at a given rate
    per topic; the bag must hold every message published, each number once.
 4. ``crossing_counts``: a whole crossing of corner4x3 with every node; the bag's
    simulator streams (/clock, /odom, /joint_states, /load/*) must hold every state
@@ -45,7 +45,7 @@ from aco_crawl.orchestrate import RosClient
 from aco_crawl.paths import board_path
 from aco_crawl.planning.grid import MoveRules, load_map
 from aco_crawl.process import NodeProcess, new_run_dir
-from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_QOS
+from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_HISTORY, STREAM_QOS
 
 BOARD_NAME = 'board8'
 BOARD = load_map(board_path(BOARD_NAME))
@@ -253,10 +253,10 @@ RECORDER_KINDS = ('odom', 'joints', 'wrench', 'uint32')
 
 
 def recorder_load(rate: float = 1000.0, seconds: float = 3.0, topics: int = 8, run_dir: Optional[Path] = None,
-                  domain: Optional[int] = None, depth: int = STREAM_QOS.depth) -> dict:
+                  domain: Optional[int] = None, depth: int = STREAM_HISTORY) -> dict:
     """Publish ``rate`` messages/s on each of ``topics`` topics for ``seconds``; count them in the recorder's bag.
 
-    The publishers keep the newest ``depth`` messages (the real streams: STREAM_QOS's 5).
+    The publishers keep the newest ``depth`` messages (the real streams: STREAM_HISTORY's 100).
     """
     from rclpy.qos import QoSProfile
     from aco_crawl.bag import bag_info, read_bag
