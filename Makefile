@@ -21,11 +21,11 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(BIN)/pip install -q --no-deps -e .
 	touch $@
 
-# One process. On two pytest-xdist workers (pytest -n 2: each worker holds a ROS domain of its own,
-# test/conftest.py) the suite takes about half the time (279 s against 572 s), but two of five such runs
-# failed a repeatability check under that load (docs/development.md): back to one worker until fixed.
+# On two pytest-xdist workers, one per core (each holds a ROS domain of its own, test/conftest.py):
+# about half the time of one process. TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
 test: venv foxglove-client
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS)) test
 
 # The Foxglove client of test/test_foxglove_server.py (npm's @foxglove/ws-protocol and the ros2msg/CDR
 # decoders, versions pinned in its package-lock.json), installed from the npm registry with npm ci.
