@@ -68,8 +68,19 @@ class RunFailed(Exception):
     """A node died or a run did not finish in time; the message is one line."""
 
 
+#: Messages a client's subscription to a stream holds while the script is busy: a client keeps every
+#: message (a crawl's figures, a crossing's monitor). With a node's 5, two lockstep crawls under load
+#: differed only in their largest roll (4.0 and 3.2 deg): one client had most likely missed states.
+CLIENT_STREAM_DEPTH = 1000
+
+
 def _qos_of(topic: str) -> QoSProfile:
-    return QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
+    """The QoS of ``topic`` for a client: the topic's own (topics.QOS), a stream's with CLIENT_STREAM_DEPTH kept."""
+    qos = QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
+    if qos is STREAM_QOS:
+        return QoSProfile(depth=CLIENT_STREAM_DEPTH, history=qos.history, reliability=qos.reliability,
+                          durability=qos.durability)
+    return qos
 
 
 class RosClient:
