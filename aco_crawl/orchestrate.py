@@ -75,7 +75,7 @@ CLIENT_STREAM_DEPTH = 1000
 
 
 def _qos_of(topic: str) -> QoSProfile:
-    """The QoS of ``topic`` for a client: the topic's own (topics.QOS), a stream's with CLIENT_STREAM_DEPTH kept."""
+    """Return the QoS of ``topic`` for a client: the topic's own (topics.QOS), a stream's with CLIENT_STREAM_DEPTH."""
     qos = QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
     if qos is STREAM_QOS:
         return QoSProfile(depth=CLIENT_STREAM_DEPTH, history=qos.history, reliability=qos.reliability,
