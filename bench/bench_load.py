@@ -80,7 +80,9 @@ def main(argv=None) -> int:
                      if again else ''))
         print(f'  /joint_commands: states without a recorded answer {c["commands_missing"]}; exit codes '
               f'{c["exit_codes"]}')
-        ok &= all(st['missing'] == 0 for st in c['streams'].values()) and c['commands_missing'] <= 1
+        # Pipelined lockstep: the simulator publishes state k+1 while the gait answers k, so the last two
+        # states can be unanswered when the nodes stop.
+        ok &= all(st['missing'] == 0 for st in c['streams'].values()) and c['commands_missing'] <= 2
     return 0 if ok else 1
 
 
