@@ -3,23 +3,21 @@
 Two pairs of crossings of config/boards/corner4x3.txt in CrossingRun's repeatable
 mode (every node on simulated time, the simulator held by steering, the scenario
 and the orchestrator): the board from S to G (about 33 simulated s), and the
-scenario that walls the goal in at 2 s (TRAPPED about 5 simulated s later). The
-two crossings of a pair run at the same time, each in a process and on a domain
-of its own, each loading the machine for the other.
+scenario that walls the goal in at 2 s (TRAPPED about 5 simulated s later).
 """
 import pytest
 
 from aco_crawl import cli
 from aco_crawl.paths import board_path
-from aco_crawl.testing.repeat import crossings_at_once, differences
+from aco_crawl.testing.repeat import crossing as repeat_crossing, differences
 
 pytestmark = pytest.mark.timeout(600)
 BOARD = str(board_path('corner4x3'))
 
 
-def two_crossings(tmp_path, scenario=None, seed=0):
-    """Cross the corner board twice at once in repeatable mode; return each (summary dict, the bag's /odom track)."""
-    return crossings_at_once([tmp_path / 'a', tmp_path / 'b'], BOARD, scenario=scenario, seed=seed, timeout=240.0)
+def crossing(run_dir, scenario=None, seed=0):
+    """Cross the corner board in repeatable mode; return (summary dict, the bag's /odom track)."""
+    return repeat_crossing(run_dir, BOARD, scenario=scenario, seed=seed, timeout=240.0)
 
 
 def assert_same_crossing(first, second):
@@ -31,13 +29,15 @@ def assert_same_crossing(first, second):
 
 
 def test_two_repeatable_crossings_of_the_corner_board_with_one_seed_are_the_same(tmp_path):
-    first, second = two_crossings(tmp_path)
+    first = crossing(tmp_path / 'a')
+    second = crossing(tmp_path / 'b')
     assert first[0]['outcome'] == 'REACHED' and first[0]['final_cell'] == [2, 2], first[0]
     assert_same_crossing(first, second)
 
 
 def test_two_repeatable_crossings_with_the_goal_walled_in_at_two_seconds_are_the_same(tmp_path):
-    first, second = two_crossings(tmp_path, scenario='corner4x3_goal_walled')
+    first = crossing(tmp_path / 'a', scenario='corner4x3_goal_walled')
+    second = crossing(tmp_path / 'b', scenario='corner4x3_goal_walled')
     assert first[0]['outcome'] == 'TRAPPED', first[0]
     assert_same_crossing(first, second)
 

@@ -5,7 +5,7 @@ the same summary figures (:data:`REPEATED`) and the same /odom track in its bag,
 stamp for stamp (:func:`odom_track`).
 """
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Tuple
 
 from aco_crawl.bag import read_bag
 
@@ -33,36 +33,15 @@ def odom_track(bag: Path) -> List[Tuple[Tuple[int, int], Pose]]:
 
 
 def crossing(run_dir: Path, board: str, scenario: Optional[str] = None, seed: int = 0, repeatable: bool = True,
-             timeout: float = 900.0, domain: Optional[int] = None) -> Tuple[dict, list]:
+             timeout: float = 900.0) -> Tuple[dict, list]:
     """Cross ``board`` (repeatable by default); return (summary.json's dict, the bag's /odom track)."""
     from aco_crawl.orchestrate import CrossingRun
-    with CrossingRun(domain_id=domain, run_dir=run_dir, repeatable=repeatable) as run:
+    with CrossingRun(run_dir=run_dir, repeatable=repeatable) as run:
         run.start(board, scenario=scenario, seed=seed)
         run.wait_for_outcome(timeout)
         run.shutdown()
         summary = run.summary().to_dict()
     return summary, odom_track(run_dir / 'bag')
-
-
-def _crossing_on_a_domain_of_its_own(run_dir: Path, board: str, scenario: Optional[str], seed: int,
-                                     timeout: float) -> Tuple[dict, list]:
-    from aco_crawl.campaign.run import domain_id
-    with domain_id() as domain:                # one no other crossing or test run of this machine holds
-        return crossing(run_dir, board, scenario, seed, True, timeout, domain)
-
-
-def crossings_at_once(run_dirs: Sequence[Path], board: str, scenario: Optional[str] = None, seed: int = 0,
-                      timeout: float = 900.0) -> List[Tuple[dict, list]]:
-    """Cross ``board`` in repeatable mode once per run folder, all at once (a process and a domain each).
-
-    Return each (summary.json's dict, the bag's /odom track), in the order of ``run_dirs``.
-    A repeatable crossing does not depend on the machine's load, so they are run side by
-    side: the same proof in half the wall time, under the load of each other.
-    """
-    import multiprocessing
-    with multiprocessing.get_context('spawn').Pool(len(run_dirs)) as pool:
-        return pool.starmap(_crossing_on_a_domain_of_its_own,
-                            [(Path(d), board, scenario, seed, timeout) for d in run_dirs])
 
 
 def describe(track: list) -> str:
