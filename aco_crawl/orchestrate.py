@@ -61,7 +61,7 @@ from aco_crawl.planning.endpoints import check_cells
 from aco_crawl.planning.grid import Cell
 from aco_crawl.process import NodeGroup, NodeProcess
 from aco_crawl.ros_common import take_waiting
-from aco_crawl.topics import QOS, STREAM_QOS
+from aco_crawl.topics import QOS, STREAM_QOS, with_depth
 
 
 class RunFailed(Exception):
@@ -77,10 +77,7 @@ CLIENT_STREAM_DEPTH = 1000
 def _qos_of(topic: str) -> QoSProfile:
     """Return the QoS of ``topic`` for a client: the topic's own (topics.QOS), a stream's with CLIENT_STREAM_DEPTH."""
     qos = QOS.get(topic, QOS.get(topic.lstrip('/'), STREAM_QOS))
-    if qos is STREAM_QOS:
-        return QoSProfile(depth=CLIENT_STREAM_DEPTH, history=qos.history, reliability=qos.reliability,
-                          durability=qos.durability)
-    return qos
+    return with_depth(qos, CLIENT_STREAM_DEPTH) if qos is STREAM_QOS else qos
 
 
 class RosClient:

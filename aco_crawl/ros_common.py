@@ -144,6 +144,12 @@ def take_waiting(subscription) -> List[Tuple[Any, Any]]:
     return taken
 
 
+def take_newest(subscription) -> Optional[Tuple[Any, Any]]:
+    """Take every message waiting in ``subscription``; return the newest (message, info), or None if none came."""
+    taken = take_waiting(subscription)
+    return taken[-1] if taken else None
+
+
 def make_executor(context, events: bool = True):
     """Return the executor a node spins in: rclpy's EventsExecutor, or the SingleThreadedExecutor.
 

@@ -114,10 +114,16 @@ QOS: Dict[str, QoSProfile] = {
 }
 
 
+#: The depth of a viewer's polled subscription to a stream (ros_common.Polled): it takes only the newest.
+NEWEST_ONLY = 1
+
+
+def with_depth(qos: QoSProfile, depth: int) -> QoSProfile:
+    """Return ``qos`` keeping ``depth`` messages (its history, reliability and durability as they are)."""
+    return QoSProfile(depth=depth, history=qos.history, reliability=qos.reliability, durability=qos.durability)
+
+
 def publisher_qos(topic: str) -> QoSProfile:
     """Return the QoS a publisher of ``topic`` offers: QOS[topic], a stream's with STREAM_HISTORY kept."""
     qos = QOS[topic]
-    if qos is STREAM_QOS:
-        return QoSProfile(depth=STREAM_HISTORY, history=qos.history, reliability=qos.reliability,
-                          durability=qos.durability)
-    return qos
+    return with_depth(qos, STREAM_HISTORY) if qos is STREAM_QOS else qos

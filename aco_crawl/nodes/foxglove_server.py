@@ -46,13 +46,13 @@ from typing import Dict, List, Optional
 import foxglove
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from aco_crawl import live
 from aco_crawl.nodes.recorder import get_message, new_topics, subscription_qos
-from aco_crawl.ros_common import ConfigError, Polled, declare, declare_topic_names, run_node, take_waiting
+from aco_crawl.ros_common import ConfigError, Polled, declare, declare_topic_names, run_node, take_newest
 from aco_crawl.scene import StartWatch
-from aco_crawl.topics import JOINT_STATES, ODOM, QOS, STREAM_QOS
+from aco_crawl.topics import JOINT_STATES, NEWEST_ONLY, ODOM, QOS, STREAM_QOS, with_depth
 
 
 class ClientSubscriptions(foxglove.websocket.ServerListener):
@@ -162,9 +162,7 @@ class FoxgloveServer(Node):
             if want and served.subscription is None:
                 qos, group = served.qos, None
                 if self.polled is not None and not served.latched and is_stream(topic):
-                    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability,
-                                     durability=qos.durability)
-                    group = self.polled
+                    qos, group = with_depth(qos, NEWEST_ONLY), self.polled
                 served.subscription = self.create_subscription(get_message(served.msgtype), topic,
                                                                self.forward(topic, served), qos, raw=True,
                                                                callback_group=group)
@@ -180,9 +178,9 @@ class FoxgloveServer(Node):
         for served in list(self.served.values()):
             subscription = served.subscription
             if subscription is not None and subscription.callback_group is self.polled:
-                taken = take_waiting(subscription)         # its depth is 1: the newest, if one came
-                if taken:
-                    subscription.callback(*taken[-1])
+                taken = take_newest(subscription)
+                if taken is not None:
+                    subscription.callback(*taken)
 
     def forward(self, topic: str, served: Served):
         """Return the raw callback of ``topic``: the CDR bytes to the channel (and kept, if latched)."""

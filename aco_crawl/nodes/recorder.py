@@ -30,7 +30,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from aco_crawl.bag import BackgroundBagWriter, BagError, is_known_type
 from aco_crawl.live import cdr_stamp
 from aco_crawl.ros_common import ConfigError, Polled, declare, declare_topic_names, run_node, take_waiting
-from aco_crawl.topics import CLOCK
+from aco_crawl.topics import CLOCK, QOS, with_depth
 
 #: Messages a subscription holds between two takes: a burst (or a stall of the node) of this many is never dropped.
 SUBSCRIPTION_DEPTH = 200
@@ -114,9 +114,9 @@ class Recorder(Node):
         self.sim_ns = None
         if self.get_parameter('use_sim_time').value:
             from rosgraph_msgs.msg import Clock as ClockMsg
-            self.clock_sub = self.create_subscription(ClockMsg, CLOCK, lambda *_: None, QoSProfile(
-                depth=SUBSCRIPTION_DEPTH, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE),
-                raw=True, callback_group=self.polled)
+            self.clock_sub = self.create_subscription(ClockMsg, CLOCK, lambda *_: None,
+                                                      with_depth(QOS[CLOCK], SUBSCRIPTION_DEPTH), raw=True,
+                                                      callback_group=self.polled)
         # Discovery on the steady clock: a simulation's /clock that stops must not stop it.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self.discover, clock=steady)

@@ -37,7 +37,6 @@ import numpy as np
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -46,9 +45,9 @@ from aco_crawl import scene
 from aco_crawl.msgs import scene as scene_msgs
 from aco_crawl.msgs.conversions import msg_to_grid
 from aco_crawl.planning.grid import MapError
-from aco_crawl.ros_common import ConfigError, Polled, declare_fields, publishing_guard, run_node, take_waiting
-from aco_crawl.topics import (BOARD_MARKERS, JOINT_STATES, MAP, ODOM, QOS, ROBOT_DESCRIPTION, ROBOT_MARKERS, TF,
-                              TF_STATIC, publisher_qos)
+from aco_crawl.ros_common import ConfigError, Polled, declare_fields, publishing_guard, run_node, take_newest
+from aco_crawl.topics import (BOARD_MARKERS, JOINT_STATES, MAP, NEWEST_ONLY, ODOM, QOS, ROBOT_DESCRIPTION,
+                              ROBOT_MARKERS, TF, TF_STATIC, publisher_qos, with_depth)
 
 
 class ScenePublisher(Node):
@@ -107,19 +106,16 @@ class ScenePublisher(Node):
             self.odom_sub = self.polled_subscription(Odometry, ODOM, self.on_odom)
 
     def polled_subscription(self, msg_type, topic: str, callback):
-        """Return a subscription holding the newest message of ``topic`` for :meth:`take_newest` (no executor)."""
-        qos = QOS[topic]
-        return self.create_subscription(msg_type, topic, callback, QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability, durability=qos.durability),
-            callback_group=self.polled)
+        """Return a subscription holding the newest message of ``topic`` for :meth:`give_newest` (no executor)."""
+        return self.create_subscription(msg_type, topic, callback, with_depth(QOS[topic], NEWEST_ONLY),
+                                        callback_group=self.polled)
 
     @staticmethod
-    def take_newest(subscription) -> None:
+    def give_newest(subscription) -> None:
         """Give ``subscription``'s callback its newest message, if one came since the last tick."""
-        if subscription is not None:
-            taken = take_waiting(subscription)
-            if taken:
-                subscription.callback(taken[-1][0])
+        taken = take_newest(subscription) if subscription is not None else None
+        if taken is not None:
+            subscription.callback(taken[0])
 
     def on_odom(self, msg: Odometry) -> None:
         p = msg.pose.pose.position
@@ -128,8 +124,8 @@ class ScenePublisher(Node):
 
     def on_tick(self) -> None:
         """Publish the links at the newest joints and trunk pose, if anything changed."""
-        self.take_newest(self.joints_sub)
-        self.take_newest(self.odom_sub)
+        self.give_newest(self.joints_sub)
+        self.give_newest(self.odom_sub)
         if not self.fresh or self.odom is None:
             return
         self.fresh = False

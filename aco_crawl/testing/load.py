@@ -45,7 +45,7 @@ from aco_crawl.orchestrate import RosClient
 from aco_crawl.paths import board_path
 from aco_crawl.planning.grid import MoveRules, load_map
 from aco_crawl.process import NodeProcess, new_run_dir
-from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_HISTORY, STREAM_QOS
+from aco_crawl.topics import CLICKED_POINT, MAP, PLAN, QOS, SERVICE_QOS, STREAM_HISTORY, STREAM_QOS, with_depth
 
 BOARD_NAME = 'board8'
 BOARD = load_map(board_path(BOARD_NAME))
@@ -258,15 +258,13 @@ def recorder_load(rate: float = 1000.0, seconds: float = 3.0, topics: int = 8, r
 
     The publishers keep the newest ``depth`` messages (the real streams: STREAM_HISTORY's 100).
     """
-    from rclpy.qos import QoSProfile
     from aco_crawl.bag import bag_info, read_bag
     run_dir = Path(run_dir or new_run_dir('aco_crawl_load_'))
     env = ros_env(domain)
     bag = Path(tempfile.mkdtemp(prefix=f'bag_{int(rate)}_', dir=run_dir)) / 'bag'
     names = [f'/load_test/{RECORDER_KINDS[i % len(RECORDER_KINDS)]}_{i}' for i in range(topics)]
     node = NodeProcess('recorder', {'output': str(bag), 'topics': names}, env=env, run_dir=bag.parent)
-    qos = QoSProfile(depth=depth, history=STREAM_QOS.history, reliability=STREAM_QOS.reliability,
-                     durability=STREAM_QOS.durability)
+    qos = with_depth(STREAM_QOS, depth)
     node.start()
     count = int(rate * seconds)
     try:
