@@ -21,9 +21,10 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(BIN)/pip install -q --no-deps -e .
 	touch $@
 
-# On two pytest-xdist workers, one per core (each holds a ROS domain of its own, test/conftest.py):
-# about half the time of one process. TEST_WORKERS=0 runs it in one process.
-TEST_WORKERS ?= 2
+# In one process. TEST_WORKERS=2 runs it on two pytest-xdist workers (each holds a ROS domain of its
+# own, test/conftest.py) in about half the time, but under that load a repeatable crossing pair can
+# still part (docs/crossing.md, known limit): back to one process until that is found.
+TEST_WORKERS ?= 0
 test: venv foxglove-client
 	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS)) test
 
