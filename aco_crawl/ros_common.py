@@ -183,10 +183,15 @@ class StopRequest:
     inside an EventsExecutor callback breaks pybind11's argument conversion. Once
     the node is built, :func:`spin_until_shutdown` replaces rclpy's handler with
     this one: the first signal sets :attr:`requested` (the spin ends within
-    SHUTDOWN_POLL_S; long work checks :func:`stop_requested`), and with the
-    SingleThreadedExecutor also raises KeyboardInterrupt, which ends a long
-    callback at once. Later signals are ignored, so a stop in progress is not cut
-    short (NodeProcess.stop ends with SIGKILL if it hangs).
+    SHUTDOWN_POLL_S; long work checks :func:`stop_requested`). A node that asks
+    for it (``raising``: the planner, whose searches are long) and spins in the
+    SingleThreadedExecutor also gets a KeyboardInterrupt, which ends a long
+    callback at once. Only there: a KeyboardInterrupt that lands inside a pybind11
+    call (a subscription's take, a publish) comes out as ``RuntimeError: Unable to
+    convert call argument``, which ended scene_publisher with a traceback and
+    status 1 when it was stopped inside a take, 1 stop in about 25 under load.
+    Later signals are ignored, so a stop in progress is not cut short
+    (NodeProcess.stop ends with SIGKILL if it hangs).
     """
 
     def __init__(self):
@@ -215,19 +220,28 @@ def stop_requested() -> bool:
     return STOP.requested
 
 
-def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: bool = True) -> None:
+def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: bool = True,
+                        interrupt: bool = False) -> None:
     """Run the node's callbacks until SIGINT/SIGTERM (:class:`StopRequest`) or a shutdown of its context.
 
     Like rclpy.spin, but no wait lasts longer than ``poll_s``: a stop request, or a
     shutdown that came without a wake-up (see SHUTDOWN_POLL_S), ends the spin within
     that time. ``events``: may use rclpy's EventsExecutor (see :func:`make_executor`).
+    ``interrupt``: the stop also raises KeyboardInterrupt in a running callback, in
+    the SingleThreadedExecutor; the RuntimeError it becomes inside a pybind11 call
+    is taken as the stop too.
     """
     executor = make_executor(node.context, events)
     executor.add_node(node)
-    STOP.install(raising=isinstance(executor, SingleThreadedExecutor))
+    STOP.install(raising=interrupt and isinstance(executor, SingleThreadedExecutor))
     try:
         while node.context.ok() and not STOP.requested:
-            executor.spin_once(timeout_sec=poll_s)
+            try:
+                executor.spin_once(timeout_sec=poll_s)
+            except RuntimeError:
+                if STOP.raising and STOP.requested:     # the KeyboardInterrupt, come out of a pybind11 call
+                    break
+                raise
     finally:
         executor.shutdown()
 
@@ -349,7 +363,8 @@ def _last_words(node: Node) -> None:
 
 
 def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
-             interrupt_on_sigterm: bool = False, events_executor: bool = True) -> None:
+             interrupt_on_sigterm: bool = False, events_executor: bool = True,
+             interrupt_callbacks: bool = False) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down cleanly.
 
     A ConfigError, a rejected parameter or a command line rcl refuses (a params
@@ -361,7 +376,9 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     which does not end a constructor busy in C code; with ``interrupt_on_sigterm`` it
     also raises KeyboardInterrupt in the main thread, as SIGINT does, so a long build
     ends at once. Once it spins, SIGINT and SIGTERM are a :class:`StopRequest`.
-    ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`).
+    ``events_executor``: may spin in rclpy's EventsExecutor (:func:`make_executor`);
+    ``interrupt_callbacks``: a stop raises KeyboardInterrupt in a running callback
+    (:class:`StopRequest`; with ``events_executor=False`` only).
 
     A node with an ``on_stop()`` method has it called once the spin ended on a
     signal, while it can still publish (see :class:`StopRequest`). A node started by
@@ -383,7 +400,7 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     status = 0
     try:
         node = factory()
-        spin_until_shutdown(node, events=events_executor)
+        spin_until_shutdown(node, events=events_executor, interrupt=interrupt_callbacks)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, rclpy.exceptions.ParameterException) as error:

@@ -87,6 +87,46 @@ print('run_node returned', flush=True)
 '''
 
 
+#: A node whose timer spends its time in pybind11 calls (publish, the take of a nested message), in the
+#: SingleThreadedExecutor, as scene_publisher, foxglove_server and the recorder take their polled subscriptions.
+#: Before the stop was raised in the planner's callbacks only, 5 stops in 6 ended it with status 1.
+#: sys.argv[1]: run_node's interrupt_callbacks.
+POLLED_NODE = '''
+import sys
+import time
+
+from rclpy.node import Node
+from nav_msgs.msg import Odometry
+
+from aco_crawl.ros_common import Polled, run_node, take_waiting
+
+
+class Taker(Node):
+    def __init__(self):
+        super().__init__('taker')
+        self.pub = self.create_publisher(Odometry, 'chatter', 100)
+        self.sub = self.create_subscription(Odometry, 'chatter', lambda msg: None, 100, callback_group=Polled())
+        self.create_timer(0.001, self.on_tick)
+        self.taken, self.busy = 0, False
+
+    def on_tick(self):
+        t = time.monotonic()
+        while time.monotonic() - t < 0.005:
+            self.pub.publish(Odometry())
+            self.taken += len(take_waiting(self.sub))
+        if not self.busy and self.taken >= 100:
+            self.busy = True
+            print('busy', flush=True)
+
+    def on_stop(self):
+        print(f'stopping after {self.taken} messages', flush=True)
+
+
+run_node(Taker, events_executor=False, interrupt_callbacks=sys.argv[1] == 'True')
+print('run_node returned', flush=True)
+'''
+
+
 def request(goal_x: float):
     req = GetPlan.Request()
     req.start.header.frame_id = req.goal.header.frame_id = 'map'
@@ -183,3 +223,21 @@ def test_grid_publisher_exits_on_sigterm_after_a_clicked_point(tmp_path):
         finally:
             client.close()
             grid.stop(2.0)
+
+
+@pytest.mark.parametrize('interrupt', [False, True])
+def test_a_polled_node_stops_cleanly_on_a_signal_inside_a_take(interrupt):
+    """A KeyboardInterrupt inside a take came out as a pybind11 RuntimeError: scene_publisher's exit 1 in a demo."""
+    for run in range(4):
+        proc = subprocess.Popen([sys.executable, '-u', '-c', POLLED_NODE, str(interrupt)], env=ros_env(),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            assert proc.stdout.readline().strip() == 'busy'
+            time.sleep(0.05 * run)
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=EXIT_BOUND_S)
+        finally:
+            proc.kill()
+            proc.wait()
+        assert proc.returncode == 0 and 'Traceback' not in err, (run, err[-2000:])
+        assert 'run_node returned' in out, (run, out)

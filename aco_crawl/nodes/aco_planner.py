@@ -216,7 +216,7 @@ class AcoPlanner(Node):
 
 
 def main(args=None):
-    run_node(AcoPlanner, args, 'aco_planner', events_executor=False)   # a KeyboardInterrupt ends a long search
+    run_node(AcoPlanner, args, 'aco_planner', events_executor=False, interrupt_callbacks=True)   # ends a long search
 
 
 if __name__ == '__main__':
