@@ -207,3 +207,41 @@ def test_a_planner_without_the_map_yet_is_asked_again_not_believed(tmp_path):
         codes = session.nodes.stop()
         logs = {name: node.log_text()[-600:] for name, node in session.nodes.nodes.items()}
         assert all(code == 0 for code in codes.values()), (codes, logs)
+
+
+def test_repeatable_steering_holds_its_first_control_step_until_the_planner_is_there(tmp_path):
+    """The first plan is asked at the first control time, however late the /plan service is discovered.
+
+    Before, a step that found no service yet was answered at once and the plan asked a few
+    control steps later: on a loaded machine two runs with one seed parted (REACHED at 34.1
+    and 34.4 simulated s). Held, the simulation waits for the planner as for a plan in flight.
+    """
+    from sensor_msgs.msg import TimeReference
+
+    from aco_crawl.msgs.barrier import barrier_times
+    from aco_crawl.topics import STEERING_ACK
+    with Session(domain_id=int(os.environ['ROS_DOMAIN_ID']), run_dir=tmp_path) as session:
+        client = session.client
+        acks = client.subscribe(TimeReference, STEERING_ACK)
+        states = client.subscribe(String, STEERING_STATE)
+        session.add_node('grid_publisher', {'map': BOARD})
+        session.nodes.add('aco_planner', {'seed': 1})
+        steering = session.add_node('steering', {'goal_x': GOAL[0], 'goal_y': GOAL[1], 'use_sim_time': True,
+                                                 'repeatable': True})
+        for name in ('grid_publisher', 'steering'):
+            session.start_node(name)
+        odom_pub = client.publisher(Odometry, ODOM)    # the state at t = 0, the first control time
+        start = Odometry()
+        start.header.frame_id = 'map'
+        start.pose.pose.position.x, start.pose.pose.position.y = GRID.cell_center(GRID.start)
+        start.pose.pose.orientation.w = 1.0
+        assert client.spin_until(lambda: odom_pub.publish(start) or 'PLANNING' in [m.data for m in states], 30.0), \
+            steering.log_text()
+        assert not client.spin_until(lambda: odom_pub.publish(start) or acks, 3.0), \
+            'steering answered its first control step with no planner to ask'
+        session.start_node('aco_planner')
+        assert client.spin_until(lambda: odom_pub.publish(start) or acks, 30.0), steering.log_text()
+        assert barrier_times(acks[0]) == (0.0, 0.1)     # the step at 0 answered, with its plan: the next at 0.1
+        assert client.spin_until(lambda: 'FOLLOWING' in [m.data for m in states], 5.0), [m.data for m in states]
+        codes = session.nodes.stop()
+        assert all(code == 0 for code in codes.values()), codes

@@ -195,6 +195,11 @@ class ReplanPolicy:
         """Return the ticket of the request in flight, None when there is none."""
         return None if self.asking is None else self.asking.ticket
 
+    @property
+    def wanted(self) -> Optional[str]:
+        """Return why a plan is to be asked for and is not yet (None: none is)."""
+        return self.want
+
     def set_params(self, params: ReplanParams) -> None:
         self.params = params
         self.follower.replan_every_cells = params.replan_every_cells

@@ -28,7 +28,8 @@ answers the state on ``steering_ack`` (sensor_msgs/TimeReference: the stamp hand
 and the next control time), and the simulator does not step from a control time
 before that answer. While a plan request is in flight the answer waits, so the
 simulation waits for the plan: the path lands at the control time that asked for
-it, whatever the planner's speed. A /map is applied at the first control step
+it, whatever the planner's speed; and a step that wants the first plan waits until
+the /plan service is discovered, however long that takes. A /map is applied at the first control step
 stamped after the map (grid_publisher stamps each /map with the state it handled);
 the first /map at once, and no control step is answered before there is one. A
 goal on ``goal_pose`` waits for the next control step: it comes from a user at a
@@ -78,6 +79,8 @@ from aco_crawl.topics import (CMD_VEL, GOAL_POSE, GRID_ACK, MAP, ODOM, PLAN, QOS
 
 #: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
 STOP_ACK_S = 1.0
+#: Repeatable: wall seconds between looks for the planner's service while a held control step waits for it.
+SERVICE_POLL_S = 0.02
 
 
 class Steering(Node):
@@ -118,6 +121,8 @@ class Steering(Node):
         self.maps: List[Tuple[float, object]] = []     # repeatable: (stamp, grid) of /map not yet applied
         self.map_stamp = 0.0                           # repeatable: the stamp of the /map applied last
         self.retry_timer = None                        # repeatable: the wall-clock wait of a doubted answer
+        self.service_timer = None                      # repeatable: the wall-clock wait for /plan's discovery
+        self.planner_seen = False                      # repeatable: /plan's service has been discovered
         self.goals: List[Tuple[float, float]] = []     # repeatable: goal_pose points not yet applied
         #: map_barrier: grid_publisher's next event time (every /map stamped before it is out); a step waiting
         self.maps_until = -math.inf if self.map_barrier else math.inf
@@ -216,13 +221,13 @@ class Steering(Node):
 
     def control_step(self) -> None:
         """Repeatable: the control step at the held stamp, once there is a map; answered unless a plan is asked."""
-        if self.policy is None:
-            return                           # no map yet: on_map runs it
+        if self.policy is None or self.control_at is None:
+            return                           # no map yet (on_map runs it), or no step held
         t = self.control_at
         # map_barrier: a /map stamped before t may still be on its way (it comes from grid_publisher, the
         # /odom that made this step from the simulator): wait for grid_publisher's answer that it is out.
         self.waiting_for_maps = self.maps_until < t - ControlSchedule.EPS
-        if self.waiting_for_maps:
+        if self.waiting_for_maps or not self.planner_ready():
             return
         with publishing_guard(self):
             while self.maps and self.maps[0][0] < t - ControlSchedule.EPS:
@@ -233,6 +238,28 @@ class Steering(Node):
             self.goals = []
             self.on_control(t)
             self.answer_if_done()
+
+    def planner_ready(self) -> bool:
+        """Repeatable: say whether the held step may run, holding it while a wanted first plan has no service.
+
+        The policy asks for a wanted plan only once the client has discovered /plan,
+        and that discovery takes wall time: on a loaded machine the first plan was
+        asked a few control steps later in one run than in the other (corner4x3
+        REACHED at 34.4 and 34.1 simulated s). Held until the service is there, the
+        first plan is asked at the first control step in every run. Once seen, the
+        service is not waited for again (a planner that dies is the policy's plan
+        timeout, as without repeatable).
+        """
+        if self.planner_seen or self.policy.wanted is None:
+            return True
+        self.planner_seen = self.plan_client.service_is_ready()
+        if self.planner_seen and self.service_timer is not None:
+            self.destroy_timer(self.service_timer)
+            self.service_timer = None
+        elif not self.planner_seen and self.service_timer is None:
+            self.service_timer = self.create_timer(SERVICE_POLL_S, self.control_step,
+                                                   clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        return self.planner_seen
 
     def answer_if_done(self) -> None:
         """Repeatable: answer the held control step on steering_ack once no plan request is in flight."""
