@@ -59,6 +59,14 @@ def test_demo_with_the_start_on_an_obstacle_is_bad_input_in_one_line(tmp_path, c
     assert not any(tmp_path.iterdir())                   # nothing started, nothing written
 
 
+def test_demo_with_an_unknown_gait_is_bad_input_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(['demo', '--board', BOARD, '--gait', 'moonwalk', '--out', str(tmp_path)])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "argument --gait: invalid choice: 'moonwalk'" in err.splitlines()[-1]
+    assert not any(tmp_path.iterdir())
+
+
 @pytest.mark.parametrize('out', ['/sys/aco_crawl_demo', '/sys/kernel'])
 def test_demo_into_a_folder_it_cannot_create_or_write_is_bad_input_in_one_line(out, capsys):
     status = cli.main(['demo', '--board', BOARD, '--out', out])      # sysfs: no new folders, no files

@@ -51,6 +51,7 @@ from aco_crawl.crossing import (CROSSING_CELL_M, DEFAULT_MAX_RESTARTS, EXIT_STAT
                                 resolve_crossing)
 from aco_crawl.environment import default_domain_id
 from aco_crawl.live import DEFAULT_PORT as DEFAULT_LIVE_PORT
+from aco_crawl.locomotion.cpg import GAITS
 
 #: The simulator's GIF of a crossing (--gif): the board from above, 5x faster than simulated time.
 GIF_NAME = 'crossing.gif'
@@ -78,6 +79,8 @@ def add_arguments(parser) -> None:
     parser.add_argument('--scenario', metavar='FILE', default=None,
                         help='scenario YAML with timed obstacle events (a path or a name in config/scenarios)')
     parser.add_argument('--seed', type=_seed, default=0, metavar='N', help='the planner\'s random seed (default 0)')
+    parser.add_argument('--gait', choices=tuple(GAITS), default=None,
+                        help='cpg_gait\'s gait (default params.yaml\'s, the trot)')
     parser.add_argument('--cell', type=positive_arg, default=CROSSING_CELL_M, metavar='M',
                         help=f'cell size of a text board in m (default and smallest {CROSSING_CELL_M:g}: in 1 m '
                              'cells the crawling iCub turning on the spot touches a box beside it)')
@@ -157,7 +160,11 @@ def run(args) -> int:
           f'{crossing.grid.resolution:g} m, start {list(crossing.start_cell)}, goal {list(crossing.goal_cell)}'
           f'{", scenario " + crossing.scenario if crossing.scenario else ""}; run folder {out}; ROS domain '
           f'{domain}', file=sys.stderr, flush=True)
-    node_params = {'simulator': {'record_gif': str((out / GIF_NAME).resolve()), **GIF}} if args.gif else None
+    node_params = {}
+    if args.gif:
+        node_params['simulator'] = {'record_gif': str((out / GIF_NAME).resolve()), **GIF}
+    if args.gait:
+        node_params['cpg_gait'] = {'gait': args.gait}
     run_ = CrossingRun(domain_id=domain, run_dir=out, gui=args.gui,
                        restart={name: args.max_restarts for name in args.restart}, node_params=node_params,
                        repeatable=args.repeatable, live_port=args.port if args.live else None)
