@@ -7,6 +7,7 @@ import re
 import signal
 import sys
 import tempfile
+import time
 from contextlib import contextmanager
 from dataclasses import fields
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
@@ -14,6 +15,7 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.callback_groups import CallbackGroup
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -32,6 +34,13 @@ RCLError = _rclpy.RCLError
 #: ignored SIGTERM now and then (SIGINT is spared: its KeyboardInterrupt is raised
 #: when the executor wakes).
 SHUTDOWN_POLL_S = 0.2
+
+#: Wall seconds a stopping node waits, in all, for every subscriber to acknowledge what its publishers
+#: sent (:func:`flush_publishers`). A reader that is slow to take its messages (the recorder, stalled on
+#: a loaded machine) gets the last of them only while their writer lives: two repeatable crossings run
+#: at once gave bags of 1377 and 1368 states of every simulator and gait stream, the second without the
+#: last 9, although both crossings were the same.
+FLUSH_S = 2.0
 
 
 class ConfigError(Exception):
@@ -351,13 +360,29 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def flush_publishers(node: Node, budget_s: float = FLUSH_S) -> bool:
+    """Wait until every subscriber has acknowledged every sample of the node's reliable publishers.
+
+    At most ``budget_s`` wall seconds in all; say whether everything was acknowledged.
+    A best-effort publisher has nothing to wait for.
+    """
+    deadline = time.monotonic() + budget_s
+    for publisher in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0.0 or not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+            return False
+    return True
+
+
 def _last_words(node: Node) -> None:
-    """Call the node's ``on_stop()`` after a stop request, while its context still lets it publish."""
-    on_stop = getattr(node, 'on_stop', None)
-    if on_stop is None or not STOP.requested or not node.context.ok():
+    """After a stop request, while the context still lets it publish: ``on_stop()``, then flush the publishers."""
+    if not STOP.requested or not node.context.ok():
         return
     try:
-        on_stop()
+        on_stop = getattr(node, 'on_stop', None)
+        if on_stop is not None:
+            on_stop()
+        flush_publishers(node)
     except (RCLError, KeyboardInterrupt):      # the context went meanwhile: nothing left to say
         pass
 
@@ -381,7 +406,8 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     (:class:`StopRequest`; with ``events_executor=False`` only).
 
     A node with an ``on_stop()`` method has it called once the spin ended on a
-    signal, while it can still publish (see :class:`StopRequest`). A node started by
+    signal, while it can still publish (see :class:`StopRequest`); then every
+    subscriber gets what the node published before it goes (:func:`flush_publishers`). A node started by
     NodeProcess gets SIGTERM when its orchestrator dies (:func:`_follow_parent`).
     """
     label = name or getattr(factory, '__name__', 'node')

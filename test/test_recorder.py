@@ -1,6 +1,7 @@
 """The recorder as a real process on a private domain: what a client publishes is in the bag after a signal."""
 import os
 import signal
+import time
 
 import pytest
 from geometry_msgs.msg import Twist
@@ -191,3 +192,75 @@ def test_a_recorder_stopped_for_a_moment_loses_no_message_of_a_stream(tmp_path):
         assert node.wait(10.0) == 0, node.log_text()
     got = sorted(m.message.header.stamp.sec for m in read_bag(bag, ['/stall_stream']))
     assert got == list(range(sent)), f'{sent - len(set(got))} of {sent} lost'
+
+
+#: A node that sends STREAMED 16 kB messages once the recorder listens, then says so (run_node: a stop flushes).
+STREAMER = '''
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from aco_crawl.ros_common import run_node
+from aco_crawl.topics import JOINT_STATES, publisher_qos
+
+STREAMED = %d
+
+
+class Streamer(Node):
+    def __init__(self):
+        super().__init__('streamer')
+        self.pub = self.create_publisher(JointState, '/last_stream', publisher_qos(JOINT_STATES))
+        self.sent = 0
+        self.create_timer(0.005, self.on_tick)
+
+    def on_tick(self):
+        if self.sent == STREAMED or self.pub.get_subscription_count() == 0:
+            return
+        if self.sent == 0:
+            print('listened to', flush=True)
+            input()                      # the recorder is stopped now
+        names = [f'joint_{k:03d}' for k in range(400)]
+        msg = JointState(name=names, position=[0.1] * 400, velocity=[0.2] * 400, effort=[0.3] * 400)
+        msg.header.stamp.sec = self.sent
+        self.pub.publish(msg)
+        self.sent += 1
+        if self.sent == STREAMED:
+            print('sent', flush=True)
+
+
+run_node(Streamer)
+'''
+
+
+def test_a_node_that_stops_waits_until_a_stalled_recorder_has_its_last_messages(tmp_path):
+    """The last messages of a stopping node reach a recorder stalled meanwhile (ros_common.flush_publishers).
+
+    Two repeatable crossings at once gave one bag without the last 9 states of every simulator
+    and gait stream: the recorder, stalled on the loaded machine, had not taken them when their
+    writers went. Here the recorder is stopped (SIGSTOP) while 1.4 MB come, more than Fast DDS's
+    shared memory holds for it, and the sender is stopped before the recorder goes on.
+    """
+    import subprocess
+    import sys
+    bag, streamed = tmp_path / 'run1', 90
+    node = recorder(tmp_path, output=str(bag))
+    sender = subprocess.Popen([sys.executable, '-u', '-c', STREAMER % streamed], env=ros_env(domain()),
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert sender.stdout.readline().strip() == 'listened to', sender.stderr.read()[-2000:]
+        os.killpg(node.proc.pid, signal.SIGSTOP)
+        sender.stdin.write('go\n')
+        sender.stdin.flush()
+        assert sender.stdout.readline().strip() == 'sent'
+        sender.send_signal(signal.SIGINT)
+        time.sleep(0.5)
+        os.killpg(node.proc.pid, signal.SIGCONT)
+        assert sender.wait(10.0) == 0, sender.stderr.read()[-2000:]
+    finally:
+        os.killpg(node.proc.pid, signal.SIGCONT)
+        sender.kill()
+        sender.wait()
+    time.sleep(0.5)
+    os.killpg(node.proc.pid, signal.SIGINT)
+    assert node.wait(10.0) == 0, node.log_text()
+    got = sorted(m.message.header.stamp.sec for m in read_bag(bag, ['/last_stream']))
+    assert got == list(range(streamed)), f'{streamed - len(set(got))} of {streamed} lost'
