@@ -21,10 +21,9 @@ $(STAMP): requirements.txt setup.py setup.cfg
 	$(BIN)/pip install -q --no-deps -e .
 	touch $@
 
-# In one process. TEST_WORKERS=2 runs it on two pytest-xdist workers (each holds a ROS domain of its
-# own, test/conftest.py) in about half the time, but under that load a repeatable crossing pair can
-# still part (docs/crossing.md, known limit): back to one process until that is found.
-TEST_WORKERS ?= 0
+# On two pytest-xdist workers, each with a ROS domain of its own (test/conftest.py): about two thirds
+# of the one-process time on 2 cores. TEST_WORKERS=0 runs it in one process.
+TEST_WORKERS ?= 2
 test: venv foxglove-client
 	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS)) test
 
