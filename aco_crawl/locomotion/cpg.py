@@ -83,6 +83,13 @@ class GaitShape:
     ``sway`` and ``sway_arm`` (rad) roll the hips' and the shoulders' roll joints so the
     trunk moves over the side in stance (the pace's support line is beside the trunk),
     ``sway_lead`` (rad of phase) starts the move before that side's stance does.
+
+    Turning (thesis §3.2, ``turning.TurningSchema``): ``turn_arm`` and ``turn_leg`` multiply
+    the turning part of the arms' and the legs' amplitude factors (the factor less the
+    forward command's share, 1 − spin) on the spot, ``turn_crawl_arm`` and ``turn_crawl_leg``
+    while crawling at full speed (blended by the spin in between); ``turn_sway`` and
+    ``turn_crawl_sway`` are the shares of the sway kept at a full turn on the spot and
+    crawling (it fades with the lateral sweep, at its bounded rate). All 1: the trot's turn.
     """
 
     coupling: float = 1.0
@@ -97,6 +104,12 @@ class GaitShape:
     sway: float = 0.0
     sway_arm: float = 0.0
     sway_lead: float = 0.0
+    turn_arm: float = 1.0
+    turn_leg: float = 1.0
+    turn_crawl_arm: float = 1.0
+    turn_crawl_leg: float = 1.0
+    turn_sway: float = 1.0
+    turn_crawl_sway: float = 1.0
 
 
 #: Each gait's shape. The trot is the tuned crawl (GaitParams' values alone). The others were
@@ -114,15 +127,26 @@ class GaitShape:
 #:   a trot; from ×3 the bound's agreeing couplings, +3 k z_i in eq. 3.5, stop the oscillators
 #:   without load feedback, and ×2.5 already holds the legs 0.78 behind the arms, not 0.5),
 #:   smaller sweeps, more hip abduction in swing.
+#: Turning (docs/crawl.md, Turning; in-process trials of 10-20 s read against the ground truth's contacts per
+#: CPG phase): the trot's turn alone gave the walk 3-5 deg/s on the spot, the pace 0, the bound 6.
+#: - walk and pace: no sway while turning on the spot (the walk's none crawling either, the pace's half). With
+#:   it the pace's hands were down 82 % of their CPG swing and 21 % of their stance on the spot (92-99 % and
+#:   5-25 % crawling), so their turning sweeps pushed the wrong way: off, the pace turns 5.5 deg/s on the spot
+#:   and the walk 8-9. With none crawling the pace went backwards (-0.02 m/s), the torso yaw 22 % at its cap;
+#: - walk and bound: the legs' turning factors ×1.5 on the spot (the bound's arms' ×1.1), the bound's also
+#:   crawling (5.4 -> 8 deg/s left);
+#: - pace: the arms' ×1.8, on the spot and crawling (5.5 -> 6.5 deg/s on the spot).
 GAIT_SHAPES: Dict[str, GaitShape] = {
     'trot': GaitShape(),
     'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
                       linear_stance=1.0, elbow_lift=0.329, knee_lift=-0.03, hip_roll_lift=0.043,
-                      sway=0.383, sway_arm=0.218, sway_lead=-0.8),
+                      sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
     'pace': GaitShape(stance=0.921, amplitude=0.68, arm_amplitude=1.047, linear_stance=1.0, elbow_lift=-0.145,
-                      knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41),
+                      knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41, turn_arm=1.8, turn_crawl_arm=1.8,
+                      turn_sway=0.0, turn_crawl_sway=0.5),
     'bound': GaitShape(coupling=2.0, stance=0.926, swing=1.154, amplitude=0.815, arm_amplitude=0.7,
-                       linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073),
+                       linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073,
+                       turn_arm=1.1, turn_leg=1.5, turn_crawl_leg=1.5),
 }
 
 
@@ -571,8 +595,21 @@ class CrawlGait:
         self.network.set_scale(base)
         # Holding the heading steers like a turn, with the amplitude factors: > 0 turns left.
         hold = self.heading_correction
-        factor = np.array([tr.left_factor - hold, tr.right_factor + hold,
-                           tr.left_factor - hold, tr.right_factor + hold])
+        left, right = tr.left_factor, tr.right_factor
+        scaled = (shape.turn_arm, shape.turn_leg, shape.turn_crawl_arm, shape.turn_crawl_leg) != (1.0,) * 4
+        if self.turn_direction != 0.0 and scaled:
+            # The gait's own share of a turn per limb pair: the turning part of each factor (the
+            # factor less the forward command's share) scaled, on the spot by turn_arm and turn_leg,
+            # crawling by turn_crawl_arm and turn_crawl_leg; the trot's turn where all are 1.
+            spin = self.spin
+            forward = 1.0 - spin
+            arm_k = spin * shape.turn_arm + forward * shape.turn_crawl_arm
+            leg_k = spin * shape.turn_leg + forward * shape.turn_crawl_leg
+            arms = forward + arm_k * (np.array([left, right]) - forward)
+            legs = forward + leg_k * (np.array([left, right]) - forward)
+            factor = np.array([arms[0] - hold, arms[1] + hold, legs[0] - hold, legs[1] + hold])
+        else:
+            factor = np.array([left - hold, right + hold, left - hold, right + hold])
         # The factors scale each limb's fore-aft sweep at the output (_outputs), not its unit's
         # amplitude: the units keep one amplitude, so a small or zero factor (a turn on the spot)
         # leaves a unit that still keeps the gait's rhythm, its phase and the lateral sweep. They
@@ -645,6 +682,11 @@ class CrawlGait:
             stance = np.sin(theta + shape.sway_lead) * (net.amplitude > 0)
             sigma = float(np.sum(self._side * stance)) / 4.0
             gain = np.array([shape.sway_arm, shape.sway_arm, shape.sway, shape.sway])
+            if self.sweep != 0.0 and (shape.turn_sway != 1.0 or shape.turn_crawl_sway != 1.0):
+                # Turning, the sway fades with the lateral sweep to the share the gait keeps.
+                spin = self.spin
+                keep = spin * shape.turn_sway + (1.0 - spin) * shape.turn_crawl_sway
+                gain = gain * (1.0 + (keep - 1.0) * min(1.0, abs(self.sweep)))
             q[self._roll] -= self._side * gain * sigma
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
