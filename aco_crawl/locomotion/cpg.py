@@ -141,10 +141,10 @@ GAIT_SHAPES: Dict[str, GaitShape] = {
     'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
                       linear_stance=1.0, elbow_lift=0.329, knee_lift=-0.03, hip_roll_lift=0.043,
                       sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
-    'pace': GaitShape(stance=0.921, amplitude=0.68, arm_amplitude=1.047, linear_stance=1.0, elbow_lift=-0.145,
+    'pace': GaitShape(stance=1.0, amplitude=0.78, arm_amplitude=0.95, linear_stance=1.0, elbow_lift=-0.145,
                       knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41, turn_arm=1.8, turn_crawl_arm=1.8,
                       turn_sway=0.0, turn_crawl_sway=0.5),
-    'bound': GaitShape(coupling=2.0, stance=0.926, swing=1.154, amplitude=0.815, arm_amplitude=0.7,
+    'bound': GaitShape(coupling=2.0, stance=1.05, swing=1.35, amplitude=0.815, arm_amplitude=0.7,
                        linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073,
                        turn_arm=1.1, turn_leg=1.5, turn_crawl_leg=1.5),
 }
