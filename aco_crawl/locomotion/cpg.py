@@ -127,6 +127,15 @@ class GaitShape:
 #:   a trot; from ×3 the bound's agreeing couplings, +3 k z_i in eq. 3.5, stop the oscillators
 #:   without load feedback, and ×2.5 already holds the legs 0.78 behind the arms, not 0.5),
 #:   smaller sweeps, more hip abduction in swing.
+#: Speed (issue 19, 40 s straight in process, run_trial, one run each; pipelined in brackets):
+#: - pace: its stride is paced by the load feedback (0.26-0.31 Hz, the bound 0.7-0.8 Hz), so
+#:   the knees' sweep had to lengthen: the legs' √m x0.78 (was 0.68), the arms' product kept
+#:   (0.78 x 0.95 = 0.74, was 0.71), the stance x1.0 (0.921): 0.044 (0.057) -> 0.051 (0.052) m/s;
+#:   the legs' median stance slip rose 0.035 -> 0.044 m/s, the hands' pipelined fell 0.09 -> 0.04;
+#: - bound: its knees do not slip (median 0.001 m/s), its hands slide 0.08-0.09 m/s whatever
+#:   their sweep, so a quicker cycle, not a longer stride: stance x1.05, swing x1.35 (were 0.926,
+#:   1.154): 0.042 (0.042) -> 0.054 (0.056) m/s, drift 16 (2.4) -> 0.3 (4.3) %; a longer sweep
+#:   (amplitude 0.9-0.95) gave 0.044-0.047 m/s with the hands slipping more.
 #: Turning (docs/crawl.md, Turning; in-process trials of 10-20 s read against the ground truth's contacts per
 #: CPG phase): the trot's turn alone gave the walk 3-5 deg/s on the spot, the pace 0, the bound 6.
 #: - walk and pace: no sway while turning on the spot (the walk's none crawling either, the pace's half). With
