@@ -145,6 +145,8 @@ class GaitShape:
 #: - walk and bound: the legs' turning factors ×1.5 on the spot (the bound's arms' ×1.1), the bound's also
 #:   crawling (5.4 -> 8 deg/s left);
 #: - pace: the arms' ×1.8, on the spot and crawling (5.5 -> 6.5 deg/s on the spot).
+#: - pace at speed (stance x1.0, legs' sweep 0.78): its crawling turn fell to 5.6-6.0 deg/s, the hands
+#:   sliding 0.11 m/s; the legs' turning factors x1.3 crawling give 8.0-8.2 deg/s, worst median slip 0.04.
 GAIT_SHAPES: Dict[str, GaitShape] = {
     'trot': GaitShape(),
     'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
@@ -152,7 +154,7 @@ GAIT_SHAPES: Dict[str, GaitShape] = {
                       sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
     'pace': GaitShape(stance=1.0, amplitude=0.78, arm_amplitude=0.95, linear_stance=1.0, elbow_lift=-0.145,
                       knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41, turn_arm=1.8, turn_crawl_arm=1.8,
-                      turn_sway=0.0, turn_crawl_sway=0.5),
+                      turn_crawl_leg=1.3, turn_sway=0.0, turn_crawl_sway=0.5),
     'bound': GaitShape(coupling=2.0, stance=1.05, swing=1.35, amplitude=0.815, arm_amplitude=0.7,
                        linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073,
                        turn_arm=1.1, turn_leg=1.5, turn_crawl_leg=1.5),
