@@ -89,7 +89,9 @@ class GaitShape:
     forward command's share, 1 − spin) on the spot, ``turn_crawl_arm`` and ``turn_crawl_leg``
     while crawling at full speed (blended by the spin in between); ``turn_sway`` and
     ``turn_crawl_sway`` are the shares of the sway kept at a full turn on the spot and
-    crawling (it fades with the lateral sweep, at its bounded rate). All 1: the trot's turn.
+    crawling (it fades with the lateral sweep, at its bounded rate); ``turn_roll`` and
+    ``turn_crawl_roll`` the shares of the schema's torso roll (``turn_max_roll``) kept on the
+    spot and crawling. All 1: the trot's turn.
     """
 
     coupling: float = 1.0
@@ -110,6 +112,8 @@ class GaitShape:
     turn_crawl_leg: float = 1.0
     turn_sway: float = 1.0
     turn_crawl_sway: float = 1.0
+    turn_roll: float = 1.0
+    turn_crawl_roll: float = 1.0
 
 
 #: Each gait's shape. The trot is the tuned crawl (GaitParams' values alone). The others were
@@ -147,6 +151,10 @@ class GaitShape:
 #: - pace: the arms' ×1.8, on the spot and crawling (5.5 -> 6.5 deg/s on the spot).
 #: - pace at speed (stance x1.0, legs' sweep 0.78): its crawling turn fell to 5.6-6.0 deg/s, the hands
 #:   sliding 0.11 m/s; the legs' turning factors x1.3 crawling give 8.0-8.2 deg/s, worst median slip 0.04.
+#: - pace on the spot: no torso roll (turn_roll 0). The torso yaw, never commanded (turn_max_yaw 0), was
+#:   at its 40 N m cap 10.5-12.3 % of the time: its PD holds 0 within 0.003 rad against the trunk's twist,
+#:   the torque swinging +-25 N m with the stride. Without the schema's 0.03 rad roll 8.5-9.1 %, the yaw
+#:   rate 7.2 deg/s (was 7.3). Crawling the roll is kept: without it the wrists' pitch rode its cap 18-19 %.
 GAIT_SHAPES: Dict[str, GaitShape] = {
     'trot': GaitShape(),
     'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
@@ -154,7 +162,7 @@ GAIT_SHAPES: Dict[str, GaitShape] = {
                       sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
     'pace': GaitShape(stance=1.0, amplitude=0.78, arm_amplitude=0.95, linear_stance=1.0, elbow_lift=-0.145,
                       knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41, turn_arm=1.8, turn_crawl_arm=1.8,
-                      turn_crawl_leg=1.3, turn_sway=0.0, turn_crawl_sway=0.5),
+                      turn_crawl_leg=1.3, turn_sway=0.0, turn_crawl_sway=0.5, turn_roll=0.0),
     'bound': GaitShape(coupling=2.0, stance=1.05, swing=1.35, amplitude=0.815, arm_amplitude=0.7,
                        linear_stance=0.987, elbow_lift=-0.131, knee_lift=0.004, hip_roll_lift=0.073,
                        turn_arm=1.1, turn_leg=1.5, turn_crawl_leg=1.5),
@@ -596,7 +604,11 @@ class CrawlGait:
         icub, prm, tr = self.icub, self.params, self.turning
         goals = np.array([self.posture[j] for j in icub.JOINTS])
         goals[self._torso_yaw] += prm.torso_yaw_sign * tr.yaw
-        goals[self._torso_roll] += prm.torso_roll_sign * tr.roll
+        roll = tr.roll
+        if roll != 0.0 and (self.shape.turn_roll != 1.0 or self.shape.turn_crawl_roll != 1.0):
+            # The gait's share of the schema's torso roll: on the spot turn_roll, crawling turn_crawl_roll.
+            roll *= self.spin * self.shape.turn_roll + (1.0 - self.spin) * self.shape.turn_crawl_roll
+        goals[self._torso_roll] += prm.torso_roll_sign * roll
         self.discrete.set_goals(goals)
         self._goals = goals
         drive = self.drive
