@@ -545,6 +545,11 @@ class CrawlGait:
         """How much of a turn is on the spot: 1 with no forward command, 0 at full forward speed."""
         return 1.0 - min(1.0, max(0.0, self.forward / self.params.speed_full))
 
+    def spot_or_crawl(self, on_the_spot: float, crawling: float) -> float:
+        """Blend a gait's turning share by the spin: ``on_the_spot`` at spin 1, ``crawling`` at spin 0."""
+        spin = self.spin
+        return spin * on_the_spot + (1.0 - spin) * crawling
+
     @property
     def turn_direction(self) -> float:
         """Give the turn command as −1..1 (> 0 left); small commands count as straight."""
@@ -607,7 +612,7 @@ class CrawlGait:
         roll = tr.roll
         if roll != 0.0 and (self.shape.turn_roll != 1.0 or self.shape.turn_crawl_roll != 1.0):
             # The gait's share of the schema's torso roll: on the spot turn_roll, crawling turn_crawl_roll.
-            roll *= self.spin * self.shape.turn_roll + (1.0 - self.spin) * self.shape.turn_crawl_roll
+            roll *= self.spot_or_crawl(self.shape.turn_roll, self.shape.turn_crawl_roll)
         goals[self._torso_roll] += prm.torso_roll_sign * roll
         self.discrete.set_goals(goals)
         self._goals = goals
@@ -624,10 +629,9 @@ class CrawlGait:
             # The gait's own share of a turn per limb pair: the turning part of each factor (the
             # factor less the forward command's share) scaled, on the spot by turn_arm and turn_leg,
             # crawling by turn_crawl_arm and turn_crawl_leg; the trot's turn where all are 1.
-            spin = self.spin
-            forward = 1.0 - spin
-            arm_k = spin * shape.turn_arm + forward * shape.turn_crawl_arm
-            leg_k = spin * shape.turn_leg + forward * shape.turn_crawl_leg
+            forward = 1.0 - self.spin
+            arm_k = self.spot_or_crawl(shape.turn_arm, shape.turn_crawl_arm)
+            leg_k = self.spot_or_crawl(shape.turn_leg, shape.turn_crawl_leg)
             arms = forward + arm_k * (np.array([left, right]) - forward)
             legs = forward + leg_k * (np.array([left, right]) - forward)
             factor = np.array([arms[0] - hold, arms[1] + hold, legs[0] - hold, legs[1] + hold])
@@ -707,8 +711,7 @@ class CrawlGait:
             gain = np.array([shape.sway_arm, shape.sway_arm, shape.sway, shape.sway])
             if self.sweep != 0.0 and (shape.turn_sway != 1.0 or shape.turn_crawl_sway != 1.0):
                 # Turning, the sway fades with the lateral sweep to the share the gait keeps.
-                spin = self.spin
-                keep = spin * shape.turn_sway + (1.0 - spin) * shape.turn_crawl_sway
+                keep = self.spot_or_crawl(shape.turn_sway, shape.turn_crawl_sway)
                 gain = gain * (1.0 + (keep - 1.0) * min(1.0, abs(self.sweep)))
             q[self._roll] -= self._side * gain * sigma
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
