@@ -61,7 +61,6 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock, ClockType
-from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import TimeReference
 from std_msgs.msg import String
@@ -77,8 +76,6 @@ from aco_crawl.sim.pacer import ControlSchedule
 from aco_crawl.topics import (CMD_VEL, GOAL_POSE, GRID_ACK, MAP, ODOM, PLAN, QOS, STEERING_ACK, STEERING_STATE,
                               publisher_qos)
 
-#: Wall seconds the stopping node waits for its zero /cmd_vel to be acknowledged by every subscriber.
-STOP_ACK_S = 1.0
 #: Repeatable: wall seconds between looks for the planner's service while a held control step waits for it.
 SERVICE_POLL_S = 0.02
 
@@ -379,12 +376,12 @@ class Steering(Node):
     def on_stop(self) -> None:
         """Publish a zero /cmd_vel, so the gait stops crawling (run_node calls it on SIGINT/SIGTERM).
 
-        It waits (at most STOP_ACK_S) until every subscriber has acknowledged it: a
-        writer destroyed at once may take its last samples with it.
+        run_node then waits until every subscriber has acknowledged it
+        (ros_common.flush_publishers): a writer destroyed at once may take its last
+        samples with it.
         """
         for _ in range(3):
             self.publish_cmd(0.0, 0.0)
-        self.cmd_pub.wait_for_all_acked(Duration(seconds=STOP_ACK_S))
 
 
 def main(args=None):
