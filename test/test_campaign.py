@@ -115,6 +115,12 @@ def test_wilson_at_no_success_and_at_every_success_has_its_closed_form():
     assert wilson(n, n) == (pytest.approx(n / (n + z2)), pytest.approx(1.0))
 
 
+def test_wilson_holds_the_rate_itself_at_every_count():
+    # rounding put 10/10's top at 1 - 1e-16, and the report's error bars raised on the negative length
+    outside = [(k, n) for n in range(1, 301) for k in range(n + 1) if not wilson(k, n)[0] <= k / n <= wilson(k, n)[1]]
+    assert outside == []
+
+
 def test_wilson_of_7_in_10_is_the_score_interval():
     p, n, z = 0.7, 10, Z_95
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
@@ -227,6 +233,13 @@ def test_the_report_gives_each_groups_rate_and_interval_and_lists_every_failure(
     assert '| trot-1 | WORKER_DIED | 1 |' in text and '/x/runs/walk-9 |' in text
     assert 'REACHED 8, TRAPPED 3, WORKER_DIED 1' in text
     assert wilson(8, 12) == (pytest.approx(0.3906, abs=1e-4), pytest.approx(0.8619, abs=1e-4))
+
+
+def test_a_campaign_where_every_crossing_succeeds_has_its_report_and_plots(tmp_path):
+    rows = [_row(f'trot-{i}', 'REACHED', seed=i) for i in range(10)]      # 10/10: the top of its interval is 1
+    text = write_report(tmp_path, rows).read_text()
+    assert '10/10 = 100.0 %' in text
+    assert (tmp_path / 'plots' / 'success_by_group.png').stat().st_size > 0
 
 
 def test_the_final_table_and_the_summary_count_the_same():

@@ -49,7 +49,8 @@ def wilson(successes: int, n: int, z: float = Z_95) -> Tuple[float, float]:
     z2 = z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # The interval holds p; rounding can put 0/n or n/n a hair outside it (1 - 1e-16 as the top of 10/10).
+    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 @dataclass(frozen=True)
