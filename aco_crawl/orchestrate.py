@@ -251,6 +251,34 @@ def odom_sample(msg) -> dict:
             'roll': roll, 'pitch': pitch, 'yaw': yaw}
 
 
+def watch_odom_and_states(client: RosClient, monitor: CrossingMonitor) -> None:
+    """Feed ``monitor`` the /odom states and steering's states as ``client`` spins (a crossing in the default mode).
+
+    Steering publishes a state after the /odom that led to it (REACHED once the trunk
+    is in the goal cell), but the client's SingleThreadedExecutor takes one message
+    of each ready subscription in turn: with several /odom waiting, the REACHED came
+    first and the summary's final cell was the one before the goal's (seen on a
+    loaded machine: REACHED in cell [1, 1], goal [1, 0]). So a state first takes the
+    /odom already waiting.
+    """
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import String
+
+    from aco_crawl.msgs.conversions import stamp_seconds
+    from aco_crawl.topics import ODOM, STEERING_STATE
+
+    def on_odom(msg):
+        monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
+
+    odom = client.node.create_subscription(Odometry, ODOM, on_odom, _qos_of(ODOM))
+
+    def on_state(msg):
+        for waiting, _ in take_waiting(odom):
+            on_odom(waiting)
+        monitor.on_state(msg.data)
+    client.node.create_subscription(String, STEERING_STATE, on_state, _qos_of(STEERING_STATE))
+
+
 class CrawlRun(Session):
     """cpg_gait and simulator crawling under a constant /cmd_vel: ``with CrawlRun() as c: c.run(10, 0.1, 0)``.
 
@@ -560,22 +588,18 @@ class CrossingRun(Session):
 
     def _watch(self) -> None:
         """Subscribe the client to what decides and describes the outcome, feeding the monitor."""
-        from nav_msgs.msg import Odometry, Path as PathMsg
+        from nav_msgs.msg import Path as PathMsg
         from nav_msgs.srv import GetPlan
-        from std_msgs.msg import String, UInt32
+        from std_msgs.msg import UInt32
 
-        from aco_crawl.msgs.conversions import stamp_seconds
-        from aco_crawl.topics import COLLISION_COUNT, ODOM, PLANNED_PATH, STEERING_STATE
+        from aco_crawl.topics import COLLISION_COUNT, PLANNED_PATH
         if self._plan_client is not None:
             return
         monitor, client = self.monitor, self.client
         if self.repeatable:
             self._watch_in_order()
         else:
-            def on_odom(msg):
-                monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
-            client.subscribe(Odometry, ODOM, callback=on_odom)
-            client.subscribe(String, STEERING_STATE, callback=lambda msg: monitor.on_state(msg.data))
+            watch_odom_and_states(client, monitor)
         client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
         if not self.repeatable:
             client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))

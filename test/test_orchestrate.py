@@ -45,3 +45,31 @@ def test_a_client_keeps_every_message_of_a_stream_that_came_while_it_did_not_spi
         time.sleep(0.5)
         client.spin_until(lambda: len(got) >= 300, 10.0)
     assert [m.header.stamp.sec for m in got] == list(range(300))
+
+
+def test_a_state_is_taken_after_the_odometry_that_came_before_it(client):
+    # The executor takes one message of each ready subscription in turn: a REACHED taken before the
+    # /odom waiting ahead of it gave a summary whose final cell was the one before the goal's.
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import String
+    from aco_crawl.crossing import CrossingMonitor, resolve_crossing
+    from aco_crawl.orchestrate import RosClient, watch_odom_and_states
+    from aco_crawl.topics import ODOM, STEERING_STATE
+    grid = resolve_crossing('corner4x3').grid
+    monitor = CrossingMonitor(grid)
+    with RosClient('test_orchestrate_watched', domain_id=int(os.environ['ROS_DOMAIN_ID'])) as watcher, \
+            RosClient('test_orchestrate_nodes', domain_id=int(os.environ['ROS_DOMAIN_ID'])) as nodes:
+        watch_odom_and_states(watcher, monitor)
+        odom, state = nodes.publisher(Odometry, ODOM), nodes.publisher(String, STEERING_STATE)
+        assert nodes.wait_for_subscribers(odom, 10.0) and nodes.wait_for_subscribers(state, 10.0)
+        for k in range(40):                       # the trunk crawls from cell (0, 1) into (1, 1)
+            msg = Odometry()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(25_000_000 * k, 1_000_000_000)
+            msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = 0.6 + 0.03 * k, 1.8, 0.3
+            msg.pose.pose.orientation.w = 1.0
+            odom.publish(msg)
+        state.publish(String(data='REACHED'))
+        time.sleep(0.5)                           # all of it waiting in the watcher's queues
+        watcher.spin_until(lambda: monitor.states, 10.0)
+    assert [s.value for s, _ in monitor.states] == ['REACHED']
+    assert monitor.sim_s == pytest.approx(0.975) and monitor.cell == (1, 1)
