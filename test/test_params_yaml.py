@@ -58,10 +58,14 @@ def rclpy_default_context():
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize('name', NODES)
-def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, rclpy_default_context):
+def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, rclpy_default_context, monkeypatch):
     """Each node built once in this process (not spun): the parameters it declares, with their defaults."""
     import importlib
     module = importlib.import_module(f'aco_crawl.nodes.{name}')
+    if name == 'foxglove_server':
+        # Its default port is the machine's 8765, which a server of another test run may hold: the
+        # declarations are what is read here, so the socket is not opened.
+        monkeypatch.setattr(module.foxglove, 'start_server', lambda **kwargs: _Unbound(kwargs['port']))
     factory = {'grid_publisher': 'GridPublisher', 'aco_planner': 'AcoPlanner', 'simulator': 'Simulator',
                'cpg_gait': 'CpgGait', 'steering': 'Steering',
                'recorder': 'Recorder', 'scene_publisher': 'ScenePublisher',
@@ -74,3 +78,13 @@ def test_the_section_sets_exactly_what_the_node_declares_to_its_defaults(name, r
     in_file = PARAMS[name]['ros__parameters']
     assert set(in_file) == set(declared)
     assert {n: (in_file[n], v) for n, v in declared.items() if not same(in_file[n], v)} == {}
+
+
+class _Unbound:
+    """What foxglove.start_server returns, for a server that never listened (its port, stop())."""
+
+    def __init__(self, port: int):
+        self.port = port
+
+    def stop(self) -> None:
+        pass
