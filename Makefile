@@ -25,7 +25,7 @@ $(STAMP): requirements.txt setup.py setup.cfg
 # of the one-process time on 2 cores. TEST_WORKERS=0 runs it in one process.
 TEST_WORKERS ?= 2
 test: venv foxglove-client
-	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS)) test
+	$(BIN)/python -m pytest -q $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder) test
 
 # The Foxglove client of test/test_foxglove_server.py (npm's @foxglove/ws-protocol and the ros2msg/CDR
 # decoders, versions pinned in its package-lock.json), installed from the npm registry with npm ci.

@@ -40,11 +40,40 @@ def tiers_of(item, reader: tiers.Reader):
     return tiers.with_implied(found)
 
 
+def shares_a_module_fixture(item) -> bool:
+    """Whether ``item`` uses a fixture of its own module that lives for the module (a crossing's bag, a node)."""
+    module = getattr(item, 'module', None)
+    return any(fixture.scope in ('module', 'package', 'session') and fixture.func.__module__ == module.__name__
+               for defs in getattr(item, '_fixtureinfo').name2fixturedefs.values() for fixture in defs)
+
+
+#: The order the modules run in: those with a whole crossing first, then those starting processes, then the rest.
+RANK = {tiers.CROSSING: 0, tiers.INTEGRATION: 1}
+
+
 def pytest_collection_modifyitems(config, items):
+    """Mark the tiers; under pytest-xdist, keep a module's shared fixture on one worker and start the longest first.
+
+    ``make test`` runs two workers with ``--dist loadgroup --no-loadscope-reorder``:
+    the tests of a module that share a module-scoped fixture form one group (an
+    xdist_group), so the fixture (a crossing, a node, a campaign) runs once, not on
+    each worker; and the modules that cross come first, those that start processes
+    next, so the two workers do not end with one long crossing running alone. The
+    order is the same on every worker (xdist requires it) and keeps each module's
+    tests together (a module fixture is never set up twice on one worker).
+    """
     reader = tiers.Reader(tiers.followed_in([TEST_DIR]))
+    rank = {}
     for item in items:
-        for tier in sorted(tiers_of(item, reader)):
+        found = tiers_of(item, reader)
+        for tier in sorted(found):
             item.add_marker(tier)
+        module = getattr(item, 'module', None)
+        if module is not None and shares_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(module.__name__))
+        marks = {mark.name for mark in item.iter_markers()}          # read, and set by hand (pytestmark)
+        rank[module] = min([rank.get(module, len(RANK))] + [RANK[tier] for tier in marks if tier in RANK])
+    items.sort(key=lambda item: rank[getattr(item, 'module', None)])
 
 
 @pytest.fixture(scope='session', autouse=NO_PROCESSES)
