@@ -1,6 +1,7 @@
 # aco_crawl: `make test` runs the test suite, `make demo` the main demo.
 # Both build the venv first (pinned wheels from requirements.txt, the package
-# installed editable), so a fresh clone needs nothing else.
+# installed editable, and tf2_msgs built from interfaces/tf2_msgs where the wheels
+# lack it), so a fresh clone needs nothing else but cmake and a C/C++ compiler.
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -14,11 +15,18 @@ export ROS_DOMAIN_ID ?= 77
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt setup.py setup.cfg
+# tools/build_tf2_msgs.sh: the PyPI Jazzy wheels have no tf2_msgs, so it builds the interface package
+# interfaces/tf2_msgs with cmake into the venv (half a minute or so on 2 cores; skipped where tf2_msgs
+# is importable already, e.g. with a real ROS 2 install sourced).
+TF2_MSGS := tools/build_tf2_msgs.sh requirements-tf2-build.txt $(wildcard interfaces/tf2_msgs/*.txt \
+            interfaces/tf2_msgs/*.xml interfaces/tf2_msgs/msg/*.msg)
+
+$(STAMP): requirements.txt setup.py setup.cfg $(TF2_MSGS)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -r requirements.txt
 	$(BIN)/pip install -q --no-deps -e .
+	bash tools/build_tf2_msgs.sh $(VENV)
 	touch $@
 
 # On two pytest-xdist workers, each with a ROS domain of its own (test/conftest.py): about two thirds

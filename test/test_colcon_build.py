@@ -21,6 +21,10 @@ def test_colcon_build_installs_every_node_the_package_xml_config_and_the_ament_i
                             '--install-base', 'install'], cwd=tmp_path, capture_output=True, text=True,
                            timeout=170)
     assert build.returncode == 0, build.stdout[-2000:] + build.stderr[-2000:]
+    # interfaces/tf2_msgs is make venv's, for the pip venv (interfaces/COLCON_IGNORE): on a real install
+    # tf2_msgs is ROS's own package, which colcon must not overlay.
+    assert sorted(p.name for p in (tmp_path / 'build').iterdir() if p.is_dir()) == ['aco_crawl']
+    assert not (tmp_path / 'install' / 'tf2_msgs').exists()
     prefix = tmp_path / 'install' / 'aco_crawl'
     for node in NODES:
         assert os.access(prefix / 'lib' / 'aco_crawl' / node, os.X_OK), f'{node} not installed'

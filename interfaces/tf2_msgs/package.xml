@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tf2_msgs</name>
+  <version>0.36.0</version>
+  <description>
+    The messages of ROS 2 Jazzy's tf2_msgs (TFMessage and TF2Error, field for field), built by
+    aco_crawl's make venv into a pip-installed venv whose Jazzy wheels have no tf2_msgs.
+    Not for a real ROS 2 install: there the ros-jazzy-tf2-msgs package provides it.
+  </description>
+  <maintainer email="aco-crawl@example.org">aco_crawl developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <depend>geometry_msgs</depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
