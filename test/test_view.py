@@ -1,8 +1,8 @@
 """aco-crawl view: a bag as a Rerun recording, served on 127.0.0.1 and drawn by a real browser (headless Chromium).
 
-The bag is written here with aco_crawl.bag.BagWriter from rclpy messages (and a
-tf2_msgs/TFMessage serialised by rosbags' typestore: tf2_msgs is not among the
-Jazzy wheels). The browser test opens the served viewer in Debian's chromium
+The bag is written here with aco_crawl.bag.BagWriter from rclpy messages (the run's
+tf2_msgs/TFMessage serialised by rosbags' typestore, the tf route's by rclpy: tf2_msgs is
+a ROS 2 install's or the one make venv builds). The browser test opens the served viewer in Debian's chromium
 (``apt-get install chromium``; .ci/run installs it) over the DevTools protocol
 on a pipe (``--remote-debugging-pipe``: no websocket client, no debugging port),
 with every host name but 127.0.0.1 unresolvable, and reads the screenshot's pixels.
@@ -233,6 +233,38 @@ def test_the_robots_link_markers_become_its_meshes_at_their_poses_and_the_pherom
     (tiles,) = [a for _, a in rec.at('world/pheromone')]
     free_marked = sum(1 for i in range(3) if not BOARD.occupied[0, i])
     assert len(_values(tiles.centers)) == free_marked
+
+
+def test_with_tf_the_urdfs_visuals_hang_under_their_links_frames(tmp_path):
+    # a bag of scene_publisher's links tf: /robot_description, /tf_static once, /tf (rclpy's TFMessage)
+    from tf2_msgs.msg import TFMessage
+    from aco_crawl.msgs import scene as scene_msgs
+    model = scene.robot_model()
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/robot_description', 'std_msgs/msg/String')
+        writer.add_topic('/tf', 'tf2_msgs/msg/TFMessage')
+        writer.add_topic('/tf_static', 'tf2_msgs/msg/TFMessage')
+        writer.write('/robot_description', 0, serialize_message(String(data=scene.robot_description())))
+        for k in range(2):
+            base = scene.matrix_of((1.0 + k, 0.5, 0.35), (0, 0, 0, 1))
+            moving, static = scene_msgs.link_transforms(model, 'map', base, {'r_knee': -1.0}, Time(sec=k))
+            if k == 0:
+                writer.write('/tf_static', SECOND, serialize_message(TFMessage(transforms=static)))
+            writer.write('/tf', (k + 1) * SECOND, serialize_message(TFMessage(transforms=moving)))
+    rec = Recorder()
+    summary = rerun_view.ViewSummary(Path('x.rrd'))
+    rerun_view._log_all(rec, list(read_bag(bag)), summary)
+    assert summary.skipped == [] and summary.drawn == {'/robot_description': 1, '/tf_static': 1, '/tf': 2}
+    drawn = [(e, type(a).__name__) for _, e, a, st in rec.calls if st and '/visual_' in e
+             and type(a).__name__ in ('Asset3D', 'Boxes3D')]
+    assert len(drawn) == len(model.visuals)                           # every visual once
+    assert sum(kind == 'Asset3D' for _, kind in drawn) == sum(1 for v in model.visuals if v.mesh)
+    root = next(v for v in model.visuals if v.link == scene.ROOT_LINK)
+    entity = f'world/tf/base_link/{scene.ROOT_LINK}/visual_0'        # map is world/tf; the tree under it
+    (origin,) = [a for _, e, a, st in rec.calls if st and e == entity and type(a).__name__ == 'Transform3D']
+    assert _values(origin.translation) == [pytest.approx(scene.pose_of(root.origin)[0])]
+    assert _values(rec.at('world/tf/base_link')[-1][1].translation) == [pytest.approx([2.0, 0.5, 0.35])]
 
 
 @pytest.mark.parametrize('topic, split', [

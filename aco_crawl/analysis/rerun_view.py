@@ -21,6 +21,10 @@ the entity paths of a namespaced set are ``world/<ns>/...``, ``plots/<ns>/...``)
                                        ``map`` being ``world`` (REP 105)
 ``robot_markers`` (MarkerArray)        ``world/robot/link_<id>``: each link's mesh (its STL from
                                        icub-models, logged once) at the marker's pose
+``robot_description`` (String)         each URDF visual (mesh or box) under its link's tf frame,
+                                       ``world/tf/.../<link>/visual_<k>``, once that frame comes:
+                                       the robot of a bag whose links came as /tf (scene_publisher's
+                                       ``links`` tf), which the transforms then move
 ``pheromone`` (nav_msgs/OccupancyGrid) ``world/pheromone``: a flat tile on every cell the colony
                                        marked (value >= :data:`PHEROMONE_SHOWN`), yellow to red
 =====================================  ==============================================================
@@ -67,7 +71,7 @@ TRAIL_SPACING = 0.03
 
 _LOAD = re.compile(r'^(.*)/load/([^/]+)$')
 _NAMES = ('map', 'planned_path', 'odom', 'cpg_state', 'steering_state', 'tf', 'tf_static', 'robot_markers',
-          'pheromone')
+          'robot_description', 'pheromone')
 #: Pheromone values (0-100) drawn: the cells the colony marked; its tiles' height over the floor (m).
 PHEROMONE_SHOWN = 10
 PHEROMONE_HEIGHT = 0.004
@@ -115,6 +119,7 @@ class _Logger:
         self.trails: Dict[str, scene.Trail] = {}
         self.steering: Dict[str, str] = {}
         self.frames: Dict[Tuple[str, str], str] = {}           # (ns, frame) -> entity path
+        self.visuals: Dict[Tuple[str, str], List[scene.Visual]] = {}   # (ns, link) -> visuals not drawn yet
         self.static_done: set = set()
         rec.log('world', rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
@@ -187,6 +192,34 @@ class _Logger:
             if entity not in self.static_done:
                 self.static_done.add(entity)
                 self.rec.log(entity, self.rr.TransformAxes3D(0.05), static=True)
+                self._draw_visuals(ns, t.child_frame_id.strip('/'), entity)
+
+    def robot_description(self, ns: str, msg) -> None:
+        """Keep the URDF's visuals; each is drawn under its link's tf frame, now or once that frame comes."""
+        model = scene.RobotModel(msg.data)
+        self.visuals = {key: v for key, v in self.visuals.items() if key[0] != ns}
+        for visual in model.visuals:
+            self.visuals.setdefault((ns, visual.link), []).append(visual)
+        for (frame_ns, frame), entity in list(self.frames.items()):
+            if frame_ns == ns:
+                self._draw_visuals(ns, frame, entity)
+
+    def _draw_visuals(self, ns: str, link: str, entity: str) -> None:
+        """Log ``link``'s visuals (static) under its frame's entity: each at its URDF origin in the link."""
+        rr = self.rr
+        for k, visual in enumerate(self.visuals.pop((ns, link), [])):
+            path = f'{entity}/visual_{k}'
+            position, quaternion = scene.pose_of(visual.origin)
+            colour = _rgba(visual.colour)
+            if visual.mesh:
+                self.rec.log(path, rr.Transform3D(translation=position, quaternion=quaternion,
+                                                  scale=[float(v) for v in visual.scale]), static=True)
+                self.rec.log(path, rr.Asset3D(path=scene.resolve_package_uri(visual.mesh), albedo_factor=colour),
+                             static=True)
+            else:
+                self.rec.log(path, rr.Transform3D(translation=position, quaternion=quaternion), static=True)
+                self.rec.log(path, rr.Boxes3D(half_sizes=[[v / 2 for v in visual.size]], colors=[colour],
+                                              fill_mode=rr.components.FillMode.Solid), static=True)
 
     def tf_static(self, ns: str, msg) -> None:
         self.tf(ns, msg, static=True)
