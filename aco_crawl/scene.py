@@ -444,7 +444,8 @@ def robot_model(cache_dir: Optional[str] = None, model: str = MODEL) -> RobotMod
 # --- the scene_publisher node's parameters -----------------------------------------
 #: How scene_publisher shows the robot's links: tf2_msgs/TFMessage on /tf and /tf_static (RViz's RobotModel
 #: and Foxglove's URDF layer draw /robot_description on them), mesh markers on /robot_markers, or 'auto':
-#: /tf where tf2_msgs is importable (a ROS 2 install), else the markers (the pip Jazzy wheels lack it).
+#: /tf where tf2_msgs is importable (a ROS 2 install, or the venv make venv builds it into), else the markers
+#: (the Jazzy wheels of PyPI alone lack it).
 LINK_ROUTES = ('auto', 'tf', 'markers')
 
 
@@ -460,7 +461,8 @@ class ScenePublisherParams:
     links: str = field(default='auto', metadata={
         'help': 'How the robot\'s links are published: tf (tf2_msgs/TFMessage on /tf and /tf_static; needs '
                 'tf2_msgs), markers (every link\'s mesh as a visualization_msgs/Marker on /robot_markers, in the '
-                'odometry\'s frame), or auto: tf where tf2_msgs is importable, markers otherwise.',
+                'odometry\'s frame), or auto: tf where tf2_msgs is importable (a ROS 2 install; the venv of make '
+                'venv, which builds it), markers otherwise.',
         'choices': LINK_ROUTES, 'read_only': True})
     trail_spacing: float = field(default=0.02, metadata={
         'help': 'The trunk\'s trail (a LINE_STRIP on /robot_markers) keeps a point each time the trunk has moved '

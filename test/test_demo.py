@@ -38,13 +38,24 @@ def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills
     assert {topic: info['topics'][topic]['count'] for topic in ('/robot_description', '/board_markers',
                                                                 '/pheromone')} == \
         {'/robot_description': 1, '/board_markers': 1, '/pheromone': 1}
-    assert info['topics']['/robot_markers']['count'] >= 2 * summary['wall_s']      # 10 Hz of wall time, nominally
+    # the links as /tf (scene_publisher's links auto: tf2_msgs is importable, a ROS 2 install's or the
+    # one make venv builds): the moving joints at 10 Hz of wall time, nominally, the fixed ones latched
+    # once; /robot_markers then holds the trunk's trail alone
+    assert info['topics']['/tf']['type'] == info['topics']['/tf_static']['type'] == 'tf2_msgs/msg/TFMessage'
+    assert info['topics']['/tf']['count'] >= 2 * summary['wall_s']
+    assert info['topics']['/tf_static']['count'] == 1
+    assert info['topics']['/robot_markers']['count'] > 0
     assert all(code == 0 for code in summary['exit_codes'].values()), summary['exit_codes']
     for node in NODES:
         assert (out / f'{node}.log').stat().st_size > 0, node
     assert 'REACHED' in captured.err                     # the progress lines
     for plot in ('board.png', 'gait.png', 'convergence.png', 'pheromone.png'):    # aco-crawl analyze of the bag
         assert (out / 'plots' / plot).stat().st_size > 0, plot
+    # aco-crawl view of the bag: the links' meshes hang under the /tf frames (/robot_description)
+    from aco_crawl.analysis import rerun_view
+    view = rerun_view.write_rrd(out / 'bag', tmp_path / 'run.rrd')
+    assert view.skipped == [], view.skipped[:5]
+    assert {'/tf', '/tf_static', '/robot_description'} <= set(view.drawn)
     from PIL import Image
     with Image.open(out / 'crossing.gif') as gif:        # the board from above, 2 frames per simulated s
         assert gif.size == (480, 360)

@@ -2,8 +2,8 @@
 
 test/foxglove_client holds the client (client.mjs on @foxglove/ws-protocol, @foxglove/rosmsg and
 @foxglove/rosmsg2-serialization, pinned in its package-lock.json); `make test` installs it with `npm ci`.
-The test's own client node publishes a latched /map before the client connects and /joint_states and
-/odom while it runs, as a simulation would.
+The test's own client node publishes a latched /map before the client connects and /joint_states,
+/odom and /tf (tf2_msgs/TFMessage, as scene_publisher's links tf) while it runs, as a simulation would.
 """
 import base64
 import json
@@ -16,7 +16,9 @@ from pathlib import Path
 import pytest
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import OccupancyGrid, Odometry
+from geometry_msgs.msg import TransformStamped
 from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
 
 from aco_crawl import scene
 from aco_crawl.analysis.rerun_view import free_port
@@ -25,7 +27,7 @@ from aco_crawl.msgs.conversions import grid_to_msg
 from aco_crawl.orchestrate import RosClient
 from aco_crawl.planning.grid import parse_text_map
 from aco_crawl.process import NodeProcess
-from aco_crawl.topics import JOINT_STATES, MAP, ODOM
+from aco_crawl.topics import JOINT_STATES, MAP, ODOM, TF
 from test_view import listeners
 
 pytestmark = pytest.mark.timeout(180)
@@ -58,11 +60,12 @@ def server(tmp_path_factory):
 
 
 def run_client(client: RosClient, port: int, assets, timeout: float = 40.0, period: float = 0.05):
-    """Run client.mjs while the test publishes /joint_states and /odom every ``period`` s.
+    """Run client.mjs while the test publishes /joint_states, /odom and /tf every ``period`` s.
 
     Return (exit status, its JSON, how many of each were published).
     """
     states, odom = client.publisher(JointState, JOINT_STATES), client.publisher(Odometry, ODOM)
+    tf = client.publisher(TFMessage, TF)
     proc = subprocess.Popen(['node', str(CLIENT / 'client.mjs'), f'ws://127.0.0.1:{port}', str(timeout - 5),
                              *assets], cwd=CLIENT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     k, deadline = 0, time.monotonic() + timeout
@@ -75,6 +78,10 @@ def run_client(client: RosClient, port: int, assets, timeout: float = 40.0, peri
         msg.header.frame_id, msg.header.stamp = 'map', Time(sec=k)
         msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.orientation.w = 1.25, 0.5, 1.0
         odom.publish(msg)
+        link = TransformStamped(child_frame_id='base_link')
+        link.header.frame_id, link.header.stamp = 'map', Time(sec=k)
+        link.transform.translation.x = 1.25
+        tf.publish(TFMessage(transforms=[link]))
         client.spin_once(period)
     try:
         out, err = proc.communicate(timeout=10)
@@ -91,9 +98,10 @@ def test_a_foxglove_client_lists_subscribes_decodes_odom_and_map_and_fetches_a_m
     assert code == 0, got
     assert 'assets' in got['capabilities'] and got['server'] == 'aco_crawl'
     for topic, schema in (('/odom', 'nav_msgs/msg/Odometry'), ('/map', 'nav_msgs/msg/OccupancyGrid'),
-                          ('/joint_states', 'sensor_msgs/msg/JointState')):
+                          ('/joint_states', 'sensor_msgs/msg/JointState'), ('/tf', 'tf2_msgs/msg/TFMessage')):
         assert got['channels'][topic] == {'encoding': 'cdr', 'schemaName': schema, 'schemaEncoding': 'ros2msg'}
     assert got['decoded']['/odom'] == {'frame_id': 'map', 'child_frame_id': 'base_link', 'x': 1.25, 'y': 0.5}
+    assert got['decoded']['/tf'] == [{'parent': 'map', 'child': 'base_link', 'x': 1.25, 'w': 1.0}]
     board = got['decoded']['/map']          # latched before the client came: sent again on its subscribe
     assert (board['width'], board['height'], board['resolution']) == (3, 2, 1.0)
     assert board['data'] == grid_to_msg(BOARD, Time()).data.tolist()

@@ -1,5 +1,8 @@
 """aco_crawl.msgs.scene: the pheromone grid, the board markers, the robot's link markers and transforms."""
+import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -83,5 +86,25 @@ def test_the_transforms_chain_back_to_every_links_pose(model):
         assert resolve(link) == pytest.approx(matrix, abs=1e-9)
 
 
-def test_tf_message_is_none_without_tf2_msgs():
-    assert (scene_msgs.tf_message([]) is None) == (not scene_msgs.tf2_available())
+def test_tf_message_holds_the_transforms_and_is_jazzys_tf2_msgs(model):
+    # tf2_msgs is importable: a ROS 2 install's, or the one make venv builds (tools/build_tf2_msgs.sh)
+    from rosbags.typesys import Stores, get_typestore
+    from tf2_msgs.msg import TFMessage
+    assert scene_msgs.tf2_available()
+    moving, _ = scene_msgs.link_transforms(model, 'map', np.eye(4), {}, STAMP)
+    msg = scene_msgs.tf_message(moving)
+    assert isinstance(msg, TFMessage) and list(msg.transforms) == moving
+    # its type description (the RIHS01 hash rclpy sends with every /tf publisher) is Jazzy's
+    import tf2_msgs                                                 # PREFIX/lib/pythonX.Y/site-packages/tf2_msgs
+    description = Path(tf2_msgs.__file__).parents[4] / 'share' / 'tf2_msgs' / 'msg' / 'TFMessage.json'
+    hashes = {h['type_name']: h['hash_string'] for h in json.loads(description.read_text())['type_hashes']}
+    store = get_typestore(Stores.ROS2_JAZZY)
+    assert hashes == {name: store.hash_rihs01(name) for name in hashes}
+    assert set(hashes) >= {'tf2_msgs/msg/TFMessage', 'geometry_msgs/msg/TransformStamped'}
+
+
+def test_tf_message_is_none_without_tf2_msgs(monkeypatch):
+    monkeypatch.setitem(sys.modules, 'tf2_msgs', None)            # import tf2_msgs fails
+    monkeypatch.setitem(sys.modules, 'tf2_msgs.msg', None)
+    assert not scene_msgs.tf2_available()
+    assert scene_msgs.tf_message([]) is None

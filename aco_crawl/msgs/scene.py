@@ -34,7 +34,7 @@ TRAIL_COLOUR = (1.0, 0.85, 0.1, 1.0)
 
 
 def tf2_available() -> bool:
-    """Whether tf2_msgs can be imported (a ROS 2 install has it; the pip Jazzy wheels do not)."""
+    """Whether tf2_msgs can be imported (a ROS 2 install and make venv's venv have it; the Jazzy wheels do not)."""
     try:
         import tf2_msgs.msg  # noqa: F401
     except ImportError:

@@ -4,11 +4,13 @@ Like robot_state_publisher, it turns /joint_states and the trunk's /odom into
 the pose of every link of the URDF the simulator loads (aco_crawl.scene's
 forward kinematics, no physics engine), at ``rate`` Hz of wall time:
 
-* where tf2_msgs is importable (a ROS 2 install; ``links`` auto or tf): /tf
+* where tf2_msgs is importable (a ROS 2 install, or the venv of ``make venv``,
+  which builds it: tools/build_tf2_msgs.sh; ``links`` auto or tf): /tf
   (the odometry's frame → base_link, and every moving joint) and /tf_static
   (base_link → root_link and the fixed joints), so RViz's RobotModel and
   Foxglove's URDF layer draw /robot_description;
-* otherwise (the pip Jazzy wheels have no tf2_msgs; ``links`` auto or markers):
+* otherwise (the Jazzy wheels of PyPI alone have no tf2_msgs; ``links`` auto or markers),
+  and with ``links`` markers anywhere:
   every link's visual as a MESH_RESOURCE marker (``package://iCub/...``, the palms
   as boxes) on /robot_markers, in the odometry's frame, which RViz's MarkerArray
   display and Foxglove's 3D panel draw with no tf at all;
@@ -58,8 +60,8 @@ class ScenePublisher(Node):
         if route == 'auto':
             route = 'tf' if scene_msgs.tf2_available() else 'markers'
         elif route == 'tf' and not scene_msgs.tf2_available():
-            raise ConfigError('links tf needs tf2_msgs, which is not importable here (the pip Jazzy wheels lack '
-                              'it): use links:=markers or auto')
+            raise ConfigError('links tf needs tf2_msgs, which is not importable here (the Jazzy wheels lack it; '
+                              'make venv builds it into its venv): use links:=markers or auto')
         self.route = route
         urdf = scene.robot_description()
         self.model = scene.RobotModel(urdf)

@@ -1,6 +1,6 @@
 // A Foxglove WebSocket client made of npm's @foxglove packages, for test/test_foxglove_server.py.
 // node client.mjs URL TIMEOUT_S ASSET_URI [ASSET_URI ...] -> one JSON line on stdout: what the server offered.
-// It offers the subprotocols foxglove.sdk.v1 (the SDK server's) and foxglove.websocket.v1 (the package's), lists the channels, subscribes to /odom and /map, decodes their CDR messages with the advertised
+// It offers the subprotocols foxglove.sdk.v1 (the SDK server's) and foxglove.websocket.v1 (the package's), lists the channels, subscribes to /odom, /map and /tf, decodes their CDR messages with the advertised
 // ros2msg schemas, and fetches each asset URI. Exit 0 once all of that came, 1 on a timeout or an error.
 // node client.mjs URL SECONDS --watch [TOPIC,TOPIC...]: subscribe to every channel (or those topics) for SECONDS
 // or until SIGTERM, then print the message counts (a viewer watching a run: bench/bench_live.py).
@@ -20,7 +20,7 @@ const watched = watch && rest[1] ? new Set(rest[1].split(",")) : null;
 const result = { subprotocol: null, capabilities: [], channels: {}, decoded: {}, assets: {} };
 const client = new FoxgloveClient({ ws: new WebSocket(url, ["foxglove.sdk.v1", FoxgloveClient.SUPPORTED_SUBPROTOCOL]) });
 const readers = new Map();   // subscription id -> [topic, MessageReader]
-const wanted = ["/odom", "/map"];
+const wanted = ["/odom", "/map", "/tf"];
 
 function done(code) {
   process.stdout.write(JSON.stringify(result) + "\n");
@@ -58,6 +58,9 @@ client.on("message", ({ subscriptionId, data }) => {
   if (topic === "/odom") {
     const p = msg.pose.pose.position;
     result.decoded[topic] = { frame_id: msg.header.frame_id, child_frame_id: msg.child_frame_id, x: p.x, y: p.y };
+  } else if (topic === "/tf") {
+    result.decoded[topic] = msg.transforms.map((t) => ({ parent: t.header.frame_id, child: t.child_frame_id,
+                                                         x: t.transform.translation.x, w: t.transform.rotation.w }));
   } else {
     result.decoded[topic] = { width: msg.info.width, height: msg.info.height, resolution: msg.info.resolution,
                               data: Array.from(msg.data) };
