@@ -1,7 +1,8 @@
 """A bag's scene markers drawn as RViz would draw them: /board_markers and /robot_markers rendered offscreen.
 
 What a MarkerArray display shows of a crossing, without RViz: the last
-/board_markers and the /robot_markers nearest a time, each CUBE a box, each
+/board_markers and the /robot_markers nearest a time (or, for a bag of /tf, the
+robot of /robot_description at the /tf then), each CUBE a box, each
 MESH_RESOURCE its ``package://iCub`` mesh (aco_crawl.scene.resolve_package_uri)
 with the marker's scale and colour, the trail a chain of thin boxes, all in
 PyBullet's offscreen TinyRenderer (DIRECT mode, no display, no GPU): the board
@@ -15,25 +16,42 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from aco_crawl.bag import BagError, read_bag
-from aco_crawl.scene import resolve_package_uri
+from aco_crawl.scene import RobotModel, matrix_of, resolve_package_uri
 
 CUBE, LINE_STRIP, MESH_RESOURCE, DELETEALL = 1, 4, 10, 3      # visualization_msgs/Marker's constants
 TRAIL_WIDTH = 0.03
 
 
 def scene_markers(bag, at_s: Optional[float] = None) -> Tuple[List, List, float]:
-    """Return (board markers, robot markers, time s from the bag's start) of ``bag`` at ``at_s`` (default: the end)."""
+    """Return (board markers, robot markers, time s from the bag's start) of ``bag`` at ``at_s`` (default: the end).
+
+    A bag whose links came as /tf (scene_publisher's ``links`` tf: /robot_markers holds the trail
+    alone) gets its robot from /robot_description at the /tf and /tf_static then, as RViz's
+    RobotModel draws it: every link's visual as a marker (:func:`tf_robot_markers`).
+    """
     board, robot, t0, when = [], [], None, 0.0
-    for topic, _, stamp, msg in read_bag(bag, ['board_markers', 'robot_markers']):
+    urdf, tree = None, {}                    # /robot_description; {child frame: (parent frame, 4x4)} of /tf
+    for topic, _, stamp, msg in read_bag(bag, ['board_markers', 'robot_markers', 'robot_description', 'tf',
+                                               'tf_static']):
         t0 = stamp if t0 is None else t0
         t = (stamp - t0) * 1e-9
-        if at_s is not None and t > at_s and robot:
+        if at_s is not None and t > at_s and (robot or tree):
             break
+        if topic.endswith('robot_description'):
+            urdf = msg.data
+            continue
+        if topic.endswith('tf') or topic.endswith('tf_static'):
+            for tr in msg.transforms:
+                p, q = tr.transform.translation, tr.transform.rotation
+                tree[tr.child_frame_id] = tr.header.frame_id, matrix_of((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+            if topic.endswith('tf'):
+                when = t
+            continue
         kept = [m for m in msg.markers if m.action != DELETEALL]
         if topic.endswith('board_markers'):
             board = kept
@@ -41,10 +59,26 @@ def scene_markers(bag, at_s: Optional[float] = None) -> Tuple[List, List, float]
             meshes = [m for m in kept if m.type != LINE_STRIP]
             robot = meshes + ([m for m in robot if m.type == LINE_STRIP] if len(meshes) == len(kept) else
                               [m for m in kept if m.type == LINE_STRIP])
-            when = t
+            if meshes or not tree:
+                when = t
+    if urdf and tree and not any(m.type != LINE_STRIP for m in robot):
+        robot = tf_robot_markers(urdf, tree) + robot
     if not board and not robot:
         raise BagError(f'no /board_markers or /robot_markers in {bag} (a crossing records them: scene_publisher)')
     return board, robot, when
+
+
+def tf_robot_markers(urdf: str, tree: Dict[str, Tuple[str, np.ndarray]]) -> List:
+    """Return the URDF's visuals as markers at the links' poses chained up ``tree`` to its fixed frame."""
+    from builtin_interfaces.msg import Time
+    from aco_crawl.msgs.scene import RobotMarkers
+    model = RobotModel(urdf)
+
+    def pose(frame: str) -> np.ndarray:
+        parent, local = tree[frame]
+        return pose(parent) @ local if parent in tree else local
+    frames = {link: pose(link) for link in model.links if link in tree}
+    return [m for m in RobotMarkers(model).update(frames, Time(), 'map').markers if m.type != LINE_STRIP]
 
 
 def _body(p, client, shape: int, position, orientation) -> None:
