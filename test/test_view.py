@@ -249,9 +249,9 @@ def test_with_tf_the_urdfs_visuals_hang_under_their_links_frames(tmp_path):
         for k in range(2):
             base = scene.matrix_of((1.0 + k, 0.5, 0.35), (0, 0, 0, 1))
             moving, static = scene_msgs.link_transforms(model, 'map', base, {'r_knee': -1.0}, Time(sec=k))
-            if k == 0:
-                writer.write('/tf_static', SECOND, serialize_message(TFMessage(transforms=static)))
             writer.write('/tf', (k + 1) * SECOND, serialize_message(TFMessage(transforms=moving)))
+            if k == 0:          # after the first /tf, as in a crossing's bag: the fixed joints' parents come late
+                writer.write('/tf_static', SECOND, serialize_message(TFMessage(transforms=static)))
     rec = Recorder()
     summary = rerun_view.ViewSummary(Path('x.rrd'))
     rerun_view._log_all(rec, list(read_bag(bag)), summary)
@@ -259,6 +259,7 @@ def test_with_tf_the_urdfs_visuals_hang_under_their_links_frames(tmp_path):
     drawn = [(e, type(a).__name__) for _, e, a, st in rec.calls if st and '/visual_' in e
              and type(a).__name__ in ('Asset3D', 'Boxes3D')]
     assert len(drawn) == len(model.visuals)                           # every visual once
+    assert all(e.startswith(f'world/tf/base_link/{scene.ROOT_LINK}/') for e, _ in drawn)    # one tree
     assert sum(kind == 'Asset3D' for _, kind in drawn) == sum(1 for v in model.visuals if v.mesh)
     root = next(v for v in model.visuals if v.link == scene.ROOT_LINK)
     entity = f'world/tf/base_link/{scene.ROOT_LINK}/visual_0'        # map is world/tf; the tree under it

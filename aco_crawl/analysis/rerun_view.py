@@ -35,6 +35,7 @@ stamped with wall time (after 1973) gets a timestamp timeline instead.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -119,6 +120,7 @@ class _Logger:
         self.trails: Dict[str, scene.Trail] = {}
         self.steering: Dict[str, str] = {}
         self.frames: Dict[Tuple[str, str], str] = {}           # (ns, frame) -> entity path
+        self.parents: Dict[Tuple[str, str], str] = {}          # (ns, frame) -> its parent frame (the whole bag's)
         self.visuals: Dict[Tuple[str, str], List[scene.Visual]] = {}   # (ns, link) -> visuals not drawn yet
         self.static_done: set = set()
         rec.log('world', rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -261,17 +263,33 @@ class _Logger:
             centers=centres.reshape(-1, 3), half_sizes=np.tile([0.45 * res, 0.45 * res, 0.001], (len(xs), 1)),
             colors=colours.reshape(-1, 4), fill_mode=self.rr.components.FillMode.Solid))
 
+    def know_tree(self, ns: str, msg) -> None:
+        """Take the parents of a /tf or /tf_static message's frames (the first parent each frame has).
+
+        :func:`_log_all` gives it every transform of the bag first, so a frame's entity
+        path is its whole chain up to ``map`` even where a /tf names a child before the
+        /tf_static that holds its parent's parent (the fixed joints) has come.
+        """
+        for t in msg.transforms:
+            self.parents.setdefault((ns, t.child_frame_id.strip('/')), t.header.frame_id.strip('/'))
+
     def _frame(self, ns: str, child: str, parent: str) -> str:
-        """Entity path of frame ``child`` under ``parent``'s, fixed when the frame is first seen."""
+        """Entity path of frame ``child`` under its parent's (the bag's tree, else ``parent``), fixed at first sight."""
         key = (ns, child.strip('/'))
         if key not in self.frames:
-            self.frames[key] = f'{self._frame_path(ns, parent.strip("/"))}/{_safe(key[1])}'
+            self.parents.setdefault(key, parent.strip('/'))
+            self.frames[key] = self._frame_path(ns, key[1])
         return self.frames[key]
 
-    def _frame_path(self, ns: str, frame: str) -> str:
+    def _frame_path(self, ns: str, frame: str, seen: Tuple[str, ...] = ()) -> str:
         if frame in ('', 'map'):
             return _under('world', ns, 'tf')
-        return self.frames.get((ns, frame)) or f'{_under("world", ns, "tf")}/{_safe(frame)}'
+        if (ns, frame) in self.frames:
+            return self.frames[(ns, frame)]
+        parent = self.parents.get((ns, frame))
+        if parent is None or parent in seen:      # a root of its own (or a loop, cut): under the map
+            return f'{_under("world", ns, "tf")}/{_safe(frame)}'
+        return f'{self._frame_path(ns, parent, seen + (frame,))}/{_safe(frame)}'
 
 
 def _safe(frame: str) -> str:
@@ -315,6 +333,11 @@ def no_analytics_env(env=None) -> Dict[str, str]:
 def _log_all(rec, messages, summary: ViewSummary) -> None:
     logger = _Logger(rec)
     wall = bool(messages) and messages[0].timestamp_ns > WALL_CLOCK_NS
+    for m in messages:                           # the tf tree first: each frame's entity path is its chain
+        ns, name = split_topic(m.topic)
+        if name in ('tf', 'tf_static') and not isinstance(m.message, bytes):
+            with contextlib.suppress(AttributeError):
+                logger.know_tree(ns, m.message)
     for m in messages:
         ns, name = split_topic(m.topic)
         if isinstance(m.message, bytes):         # a type without a Jazzy definition
