@@ -116,9 +116,10 @@ NOTES: Dict[str, Dict[str, str]] = {
         '/board_markers': 'at each `/map`: DELETEALL, then a CUBE per floor tile, wall and obstacle (ns floor, '
                           'walls, obstacles; an obstacle\'s id is its cell\'s OccupancyGrid index)',
         '/robot_markers': "every link's mesh (ns robot; `links` markers) and the trunk's trail (ns trail)",
-        '/tf': "`links` tf (auto's route where tf2_msgs is importable): the odometry's frame → base_link and "
+        '/tf': "`links` tf (auto's route where tf2_msgs is importable): odom → base_link and "
                'every moving joint, at `rate`',
-        '/tf_static': 'base_link → the root link and every fixed joint, once',
+        '/tf_static': 'map → odom (the identity: the odometry is the ground truth), base_link → the root link and '
+                      'every fixed joint, once',
         '/joint_states': 'the joints; a joint never named stays at 0',
     },
     'foxglove_server': {},

@@ -69,8 +69,10 @@ def test_the_transforms_chain_back_to_every_links_pose(model):
     angles = {'r_knee': -1.5, 'l_shoulder_pitch': -1.0}
     base = scene.matrix_of((0.5, 0.5, 0.35), (0.0, 0.1, 0.0, math.sqrt(1 - 0.01)))
     moving, static = scene_msgs.link_transforms(model, 'map', base, angles, STAMP)
-    assert moving[0].header.frame_id == 'map' and moving[0].child_frame_id == 'base_link'
-    assert len(moving) == 1 + len(model.joint_names) and len(static) == 1 + 6
+    # REP 105: map -> odom (the identity: the odometry is the ground truth) -> base_link
+    assert (moving[0].header.frame_id, moving[0].child_frame_id) == ('odom', 'base_link')
+    assert (static[0].header.frame_id, static[0].child_frame_id) == ('map', 'odom')
+    assert len(moving) == 1 + len(model.joint_names) and len(static) == 2 + 6
     parents = {}
     for t in moving + static:
         r, p = t.transform.rotation, t.transform.translation

@@ -167,7 +167,9 @@ def test_links_tf_sends_every_links_transform_on_tf_and_the_fixed_joints_latched
         assert t.child_frame_id not in transforms, f'{t.child_frame_id} has two parents'
         r, p = t.transform.rotation, t.transform.translation
         transforms[t.child_frame_id] = t.header.frame_id, scene.matrix_of((p.x, p.y, p.z), (r.x, r.y, r.z, r.w))
-    assert transforms['base_link'][0] == 'map'                      # the odometry's frame -> base_link
+    # REP 105: map -> odom (the identity, static) -> base_link
+    assert transforms['base_link'][0] == 'odom' and transforms['odom'][0] == 'map'
+    assert transforms['odom'][1] == pytest.approx(np.eye(4))
     assert resolve(transforms, 'base_link', 'map') == pytest.approx(scene.matrix_of(*TRUNK), abs=1e-9)
     assert len(moving[-1].transforms) == 1 + len(model.joint_names)
     # every link where the forward kinematics puts it, at the joints and trunk pose sent

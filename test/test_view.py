@@ -259,13 +259,13 @@ def test_with_tf_the_urdfs_visuals_hang_under_their_links_frames(tmp_path):
     drawn = [(e, type(a).__name__) for _, e, a, st in rec.calls if st and '/visual_' in e
              and type(a).__name__ in ('Asset3D', 'Boxes3D')]
     assert len(drawn) == len(model.visuals)                           # every visual once
-    assert all(e.startswith(f'world/tf/base_link/{scene.ROOT_LINK}/') for e, _ in drawn)    # one tree
+    assert all(e.startswith(f'world/tf/odom/base_link/{scene.ROOT_LINK}/') for e, _ in drawn)    # one tree
     assert sum(kind == 'Asset3D' for _, kind in drawn) == sum(1 for v in model.visuals if v.mesh)
     root = next(v for v in model.visuals if v.link == scene.ROOT_LINK)
-    entity = f'world/tf/base_link/{scene.ROOT_LINK}/visual_0'        # map is world/tf; the tree under it
+    entity = f'world/tf/odom/base_link/{scene.ROOT_LINK}/visual_0'   # map is world/tf; REP 105's tree under it
     (origin,) = [a for _, e, a, st in rec.calls if st and e == entity and type(a).__name__ == 'Transform3D']
     assert _values(origin.translation) == [pytest.approx(scene.pose_of(root.origin)[0])]
-    assert _values(rec.at('world/tf/base_link')[-1][1].translation) == [pytest.approx([2.0, 0.5, 0.35])]
+    assert _values(rec.at('world/tf/odom/base_link')[-1][1].translation) == [pytest.approx([2.0, 0.5, 0.35])]
 
 
 @pytest.mark.parametrize('topic, split', [

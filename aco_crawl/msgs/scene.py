@@ -128,6 +128,10 @@ class RobotMarkers:
         return self.trail
 
 
+#: REP 105's odometry frame, between the map and base_link.
+ODOM_FRAME = 'odom'
+
+
 def _transform(parent: str, child: str, matrix, stamp: Time) -> TransformStamped:
     out = TransformStamped(child_frame_id=child)
     out.header.frame_id, out.header.stamp = parent, stamp
@@ -138,16 +142,21 @@ def _transform(parent: str, child: str, matrix, stamp: Time) -> TransformStamped
     return out
 
 
-def link_transforms(model: scene.RobotModel, odom_frame: str, base: np.ndarray,
+def link_transforms(model: scene.RobotModel, odometry_frame: str, base: np.ndarray,
                     angles: Dict[str, float], stamp: Time) -> Tuple[List[TransformStamped], List[TransformStamped]]:
     """Return (moving, static) transforms of the robot's tree, as robot_state_publisher sends them.
 
-    Moving (/tf): ``odom_frame`` → base_link (``base``, the odometry's 4x4 pose)
-    and every joint that moves; static (/tf_static): base_link → the root link
-    and every fixed joint.
+    The tree is REP 105's: map → odom → base_link. The simulator's odometry is its
+    ground truth, in ``odometry_frame`` (the map): so map → odom is the identity,
+    on /tf_static, and odom → base_link is ``base``, the odometry's 4x4 pose (an
+    odometry already in ``odom`` hangs there directly). Moving (/tf): odom →
+    base_link and every joint that moves; static (/tf_static): base_link → the
+    root link and every fixed joint.
     """
-    moving = [_transform(odom_frame, scene.BASE_FRAME, base, stamp)]
+    moving = [_transform(ODOM_FRAME, scene.BASE_FRAME, base, stamp)]
     static = [_transform(scene.BASE_FRAME, model.root, scene.root_in_base(), stamp)]
+    if odometry_frame != ODOM_FRAME:
+        static.insert(0, _transform(odometry_frame, ODOM_FRAME, np.eye(4), stamp))
     for joint, local in model.local_transforms(angles):
         (static if joint.kind == 'fixed' else moving).append(_transform(joint.parent, joint.child, local, stamp))
     return moving, static

@@ -6,8 +6,9 @@ forward kinematics, no physics engine), at ``rate`` Hz of wall time:
 
 * where tf2_msgs is importable (a ROS 2 install, or the venv of ``make venv``,
   which builds it: tools/build_tf2_msgs.sh; ``links`` auto or tf): /tf
-  (the odometry's frame → base_link, and every moving joint) and /tf_static
-  (base_link → root_link and the fixed joints), so RViz's RobotModel and
+  (odom → base_link, and every moving joint) and /tf_static (the odometry's
+  frame → odom, the identity: REP 105's map → odom → base_link; base_link →
+  root_link and the fixed joints), so RViz's RobotModel and
   Foxglove's URDF layer draw /robot_description;
 * otherwise (the Jazzy wheels of PyPI alone have no tf2_msgs; ``links`` auto or markers),
   and with ``links`` markers anywhere:
