@@ -71,8 +71,8 @@ bench: venv
 bench-crossing: venv
 	$(BIN)/python bench/bench_crossing.py
 
-# docs/nodes.md from the nodes themselves (each started alone and asked for its parameters and
-# interfaces over ROS; about half a minute) and docs/development.md's code layout from the docstrings.
+# docs/nodes.md from the nodes themselves (each started alone on a domain of its own, four at once, and asked for
+# its parameters and interfaces over ROS; about 10 s) and docs/development.md's code layout from the docstrings.
 docs: venv
 	$(BIN)/python -m aco_crawl.docgen
 

@@ -2,8 +2,8 @@
 
 Each node is started alone as a process (``python -m aco_crawl.nodes.<name>``,
 ``process.NodeProcess``, with its declared defaults: no params file) on a
-private ROS domain, in a temporary folder (the recorder's default bag goes
-there), and asked over ROS what ``ros2 param describe`` and ``ros2 node info``
+ROS domain of its own (four nodes at once), in a temporary folder (the
+recorder's default bag goes there), and asked over ROS what ``ros2 param describe`` and ``ros2 node info``
 would show: every parameter (rcl_interfaces ListParameters, DescribeParameters,
 GetParameters: name, type, default, range, read-only, description) and every
 topic it publishes or subscribes to, service it serves and client it holds
@@ -52,6 +52,8 @@ BUILT_IN_TOPICS = ('/rosout', '/parameter_events')
 STARTUP_TIMEOUT_S = 120.0
 #: The ROS graph is read until it has not changed for this long (discovery is asynchronous).
 GRAPH_SETTLE_S = 1.5
+#: Nodes asked at once, each on a domain of its own (``--jobs``).
+JOBS = 4
 
 #: The narrative page of each node.
 SEE_ALSO = {
@@ -364,16 +366,32 @@ def with_layout(text: str, root: Path = ROOT) -> str:
     return text[:begin] + layout(root) + text[end:]
 
 
-def generate(domain_id: Optional[int] = None, nodes: Sequence[str] = NODES) -> str:
-    """Start every node in turn and return docs/nodes.md's text."""
+def generate(domain_id: Optional[int] = None, nodes: Sequence[str] = NODES, jobs: int = JOBS) -> str:
+    """Ask every node and return docs/nodes.md's text.
+
+    With ``domain_id`` the nodes are asked in turn on that domain; else ``jobs`` at
+    a time, each alone on a domain of its own held for it by the campaign's
+    machine-wide allocator (campaign.run.domain_id): most of a node's time here
+    is waiting (its start-up, the graph settling), so several at once take about
+    a third of the time in turn on 2 cores.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from aco_crawl.campaign.run import domain_id as free_domain_id
+
+    def ask_alone(name: str, tmp: str) -> NodeReport:
+        run_dir = Path(tmp) / name
+        run_dir.mkdir()
+        if domain_id is not None:
+            return ask(name, domain_id, run_dir)
+        with free_domain_id() as domain:
+            return ask(name, domain, run_dir)
     with tempfile.TemporaryDirectory(prefix='aco_crawl_docgen_') as tmp:
-        env = ros_env(domain_id)
-        domain = int(env['ROS_DOMAIN_ID'])
-        reports = []
-        for name in nodes:
-            run_dir = Path(tmp) / name
-            run_dir.mkdir()
-            reports.append(ask(name, domain, run_dir))
+        if domain_id is not None:
+            reports = [ask_alone(name, tmp) for name in nodes]
+        else:
+            with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+                reports = list(pool.map(lambda name: ask_alone(name, tmp), nodes))
     return render(reports)
 
 
@@ -383,14 +401,15 @@ def main(argv=None) -> int:
     parser.add_argument('--check', action='store_true', help='write nothing; exit 1 if a file is stale')
     parser.add_argument('--layout-only', action='store_true', help="only docs/development.md's code layout "
                         '(no node is started)')
-    parser.add_argument('--domain', type=int, help='ROS domain of the nodes (default: ROS_DOMAIN_ID or a '
-                        'private one)')
+    parser.add_argument('--domain', type=int, help='one ROS domain for every node, asked in turn (default: '
+                        'each node on a free domain of its own, --jobs at once)')
+    parser.add_argument('--jobs', type=int, default=JOBS, help=f'nodes asked at once (default {JOBS})')
     args = parser.parse_args(argv)
     development = DEVELOPMENT_MD.read_text()
     files = {DEVELOPMENT_MD: with_layout(development)}
     if not args.layout_only:
         try:
-            files[args.out] = generate(args.domain)
+            files[args.out] = generate(args.domain, jobs=args.jobs)
         except RuntimeError as error:
             print(f'docgen: error: {error}', file=sys.stderr)
             return 2
