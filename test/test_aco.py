@@ -345,6 +345,9 @@ def test_start_equal_to_goal_is_a_zero_step_path():
 
 def test_time_limit_ends_the_search():
     grid = random_grid(40, 0.2, seed=3)
+    # the first plan of a process loads the compiled kernels: on a loaded machine that alone took
+    # longer than the limit ("ended before planning"), so one plan comes first and the limit is the search's
+    plan(grid, (0, 39), (39, 0), AcoParams(generations=1))
     result = plan(grid, (0, 39), (39, 0), AcoParams(generations=100000, time_limit_s=0.2))
     assert result.found and 0 < result.generations < 100000 and result.elapsed_s < 1.0
     none = plan(grid, (0, 39), (39, 0), AcoParams(time_limit_s=1e-9))
