@@ -115,3 +115,43 @@ def test_demo_takes_a_domain_and_refuses_one_out_of_range(capsys):
     with pytest.raises(SystemExit) as stop:
         parser.parse_args(['demo', '--domain', str(demo.MAX_DOMAIN_ID + 1)])
     assert stop.value.code == 2 and 'must be between 0 and 101' in capsys.readouterr().err
+
+
+@pytest.mark.crossing                                # a demo as a process: the tiers read only in-process ones
+def test_demo_view_serves_the_runs_bag_in_rerun_until_ctrl_c_and_keeps_the_crossings_status(tmp_path):
+    # the goal walled in at 2 s: a short crossing, TRAPPED (exit 3) about 5 simulated s later
+    import os
+    import re
+    import select
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+    from aco_crawl.environment import ros_env
+    out = tmp_path / 'run'
+    demo = subprocess.Popen([sys.executable, '-m', 'aco_crawl.cli', 'demo', '--board', BOARD, '--scenario',
+                             'corner4x3_goal_walled', '--no-plots', '--json', '--view', '--out', str(out)],
+                            env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        lines, deadline = [], time.monotonic() + 150
+        while time.monotonic() < deadline and select.select([demo.stderr], [], [], deadline - time.monotonic())[0]:
+            lines.append(demo.stderr.readline())
+            if lines[-1].startswith('serving on 127.0.0.1') or not lines[-1]:
+                break
+        assert lines and lines[-1].startswith('serving on 127.0.0.1'), ''.join(lines[-20:])
+        url = re.search(r'open (\S+)', lines[-1]).group(1)
+        assert url.startswith('http://127.0.0.1:')
+        with urllib.request.urlopen(url, timeout=10) as page:         # the web viewer, from the wheel
+            assert page.status == 200 and b'<html' in page.read().lower()
+        assert (out / 'run.rrd').stat().st_size > 0
+        demo.send_signal(signal.SIGINT)
+        stdout, _ = demo.communicate(timeout=30)
+    finally:
+        if demo.poll() is None:
+            os.killpg(demo.pid, signal.SIGKILL)
+            demo.wait(10)
+    assert demo.returncode == 3                      # TRAPPED: the crossing's status, not the viewer's
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary['outcome'] == 'TRAPPED' and summary == json.loads((out / 'summary.json').read_text())

@@ -24,6 +24,9 @@ started by hand in the shell's domain.
 (outcome, simulated s, path, replans, collisions) and the same /odom in the bag,
 stamp for stamp (CrossingRun's repeatable mode). A restarted node is not repeatable.
 
+--view then shows the run's bag in Rerun's web viewer on 127.0.0.1 (aco-crawl view DIR/bag:
+DIR/run.rrd, the URL on stderr) until Ctrl-C; the exit status stays the crossing's.
+
 --live serves every topic of the run over the Foxglove WebSocket protocol on
 ws://127.0.0.1:PORT (--port, 8765 by default; foxglove_server) while it runs: Foxglove
 (app or web) shows the crossing live with docs/foxglove_layout.json.
@@ -110,6 +113,9 @@ def add_arguments(parser) -> None:
                         help='serve every topic live over the Foxglove WebSocket protocol on 127.0.0.1 (--port)')
     parser.add_argument('--port', type=_port, default=DEFAULT_LIVE_PORT, metavar='N',
                         help=f'port of the live Foxglove server (default {DEFAULT_LIVE_PORT})')
+    parser.add_argument('--view', action='store_true',
+                        help="then show the run's bag in Rerun's web viewer on 127.0.0.1 (as aco-crawl view DIR/bag) "
+                             'until Ctrl-C')
     parser.add_argument('--max-restarts', type=_restarts, default=DEFAULT_MAX_RESTARTS, metavar='N',
                         help=f'restarts per --restart node (default {DEFAULT_MAX_RESTARTS})')
 
@@ -200,8 +206,23 @@ def run(args) -> int:
     if not args.no_plots and run_.record:
         _plots(run_.bag_path, out / 'plots')
     if args.json:
-        print(json.dumps(summary.to_dict()))
+        print(json.dumps(summary.to_dict()), flush=True)
+    if args.view and run_.record:
+        _view(run_.bag_path, out)
     return EXIT_STATUS[outcome]
+
+
+def _view(bag: Path, out: Path) -> None:
+    """Write DIR/run.rrd and serve it in Rerun's web viewer until Ctrl-C (aco-crawl view); a failure is one line.
+
+    What the viewer says goes to stderr: with --json the summary stays the last line of stdout.
+    """
+    from aco_crawl.commands.view import serve, write_recording
+    try:
+        write_recording(bag, out / 'run.rrd', sys.stderr)
+        serve(out / 'run.rrd', 0, 0, sys.stderr)
+    except InputError as error:
+        print(f'aco-crawl demo: no view: {error}', file=sys.stderr)
 
 
 def _write_summary(out: Path, summary: dict) -> None:

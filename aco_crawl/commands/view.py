@@ -14,6 +14,8 @@ import signal
 import sys
 from pathlib import Path
 
+from aco_crawl.commands import InputError, writable_folder
+
 
 def _port(text: str) -> int:
     try:
@@ -50,14 +52,21 @@ def _stop_on_signals() -> None:
 
 
 def run(args) -> int:
-    from aco_crawl.analysis.rerun_view import RerunServer, ServeError, write_rrd
-    from aco_crawl.bag import BagError
-    from aco_crawl.commands import InputError, writable_folder
-
     bag = Path(args.bag)
     if not bag.exists():
         raise InputError(f'no bag at {bag}')
     rrd = Path(args.rrd) if args.rrd else default_rrd(bag)
+    write_recording(bag, rrd, sys.stdout)
+    if args.no_serve:
+        return 0
+    return serve(rrd, args.web_port, args.port, sys.stdout)
+
+
+def write_recording(bag: Path, rrd: Path, stream) -> None:
+    """Write the Rerun recording ``rrd`` of ``bag`` and say what it drew on ``stream``; InputError in one line."""
+    from aco_crawl.analysis.rerun_view import write_rrd
+    from aco_crawl.bag import BagError
+
     writable_folder(rrd.parent, f'the folder of {rrd}')
     try:
         summary = write_rrd(bag, rrd)
@@ -66,22 +75,29 @@ def run(args) -> int:
     except OSError as error:
         raise InputError(f'{error.filename or rrd}: {error.strerror}') from None
     drawn = ', '.join(f'{topic} {count}' for topic, count in sorted(summary.drawn.items())) or 'nothing'
-    print(f'wrote {rrd} ({summary.duration_s:.1f} s of the run; drawn: {drawn})')
+    print(f'wrote {rrd} ({summary.duration_s:.1f} s of the run; drawn: {drawn})', file=stream)
     for line in summary.skipped[:5]:
-        print(f'skipped {line}')
+        print(f'skipped {line}', file=stream)
     if len(summary.skipped) > 5:
-        print(f'skipped {len(summary.skipped) - 5} more messages it could not draw')
-    if args.no_serve:
-        return 0
-    server = RerunServer(rrd, web_port=args.web_port, grpc_port=args.port)
+        print(f'skipped {len(summary.skipped) - 5} more messages it could not draw', file=stream)
+
+
+def serve(rrd: Path, web_port: int, grpc_port: int, stream) -> int:
+    """Serve ``rrd`` in Rerun's web viewer on 127.0.0.1 until Ctrl-C (0), or until the server ends by itself (1).
+
+    The URL to open goes to ``stream``; a port that cannot be served is an InputError.
+    """
+    from aco_crawl.analysis.rerun_view import RerunServer, ServeError
+
+    server = RerunServer(rrd, web_port=web_port, grpc_port=grpc_port)
     _stop_on_signals()
     try:
         server.start()
     except ServeError as error:
         raise InputError(str(error)) from None
     try:
-        print(f'serving on 127.0.0.1: open {server.url}  (Ctrl-C to stop)')
-        sys.stdout.flush()
+        print(f'serving on 127.0.0.1: open {server.url}  (Ctrl-C to stop)', file=stream)
+        stream.flush()
         status = server.wait()
         print(f'the viewer server ended (exit status {status}); its log is {server.log}', file=sys.stderr)
         return 1
