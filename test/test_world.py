@@ -223,3 +223,29 @@ def test_a_box_on_the_robots_cells_waits_until_the_robot_has_left_them(world):
     world.place_trunk(4.5, 2.5)
     assert world.build_deferred() == [(7, 5)]
     assert world.boxes == [(2, 2), (7, 5)] and not world.deferral.pending
+
+
+def test_an_impedance_joint_gets_its_spring_and_damper_torque_and_the_ground_truth_sees_it():
+    from aco_crawl.sim.world import World
+    k = icub.JOINTS.index('torso_yaw')
+    with World(impedance={'torso_yaw': (400.0, 5.0)}) as w:
+        w.reset_robot()
+        w.settle(0.5)
+        q = w.targets.copy()
+        q[k] += 0.05
+        w.set_targets(q)
+        angle, speed = (float(v[k]) for v in w.joint_states()[:2])
+        w.step()
+        expected = 400.0 * (w.targets[k] - angle) - 5.0 * speed
+        assert w.joint_states()[2][k] == pytest.approx(expected) and abs(expected) > 10.0
+        for _ in range(240):
+            w.step()
+        assert abs(w.joint_states()[0][k] - w.targets[k]) < 0.05      # it moves towards its target
+        q[k] += 1.0                                                    # a 1 rad step: held at the 40 N·m cap
+        w.set_targets(q)
+        w.truth.reset()
+        w.step()
+        assert w.joint_states()[2][k] == pytest.approx(icub.FORCE_LIMITS['torso_yaw'])
+        assert w.truth.summary()['torque_cap_share']['torso_yaw'] == 1.0
+    with pytest.raises(ValueError, match='not a joint'):
+        World(impedance={'tail': (1.0, 0.0)})

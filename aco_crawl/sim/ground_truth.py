@@ -136,12 +136,15 @@ class GroundTruth:
         self._timeline_stride = self.timeline_every
 
     def record(self, commanded: Optional[Sequence[float]], applied: Sequence[float],
-               contacts: Optional[Sequence[tuple]] = None) -> None:
+               contacts: Optional[Sequence[tuple]] = None,
+               motor_torques: Optional[Sequence[Tuple[int, float]]] = None) -> None:
         """Measure the step just simulated.
 
         ``commanded``: joint targets (rad) as requested, before clipping (None: as applied);
         ``applied``: the targets sent to the motors; ``contacts``: this step's
-        ``getContactPoints(bodyA=robot)`` if already fetched (not fetched again).
+        ``getContactPoints(bodyA=robot)`` if already fetched (not fetched again);
+        ``motor_torques``: (index in ``joint_ids``, torque N·m) of joints under torque
+        control, whose torque PyBullet does not report (they replace its reading).
         """
         P = self._p
         if contacts is None:
@@ -196,7 +199,7 @@ class GroundTruth:
         self._force_hist[min(int(total_force / self.weight_n / FORCE_BIN_BW), FORCE_BINS - 1)] += 1
         if total_force > self._force_max_n:
             self._force_max_n = total_force
-        self._record_joints(commanded, applied)
+        self._record_joints(commanded, applied, motor_torques)
         pos = p.getBasePositionAndOrientation(self.robot, **P)[0]
         if self._start_xy is None:
             self._start_xy = (pos[0], pos[1])
@@ -218,12 +221,15 @@ class GroundTruth:
         s = p.getLinkState(self.robot, link, computeLinkVelocity=1, **self._p)
         return s[0], s[6], s[7]
 
-    def _record_joints(self, commanded, applied) -> None:
+    def _record_joints(self, commanded, applied, motor_torques=None) -> None:
         """Buffer this step's joint torques, speeds and targets; :meth:`_flush_joints` counts them in bulk."""
         if not self.joint_ids:
             return
         states = p.getJointStates(self.robot, self.joint_ids, **self._p)
-        self._buf_tau.append([s[3] for s in states])
+        tau = [s[3] for s in states]
+        for k, torque in motor_torques or ():
+            tau[k] = torque
+        self._buf_tau.append(tau)
         self._buf_qdot.append([s[1] for s in states])
         applied = np.array(applied, float)
         self._buf_applied.append(applied)

@@ -18,7 +18,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 import pybullet as p
@@ -183,7 +183,11 @@ class World:
                  load_filter_tau: float = 0.03, load_spike_cap: float = 400.0,
                  friction: float = 0.8, position_gain: float = 0.1,
                  solver_iterations: int = 30, cache_dir: Optional[str] = None,
-                 ground_truth: bool = True, rough_floor_m: float = 0.0, floor_seed: int = 0):
+                 ground_truth: bool = True, rough_floor_m: float = 0.0, floor_seed: int = 0,
+                 impedance: Optional[Mapping[str, Tuple[float, float]]] = None):
+        unknown = sorted(set(impedance or {}) - set(icub.JOINTS))
+        if unknown:
+            raise ValueError(f'impedance: {unknown[0]!r} is not a joint of the model')
         self.time_step = float(time_step)
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self._p = dict(physicsClientId=self.client)
@@ -246,6 +250,16 @@ class World:
         self._inertial = p.getDynamicsInfo(self.robot, -1, **self._p)[3:5]
         self._inv_inertial = p.invertTransform(*self._inertial)
         self.loads = {name: 0.0 for name in icub.LOAD_LINKS}
+        # Joints under impedance control instead of the position motor, ``impedance`` (joint name ->
+        # stiffness N·m/rad, damping N·m·s/rad; none by default): step() applies the torque
+        # K (target − q) − D q̇, clipped to the joint's cap, before each physics step (the velocity
+        # limit does not apply to them). Kept as (index in JOINTS, stiffness, damping, cap).
+        self._impedance: List[Tuple[int, float, float, float]] = []
+        for name, (stiffness, damping) in (impedance or {}).items():
+            if stiffness > 0.0:
+                k = icub.JOINTS.index(name)
+                self._impedance.append((k, float(stiffness), float(damping), float(self.forces[k])))
+        self.impedance_torques = np.zeros(len(self._impedance))    # applied in the last step (N·m)
         self.targets = np.array(icub.posture())
         self.commanded = self.targets.copy()     # the last targets as requested, before clipping
         self.truth: Optional[GroundTruth] = GroundTruth.for_world(self) if ground_truth else None
@@ -299,9 +313,17 @@ class World:
         for i, q, force, speed in zip(self.joint_ids, self.targets.tolist(), self.forces, self.max_velocities):
             p.setJointMotorControl2(self.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
                                     positionGain=self._step_gain, maxVelocity=speed, **self._p)
+        for k, _, _, _ in self._impedance:       # its motor off: step() applies the impedance's torque
+            p.setJointMotorControl2(self.robot, self.joint_ids[k], p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=0.0, **self._p)
 
     def step(self) -> None:
         """One physics step; then the load filters and collision count are updated."""
+        for n, (k, stiffness, damping, cap) in enumerate(self._impedance):
+            q, q_dot = p.getJointState(self.robot, self.joint_ids[k], **self._p)[:2]
+            tau = min(cap, max(-cap, stiffness * (self.targets[k] - q) - damping * q_dot))
+            p.setJointMotorControl2(self.robot, self.joint_ids[k], p.TORQUE_CONTROL, force=tau, **self._p)
+            self.impedance_torques[n] = tau
         started = time.perf_counter()
         p.stepSimulation(**self._p)
         self.physics_wall_s += time.perf_counter() - started
@@ -311,7 +333,7 @@ class World:
         self._update_loads(contacts)
         self._update_collisions(contacts)
         if self.truth is not None:
-            self.truth.record(self.commanded, self.targets, contacts)
+            self.truth.record(self.commanded, self.targets, contacts, self.motor_torques())
 
     @property
     def physics_real_time_factor(self) -> float:
@@ -419,11 +441,22 @@ class World:
             p.resetBaseVelocity(self.robot, lin, ang, **self._p)
             raise ValueError('the robot would touch a box or the wall')
 
+    def motor_torques(self) -> Optional[List[Tuple[int, float]]]:
+        """(index in JOINTS, torque N·m) the impedance applied in the last step; None without one.
+
+        PyBullet reports no motor torque for a joint under torque control: these are the torques given.
+        """
+        if not self._impedance:
+            return None
+        return [(k, float(tau)) for (k, _, _, _), tau in zip(self._impedance, self.impedance_torques)]
+
     def joint_states(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions (rad), velocities (rad/s) and applied torques (N·m), in JOINTS order."""
         states = p.getJointStates(self.robot, self.joint_ids, **self._p)
-        return (np.array([s[0] for s in states]), np.array([s[1] for s in states]),
-                np.array([s[3] for s in states]))
+        torques = np.array([s[3] for s in states])
+        for k, tau in self.motor_torques() or []:
+            torques[k] = tau
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states]), torques
 
     def fallen(self) -> bool:
         """Tell whether the robot is no longer on hands and knees (rolled over, collapsed or nose-down)."""
