@@ -263,6 +263,8 @@ def _open_reader(path: Union[str, Path]) -> Reader:
     folder = path.parent if path.suffix == '.mcap' and path.is_file() else path
     repair_hint = f'`python -m aco_crawl.bag repair {folder}` recovers every message that was flushed'
     if folder.is_dir() and not (folder / 'metadata.yaml').exists():
+        if not any(folder.glob('*.mcap')):
+            raise BagError(f'{folder} is not a bag: it holds neither a metadata.yaml nor an .mcap file')
         raise BagError(f'{folder / "metadata.yaml"} is missing: the bag was not closed (its recorder killed?); '
                        + repair_hint)
     try:

@@ -55,6 +55,14 @@ def test_a_bag_without_its_metadata_file_names_that_file(bag, tmp_path, capsys):
         list(read_bag(next(bag.glob('*.mcap'))))           # the .mcap file names its folder's metadata too
 
 
+def test_a_folder_that_never_was_a_bag_is_said_so_without_advice_to_repair_it(tmp_path, capsys):
+    (tmp_path / 'notes.txt').write_text('not a bag')
+    status, err = analyze(capsys, tmp_path, '--out', tmp_path / 'plots')
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert err.strip() == f'aco-crawl analyze: error: {tmp_path} is not a bag: it holds neither a metadata.yaml nor ' \
+                          'an .mcap file'
+
+
 def test_the_bag_tool_repairs_a_cut_bag_from_the_command_line(bag):
     cut_in_half(bag)
     done = subprocess.run([sys.executable, '-m', 'aco_crawl.bag', 'repair', str(bag)], capture_output=True,
