@@ -386,12 +386,10 @@ def generate(domain_id: Optional[int] = None, nodes: Sequence[str] = NODES, jobs
             return ask(name, domain_id, run_dir)
         with free_domain_id() as domain:
             return ask(name, domain, run_dir)
+    at_once = 1 if domain_id is not None else max(1, jobs)      # one domain: one node at a time
     with tempfile.TemporaryDirectory(prefix='aco_crawl_docgen_') as tmp:
-        if domain_id is not None:
-            reports = [ask_alone(name, tmp) for name in nodes]
-        else:
-            with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-                reports = list(pool.map(lambda name: ask_alone(name, tmp), nodes))
+        with ThreadPoolExecutor(max_workers=at_once) as pool:
+            reports = list(pool.map(lambda name: ask_alone(name, tmp), nodes))
     return render(reports)
 
 

@@ -65,8 +65,7 @@ def pytest_collection_modifyitems(config, items):
     reader = tiers.Reader(tiers.followed_in([TEST_DIR]))
     rank = {}
     for item in items:
-        found = tiers_of(item, reader)
-        for tier in sorted(found):
+        for tier in sorted(tiers_of(item, reader)):
             item.add_marker(tier)
         module = getattr(item, 'module', None)
         if module is not None and shares_a_module_fixture(item):
