@@ -54,7 +54,7 @@ from rclpy.qos import QoSProfile
 
 from aco_crawl.crossing import (CROSSING_CELL_M, TRAPPED_S, BoardError, Crossing, CrossingMonitor, Outcome, Progress,
                                 Summary, odom_values, resolve_crossing, restart_policy_of)
-from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, ros_env
+from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, ros_env, with_fastdds_profile
 from aco_crawl.locomotion.steering import State
 from aco_crawl.paths import config_dir
 from aco_crawl.planning.endpoints import check_cells
@@ -86,9 +86,10 @@ class RosClient:
     def __init__(self, name: str = 'aco_crawl_client', domain_id: Optional[int] = None,
                  namespace: Optional[str] = None):
         # rclpy has no discovery option: rcl reads the range from the environment at init.
-        # Without one, keep it on loopback like the node processes (process.ros_env).
+        # Without one, keep it on loopback like the node processes (process.ros_env), with their DDS profile.
         for key, value in LOCALHOST_ENV.items():
             os.environ.setdefault(key, value)
+        with_fastdds_profile(os.environ)
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context, namespace=namespace)
@@ -557,7 +558,8 @@ class CrossingRun(Session):
         subscribers = 4 + int(self.record)
         (sx, sy), (gx, gy) = crossing.start_xy, crossing.goal_xy
         params = {
-            'recorder': {'output': str(self.bag_path), 'use_sim_time': True},
+            # The simulator's first step waits until the recorder subscribes to /odom: look for it 4 times a second.
+            'recorder': {'output': str(self.bag_path), 'use_sim_time': True, 'discovery_period': 0.25},
             # Under simulated time the scenario's event times count from the crossing's t = 0.
             'grid_publisher': {'map': board_file, 'resolution': float(crossing.grid.resolution),
                                'use_sim_time': True, **({'scenario': crossing.scenario} if crossing.scenario else {})},

@@ -382,7 +382,9 @@ def _last_words(node: Node) -> None:
         on_stop = getattr(node, 'on_stop', None)
         if on_stop is not None:
             on_stop()
-        flush_publishers(node)
+        if not flush_publishers(node):
+            node.get_logger().warning(f'stopping: a subscriber had not acknowledged every last message within '
+                                      f'{FLUSH_S:g} s')
     except (RCLError, KeyboardInterrupt):      # the context went meanwhile: nothing left to say
         pass
 

@@ -31,6 +31,7 @@ def test_colcon_build_installs_every_node_the_package_xml_config_and_the_ament_i
     share = prefix / 'share' / 'aco_crawl'
     assert (share / 'package.xml').is_file()
     assert (share / 'config' / 'params.yaml').is_file()
+    assert (share / 'config' / 'fastdds.xml').is_file()
     assert (share / 'config' / 'boards' / 'board8.txt').is_file()
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'aco_crawl').is_file()
 

@@ -47,7 +47,11 @@ def test_demo_on_the_corner_board_reaches_the_goal_without_a_collision_and_fills
     assert info['topics']['/robot_markers']['count'] > 0
     assert all(code == 0 for code in summary['exit_codes'].values()), summary['exit_codes']
     for node in NODES:
-        assert (out / f'{node}.log').stat().st_size > 0, node
+        log = (out / f'{node}.log').read_text()
+        assert log, node
+        # each node's last messages acknowledged at its stop (config/fastdds.xml: with Fast DDS's 3 s
+        # heartbeat the simulator's /odom and the gait's /joint_commands ran out of the 2 s budget)
+        assert 'had not acknowledged' not in log, (node, log[-1000:])
     assert 'REACHED' in captured.err                     # the progress lines
     for plot in ('board.png', 'gait.png', 'convergence.png', 'pheromone.png'):    # aco-crawl analyze of the bag
         assert (out / 'plots' / plot).stat().st_size > 0, plot

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from aco_crawl.environment import default_domain_id, ros_env
+from aco_crawl.environment import FASTDDS_PROFILE_VARS, default_domain_id, fastdds_profile, ros_env
 
 from aco_crawl.process import NodeGroup, NodeProcess, stop_together, wait_until
 
@@ -18,6 +18,21 @@ def test_the_default_domain_is_one_rule_for_every_run():
     env = ros_env(base={})
     assert env['ROS_DOMAIN_ID'] == str(default_domain_id(os.getpid()))
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+
+
+def test_node_processes_get_the_fast_dds_profile_with_a_quick_heartbeat_unless_the_user_has_one():
+    import xml.etree.ElementTree as ElementTree
+    env = ros_env(base={})
+    profile = env['FASTRTPS_DEFAULT_PROFILES_FILE']
+    assert env['FASTDDS_DEFAULT_PROFILES_FILE'] == profile == fastdds_profile()
+    ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    writer = ElementTree.parse(profile).getroot().find('f:data_writer', ns)
+    assert writer.get('is_default_profile') == 'true'
+    period = writer.find('f:times/f:heartbeatPeriod', ns)
+    assert int(period.find('f:sec', ns).text) + int(period.find('f:nanosec', ns).text) * 1e-9 == 0.1
+    for var in FASTDDS_PROFILE_VARS:               # a profile of the user's own is kept, whichever variable
+        assert ros_env(base={var: '/etc/mine.xml'})[var] == '/etc/mine.xml'
+        assert all(k not in ros_env(base={var: '/etc/mine.xml'}) for k in FASTDDS_PROFILE_VARS if k != var)
 
 
 def test_a_node_logs_to_a_file_in_a_fresh_run_folder_by_default():

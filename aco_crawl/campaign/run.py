@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterator, Optional
 
-from aco_crawl.environment import LOCALHOST_ENV
+from aco_crawl.environment import LOCALHOST_ENV, with_fastdds_profile
 
 #: ROS domain ids a crossing may take (with discovery on loopback, 0-101 are safe on every machine),
 #: those outside default_domain_id's 30-89 (tests, demos) first.
@@ -197,6 +197,7 @@ def child_main(argv=None) -> int:
     if args.parent is not None:
         _follow_parent(args.parent)
     os.environ.update(LOCALHOST_ENV)
+    with_fastdds_profile(os.environ)
     for path in os.environ.get('ACO_CRAWL_TASK_PATH', '').split(os.pathsep):
         if path and path not in sys.path:
             sys.path.insert(0, path)
