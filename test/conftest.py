@@ -12,10 +12,11 @@ from pathlib import Path
 import pytest
 
 from aco_crawl.campaign.run import domain_id
-from aco_crawl.environment import LOCALHOST_ENV, default_domain_id
+from aco_crawl.environment import LOCALHOST_ENV, default_domain_id, with_fastdds_profile
 from aco_crawl.testing import tiers
 
 os.environ.update(LOCALHOST_ENV)
+with_fastdds_profile(os.environ)      # the tests' own rclpy nodes heartbeat as the node processes do
 # A domain of our own, so parallel runs on one machine do not see each other. Each pytest-xdist
 # worker (make test runs two) holds one for its whole run with the campaign's machine-wide lock
 # (campaign.run.domain_id), which no other worker, test run or campaign crossing then takes.

@@ -70,13 +70,18 @@ def test_the_state_messages_carry_the_frames_and_the_twist_in_base_link():
     n = len(icub.JOINTS)
     stamp = seconds_to_stamp(1.5)
     messages.fill(stamp, trunk, (np.zeros(n), np.ones(n), np.full(n, 2.0)), {name: 10.0 for name in icub.LOAD_LINKS})
-    odom = messages.odom
+    odom = messages.odom.message()
     assert (odom.header.frame_id, odom.child_frame_id, odom.header.stamp) == ('map', 'base_link', stamp)
     assert odom.twist.twist.linear.x == pytest.approx(0.1) and abs(odom.twist.twist.linear.y) < 1e-12
-    assert messages.joints.name == list(icub.JOINTS) and list(messages.joints.velocity) == [1.0] * n
+    assert (odom.pose.pose.position.x, odom.pose.pose.position.y, odom.pose.pose.position.z) == (1.0, 2.0, 0.3)
+    assert odom.pose.pose.orientation.w == 1.0 and odom.twist.twist.angular.z == pytest.approx(0.2)
+    joints = messages.joints.message()
+    assert joints.name == list(icub.JOINTS) and list(joints.velocity) == [1.0] * n
+    assert list(joints.effort) == [2.0] * n and joints.header.stamp == stamp
     for name, frame in icub.LOAD_LINKS.items():
-        assert messages.loads[name].header.frame_id == frame and messages.loads[name].wrench.force.z == 10.0
-    assert messages.clock.clock == stamp
+        load = messages.loads[name].message()
+        assert (load.header.frame_id, load.header.stamp, load.wrench.force.z) == (frame, stamp, 10.0)
+    assert messages.clock.message().clock == stamp
     points = collision_points(stamp, [(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)])
     assert [(p.header.frame_id, p.point.z) for p in points] == [('map', 3.0), ('map', 6.0)]
     assert collision_count(43).data == 43

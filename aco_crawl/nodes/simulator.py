@@ -386,11 +386,11 @@ class Simulator(Node):
         m = self.messages
         m.fill(stamp, self.world.trunk(), self.world.joint_states(), self.world.loads)
         for name, pub in self.pub_loads.items():
-            pub.publish(m.loads[name])
-        self.pub_odom.publish(m.odom)
-        self.pub_joints.publish(m.joints)
+            pub.publish(m.loads[name].data)
+        self.pub_odom.publish(m.odom.data)
+        self.pub_joints.publish(m.joints.data)
         if self.pub_clock is not None:
-            self.pub_clock.publish(m.clock)
+            self.pub_clock.publish(m.clock.data)
 
     def publish_collisions(self, stamp) -> None:
         """Publish every new contact on /collisions, then /collision_count, and log them in one line."""

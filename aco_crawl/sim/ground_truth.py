@@ -154,7 +154,7 @@ class GroundTruth:
         limb_slip_weighted = [0.0] * n_limbs
         total_force = 0.0
         feet = False
-        link_cache: Dict[int, tuple] = {}
+        loaded = []                 # (limb, contact) of the limbs' contacts pressing on the floor
         for c in contacts:
             if c[2] not in self.floor_ids or c[1] != self.robot:
                 continue
@@ -166,12 +166,12 @@ class GroundTruth:
             if link in self._feet:
                 feet = True
             k = self._limb_of.get(link)
-            if k is None:
-                continue
-            state = link_cache.get(link)
-            if state is None:
-                state = link_cache[link] = self._link_motion(link)
-            (cx, cy, cz), (vx, vy, vz), (wx, wy, wz) = state
+            if k is not None:
+                loaded.append((k, c))
+        motion = self._link_motions({c[3] for _, c in loaded})
+        for k, c in loaded:
+            fn = c[9]
+            (cx, cy, cz), (vx, vy, vz), (wx, wy, wz) = motion[c[3]]
             rx, ry, rz = c[5][0] - cx, c[5][1] - cy, c[5][2] - cz
             ux = vx + wy * rz - wz * ry           # v_com + ω × (p − p_com)
             uy = vy + wz * rx - wx * rz
@@ -212,14 +212,21 @@ class GroundTruth:
                 self._timeline_stride *= 2
         self.steps += 1
 
-    def _link_motion(self, link: int):
-        """Centre of mass position, linear and angular velocity of a link (-1: the base), world frame."""
-        if link == -1:
+    def _link_motions(self, links) -> Dict[int, tuple]:
+        """Centre of mass position, linear and angular velocity of each link (-1: the base), world frame.
+
+        One getLinkStates call for them all: a getLinkState a link cost three times as much.
+        """
+        motion = {}
+        if -1 in links:
             pos = p.getBasePositionAndOrientation(self.robot, **self._p)[0]
             lin, ang = p.getBaseVelocity(self.robot, **self._p)
-            return pos, lin, ang
-        s = p.getLinkState(self.robot, link, computeLinkVelocity=1, **self._p)
-        return s[0], s[6], s[7]
+            motion[-1] = pos, lin, ang
+        others = [link for link in links if link != -1]
+        if others:
+            for link, s in zip(others, p.getLinkStates(self.robot, others, computeLinkVelocity=1, **self._p)):
+                motion[link] = s[0], s[6], s[7]
+        return motion
 
     def _record_joints(self, commanded, applied, motor_torques=None) -> None:
         """Buffer this step's joint torques, speeds and targets; :meth:`_flush_joints` counts them in bulk."""

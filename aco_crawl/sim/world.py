@@ -249,6 +249,11 @@ class World:
             p.changeDynamics(self.robot, link, lateralFriction=friction, **self._p)
         self._inertial = p.getDynamicsInfo(self.robot, -1, **self._p)[3:5]
         self._inv_inertial = p.invertTransform(*self._inertial)
+        # base_link's pose from the base's centre-of-mass frame in one transform: the inertial offset,
+        # then the URDF root's axes turned to base_link's (trunk() composes it with the base's pose).
+        # In double precision here: PyBullet's multiplyTransforms is off by up to 8e-8.
+        self._base_link_from_com = (tuple(self._inv_inertial[0]),
+                                    _quat_multiply(self._inv_inertial[1], _quat_from_matrix(_ROOT_TO_BASE)))
         self.loads = {name: 0.0 for name in icub.LOAD_LINKS}
         # Joints under impedance control instead of the position motor, ``impedance`` (joint name ->
         # stiffness N·m/rad, damping N·m·s/rad; none by default): step() applies the torque
@@ -399,15 +404,16 @@ class World:
     def trunk(self) -> TrunkState:
         """Pose and twist of base_link in the map frame."""
         pos, orn = p.getBasePositionAndOrientation(self.robot, **self._p)
-        lin, ang = p.getBaseVelocity(self.robot, **self._p)
-        root_pos, root_orn = p.multiplyTransforms(pos, orn, *self._inv_inertial)
-        rot = np.array(p.getMatrixFromQuaternion(root_orn)).reshape(3, 3) @ _ROOT_TO_BASE
-        quat = _quat_from_matrix(rot)
-        # Linear velocity of the root link origin (PyBullet's is the centre of mass's).
-        offset = np.array(root_pos) - np.array(pos)
-        lin = np.array(lin) + np.cross(np.array(ang), offset)
-        rpy = np.array(p.getEulerFromQuaternion(quat))
-        return TrunkState(np.array(root_pos), np.array(quat), rpy, lin, np.array(ang))
+        (vx, vy, vz), ang = p.getBaseVelocity(self.robot, **self._p)
+        offset, turn = self._base_link_from_com
+        root_pos, quat = _rotate(orn, offset), _quat_multiply(orn, turn)
+        root_pos = (pos[0] + root_pos[0], pos[1] + root_pos[1], pos[2] + root_pos[2])
+        # Linear velocity of the root link origin (PyBullet's is the centre of mass's): v + ω × offset.
+        ox, oy, oz = root_pos[0] - pos[0], root_pos[1] - pos[1], root_pos[2] - pos[2]
+        wx, wy, wz = ang
+        lin = (vx + wy * oz - wz * oy, vy + wz * ox - wx * oz, vz + wx * oy - wy * ox)
+        return TrunkState(np.array(root_pos), np.array(quat), np.array(p.getEulerFromQuaternion(quat)),
+                          np.array(lin), np.array(ang))
 
     def place_trunk(self, x: float, y: float, heading: Optional[float] = None) -> None:
         """Move the whole robot rigidly so its trunk is at (x, y) facing ``heading`` (None: as now).
@@ -665,6 +671,24 @@ def save_gif(frames: Sequence, path: str, fps: float = 10.0) -> None:
     images = [gif_frame(f) if isinstance(f, np.ndarray) else f for f in frames]
     images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
                    optimize=True)
+
+
+def _quat_multiply(a: Sequence[float], b: Sequence[float]) -> Tuple[float, float, float, float]:
+    """Return the Hamilton product a b of quaternions (x, y, z, w), normalised."""
+    x1, y1, z1, w1 = a
+    x2, y2, z2, w2 = b
+    x, y = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    z, w = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    return x / norm, y / norm, z / norm, w / norm
+
+
+def _rotate(q: Sequence[float], v: Sequence[float]) -> Tuple[float, float, float]:
+    """Return the vector v turned by the unit quaternion q (x, y, z, w): v + 2w (u × v) + 2 u × (u × v)."""
+    x, y, z, w = q
+    vx, vy, vz = v
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx)
 
 
 def _quat_from_matrix(m: np.ndarray) -> List[float]:
