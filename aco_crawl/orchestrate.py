@@ -60,7 +60,7 @@ from aco_crawl.paths import config_dir
 from aco_crawl.planning.endpoints import check_cells
 from aco_crawl.planning.grid import Cell
 from aco_crawl.process import NodeGroup, NodeProcess
-from aco_crawl.ros_common import take_waiting
+from aco_crawl.ros_common import Polled, take_waiting
 from aco_crawl.topics import QOS, STREAM_QOS, with_depth
 
 
@@ -115,6 +115,26 @@ class RosClient:
         self.node.create_subscription(msg_type, topic, callback or self.received[topic].append,
                                       qos or _qos_of(topic))
         return self.received[topic]
+
+    def subscribe_polled(self, msg_type, topic: str, callback: Callable, qos: Optional[QoSProfile] = None) \
+            -> Callable[[], int]:
+        """Subscribe to ``topic`` outside the executor; return ``take()``, which hands ``callback`` what waits.
+
+        ``take()`` calls ``callback`` with every message waiting, oldest first, and
+        returns how many. The executor never wakes for the topic (ros_common.Polled): a
+        client taking /odom in bulk every poll instead of a spin per message used a
+        fraction of the CPU (the SingleThreadedExecutor rebuilds its wait set for every
+        message), which the nodes of a crossing on two cores need.
+        """
+        subscription = self.node.create_subscription(msg_type, topic, callback, qos or _qos_of(topic),
+                                                     callback_group=Polled())
+
+        def take() -> int:
+            waiting = take_waiting(subscription)
+            for msg, _ in waiting:
+                callback(msg)
+            return len(waiting)
+        return take
 
     def publisher(self, msg_type, topic: str, qos: Optional[QoSProfile] = None):
         return self.node.create_publisher(msg_type, topic, qos or _qos_of(topic))
@@ -252,15 +272,15 @@ def odom_sample(msg) -> dict:
             'roll': roll, 'pitch': pitch, 'yaw': yaw}
 
 
-def watch_odom_and_states(client: RosClient, monitor: CrossingMonitor) -> None:
-    """Feed ``monitor`` the /odom states and steering's states as ``client`` spins (a crossing in the default mode).
+def watch_odom_and_states(client: RosClient, monitor: CrossingMonitor) -> Callable[[], int]:
+    """Feed ``monitor`` steering's states as ``client`` spins and /odom in bulk (a crossing in the default mode).
 
-    Steering publishes a state after the /odom that led to it (REACHED once the trunk
-    is in the goal cell), but the client's SingleThreadedExecutor takes one message
-    of each ready subscription in turn: with several /odom waiting, the REACHED came
-    first and the summary's final cell was the one before the goal's (seen on a
-    loaded machine: REACHED in cell [1, 1], goal [1, 0]). So a state first takes the
-    /odom already waiting.
+    /odom is polled (:meth:`RosClient.subscribe_polled`): call the returned
+    ``take()`` after each spin. Steering publishes a state after the /odom that led to
+    it (REACHED once the trunk is in the goal cell), so a state first takes the /odom
+    waiting: with the executor taking one message of each ready subscription in
+    turn, the REACHED came first and the summary's final cell was the one before the
+    goal's (seen on a loaded machine: REACHED in cell [1, 1], goal [1, 0]).
     """
     from nav_msgs.msg import Odometry
     from std_msgs.msg import String
@@ -271,13 +291,13 @@ def watch_odom_and_states(client: RosClient, monitor: CrossingMonitor) -> None:
     def on_odom(msg):
         monitor.on_odom(odom_values(msg), stamp_seconds(msg.header.stamp))
 
-    odom = client.node.create_subscription(Odometry, ODOM, on_odom, _qos_of(ODOM))
+    take_odom = client.subscribe_polled(Odometry, ODOM, on_odom)
 
     def on_state(msg):
-        for waiting, _ in take_waiting(odom):
-            on_odom(waiting)
+        take_odom()
         monitor.on_state(msg.data)
     client.node.create_subscription(String, STEERING_STATE, on_state, _qos_of(STEERING_STATE))
+    return take_odom
 
 
 class CrawlRun(Session):
@@ -329,10 +349,14 @@ class CrawlRun(Session):
         self.ground_truth_status = None
         self.ground_truth_t: Optional[float] = None
 
+        #: Samples taken in the last bulk past the end of the last advance(): the next one starts with them.
+        self._later: List[dict] = []
+
         def on_odom(msg):
             sample = odom_sample(msg)
-            if not self.samples or sample['t'] > self.samples[-1]['t']:     # the first state may come twice
-                self.samples.append(sample)
+            newest = self._later or self.samples
+            if not newest or sample['t'] > newest[-1]['t']:     # the first state may come twice
+                newest.append(sample)
 
         def on_diagnostics(msg):
             from aco_crawl.msgs.conversions import stamp_seconds
@@ -340,7 +364,7 @@ class CrawlRun(Session):
                 if status.name == GROUND_TRUTH_NAME:
                     self.ground_truth_status = status
                     self.ground_truth_t = stamp_seconds(msg.header.stamp)
-        client.subscribe(Odometry, ODOM, callback=on_odom)
+        self._take_odom = client.subscribe_polled(Odometry, ODOM, on_odom)
         client.subscribe(DiagnosticArray, DIAGNOSTICS, callback=on_diagnostics)
         self._collisions = client.subscribe(UInt32, COLLISION_COUNT)
         self._cmd_pub = client.publisher(Twist, CMD_VEL)
@@ -361,19 +385,26 @@ class CrawlRun(Session):
     def advance(self, seconds: float, timeout: float = 60.0) -> None:
         """Crawl until ``seconds`` simulated seconds after the first state, re-sending the /cmd_vel."""
         samples = self.samples
+        samples.extend(self._later)
+        self._later = []
         deadline = time.monotonic() + timeout
         last_cmd = 0.0
         while not samples or samples[-1]['t'] - samples[0]['t'] < seconds:
             self.check_alive('a node stopped')
             if time.monotonic() > deadline:
                 raise self.failed(f'the run did not reach {seconds} simulated s in {timeout:.0f} s')
-            self.client.spin_once(0.05)
+            self.client.spin_once(0.02)
+            self._take_odom()
             if self._wall0 is None and samples:
                 self._wall0 = time.monotonic()
             if time.monotonic() - last_cmd > 0.5:
                 self._cmd_pub.publish(self._cmd)
                 last_cmd = time.monotonic()
         self._wall_s = time.monotonic() - self._wall0
+        # /odom comes in bulk: the run ends at its first state ``seconds`` after the first, whatever came with it
+        end = next(i for i, sample in enumerate(samples) if sample['t'] - samples[0]['t'] >= seconds)
+        self._later = samples[end + 1:]
+        del samples[end + 1:]
 
     def finish(self, timeout: float = 10.0) -> dict:
         """Return the summary: the odometry's figures and the ground truth up to the last odometry sample.
@@ -493,6 +524,7 @@ class CrossingRun(Session):
         self._wall_end: Optional[float] = None
         self._plan_client = None
         self._goal_pub = None
+        self._take_odom: Optional[Callable[[], int]] = None     # default mode: /odom polled (watch_odom_and_states)
 
     @property
     def bag_path(self) -> Path:
@@ -601,7 +633,7 @@ class CrossingRun(Session):
         if self.repeatable:
             self._watch_in_order()
         else:
-            watch_odom_and_states(client, monitor)
+            self._take_odom = watch_odom_and_states(client, monitor)
         client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
         if not self.repeatable:
             client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))
@@ -752,6 +784,8 @@ class CrossingRun(Session):
         """
         if self.outcome is None:
             self.client.spin_once(timeout)
+            if self._take_odom is not None:
+                self._take_odom()
             self._decide()
         return self.outcome
 

@@ -59,17 +59,28 @@ def test_a_state_is_taken_after_the_odometry_that_came_before_it(client):
     monitor = CrossingMonitor(grid)
     with RosClient('test_orchestrate_watched', domain_id=int(os.environ['ROS_DOMAIN_ID'])) as watcher, \
             RosClient('test_orchestrate_nodes', domain_id=int(os.environ['ROS_DOMAIN_ID'])) as nodes:
-        watch_odom_and_states(watcher, monitor)
+        take_odom = watch_odom_and_states(watcher, monitor)
         odom, state = nodes.publisher(Odometry, ODOM), nodes.publisher(String, STEERING_STATE)
         assert nodes.wait_for_subscribers(odom, 10.0) and nodes.wait_for_subscribers(state, 10.0)
-        for k in range(40):                       # the trunk crawls from cell (0, 1) into (1, 1)
-            msg = Odometry()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(25_000_000 * k, 1_000_000_000)
-            msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = 0.6 + 0.03 * k, 1.8, 0.3
-            msg.pose.pose.orientation.w = 1.0
-            odom.publish(msg)
+
+        def crawl(ks):                            # the trunk crawls from cell (0, 1) into (1, 1)
+            for k in ks:
+                msg = Odometry()
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(25_000_000 * k, 1_000_000_000)
+                msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = \
+                    0.6 + 0.03 * k, 1.8, 0.3
+                msg.pose.pose.orientation.w = 1.0
+                odom.publish(msg)
+        crawl(range(40))
         state.publish(String(data='REACHED'))
         time.sleep(0.5)                           # all of it waiting in the watcher's queues
-        watcher.spin_until(lambda: monitor.states, 10.0)
-    assert [s.value for s, _ in monitor.states] == ['REACHED']
-    assert monitor.sim_s == pytest.approx(0.975) and monitor.cell == (1, 1)
+        watcher.spin_until(lambda: monitor.states, 10.0)     # the state takes the /odom before it
+        assert [s.value for s, _ in monitor.states] == ['REACHED']
+        assert monitor.sim_s == pytest.approx(0.975) and monitor.cell == (1, 1)
+        # /odom is polled: spinning never hands it over, the client's take() does, in bulk and in order
+        crawl(range(40, 50))
+        time.sleep(0.5)
+        for _ in range(5):
+            watcher.spin_once(0.05)
+        assert monitor.sim_s == pytest.approx(0.975)
+        assert take_odom() == 10 and monitor.sim_s == pytest.approx(1.225) and take_odom() == 0
