@@ -96,6 +96,7 @@ class RosClient:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.received = {}
+        self._polled: List[Callable[[], int]] = []       # subscribe_polled's takes, after every spin
 
     def __enter__(self) -> 'RosClient':
         return self
@@ -118,13 +119,15 @@ class RosClient:
 
     def subscribe_polled(self, msg_type, topic: str, callback: Callable, qos: Optional[QoSProfile] = None) \
             -> Callable[[], int]:
-        """Subscribe to ``topic`` outside the executor; return ``take()``, which hands ``callback`` what waits.
+        """Subscribe to ``topic`` outside the executor: its messages go to ``callback`` in bulk after each spin.
 
-        ``take()`` calls ``callback`` with every message waiting, oldest first, and
-        returns how many. The executor never wakes for the topic (ros_common.Polled): a
-        client taking /odom in bulk every poll instead of a spin per message used a
-        fraction of the CPU (the SingleThreadedExecutor rebuilds its wait set for every
-        message), which the nodes of a crossing on two cores need.
+        The executor never wakes for the topic (ros_common.Polled); after every
+        :meth:`spin_once` (and so :meth:`spin_until`) ``callback`` gets every message
+        waiting, oldest first. Returns that ``take()`` (it returns how many it took),
+        to call where the messages are needed before the next spin. A client taking
+        /odom so instead of a spin per message used half the CPU (the
+        SingleThreadedExecutor rebuilds its wait set for every message), which the
+        nodes of a crossing on two cores need.
         """
         subscription = self.node.create_subscription(msg_type, topic, callback, qos or _qos_of(topic),
                                                      callback_group=Polled())
@@ -134,6 +137,7 @@ class RosClient:
             for msg, _ in waiting:
                 callback(msg)
             return len(waiting)
+        self._polled.append(take)
         return take
 
     def publisher(self, msg_type, topic: str, qos: Optional[QoSProfile] = None):
@@ -150,7 +154,10 @@ class RosClient:
 
     # -- spinning and services --------------------------------------------------------
     def spin_once(self, timeout: float = 0.05) -> None:
+        """Handle one ready callback (waiting ``timeout`` s at most), then the polled subscriptions' messages."""
         self.executor.spin_once(timeout_sec=timeout)
+        for take in self._polled:
+            take()
 
     def spin_until(self, predicate: Callable[[], object], timeout: float) -> bool:
         """Spin until ``predicate()`` is true; False if it still is not after ``timeout`` s."""
@@ -275,8 +282,8 @@ def odom_sample(msg) -> dict:
 def watch_odom_and_states(client: RosClient, monitor: CrossingMonitor) -> Callable[[], int]:
     """Feed ``monitor`` steering's states as ``client`` spins and /odom in bulk (a crossing in the default mode).
 
-    /odom is polled (:meth:`RosClient.subscribe_polled`): call the returned
-    ``take()`` after each spin. Steering publishes a state after the /odom that led to
+    /odom is polled (:meth:`RosClient.subscribe_polled`: taken in bulk after each
+    spin; the returned ``take()`` takes it at once). Steering publishes a state after the /odom that led to
     it (REACHED once the trunk is in the goal cell), so a state first takes the /odom
     waiting: with the executor taking one message of each ready subscription in
     turn, the REACHED came first and the summary's final cell was the one before the
@@ -364,7 +371,7 @@ class CrawlRun(Session):
                 if status.name == GROUND_TRUTH_NAME:
                     self.ground_truth_status = status
                     self.ground_truth_t = stamp_seconds(msg.header.stamp)
-        self._take_odom = client.subscribe_polled(Odometry, ODOM, on_odom)
+        client.subscribe_polled(Odometry, ODOM, on_odom)
         client.subscribe(DiagnosticArray, DIAGNOSTICS, callback=on_diagnostics)
         self._collisions = client.subscribe(UInt32, COLLISION_COUNT)
         self._cmd_pub = client.publisher(Twist, CMD_VEL)
@@ -394,7 +401,6 @@ class CrawlRun(Session):
             if time.monotonic() > deadline:
                 raise self.failed(f'the run did not reach {seconds} simulated s in {timeout:.0f} s')
             self.client.spin_once(0.02)
-            self._take_odom()
             if self._wall0 is None and samples:
                 self._wall0 = time.monotonic()
             if time.monotonic() - last_cmd > 0.5:
@@ -524,7 +530,6 @@ class CrossingRun(Session):
         self._wall_end: Optional[float] = None
         self._plan_client = None
         self._goal_pub = None
-        self._take_odom: Optional[Callable[[], int]] = None     # default mode: /odom polled (watch_odom_and_states)
 
     @property
     def bag_path(self) -> Path:
@@ -633,7 +638,7 @@ class CrossingRun(Session):
         if self.repeatable:
             self._watch_in_order()
         else:
-            self._take_odom = watch_odom_and_states(client, monitor)
+            watch_odom_and_states(client, monitor)
         client.subscribe(PathMsg, PLANNED_PATH, callback=lambda msg: monitor.on_plan(len(msg.poses)))
         if not self.repeatable:
             client.subscribe(UInt32, COLLISION_COUNT, callback=lambda msg: monitor.on_collisions(msg.data))
@@ -784,8 +789,6 @@ class CrossingRun(Session):
         """
         if self.outcome is None:
             self.client.spin_once(timeout)
-            if self._take_odom is not None:
-                self._take_odom()
             self._decide()
         return self.outcome
 

@@ -17,7 +17,8 @@ cores they would slow each other):
    to its own state), one after the other;
 4. ``crossing``: board8 from S to G with every node and the recorder
    (orchestrate.CrossingRun), its wall time against what the bare physics of its
-   simulated seconds would take.
+   simulated seconds would take, and each process's CPU seconds: the nodes share
+   two cores, so the wall time is at least their sum over two.
 
 Each is printed as a real-time factor and as a share of the bare physics
 (stepSimulation alone) of the same run: the machine's speed moves by a factor of
@@ -77,16 +78,51 @@ def stack_over_dds(seconds: float, pipeline: bool = True) -> dict:
             'physics_rtf': result.get('physics_real_time_factor')}
 
 
+def _cpu_s(process) -> float:
+    """Return the CPU seconds (user + system) of a psutil process and its children so far."""
+    import psutil
+    total = 0.0
+    for proc in [process] + process.children(recursive=True):
+        try:
+            times = proc.cpu_times()
+        except psutil.Error:
+            continue
+        total += times.user + times.system
+    return total
+
+
 def crossing(board: str = 'board8') -> dict:
+    """Cross ``board`` with every node and the recorder; the figures and each process's CPU seconds.
+
+    The crossing's nodes share two cores: its wall time is at least their CPU
+    seconds over two, which ``cpu_s`` splits by node (start-up included; ``client`` is
+    this process, the orchestrator's).
+    """
+    import psutil
+
     from aco_crawl.orchestrate import CrossingRun
+    me = psutil.Process()
+
+    def own_cpu_s() -> float:            # this process alone: the nodes are its children
+        times = me.cpu_times()
+        return times.user + times.system
+    client0 = own_cpu_s()
     with tempfile.TemporaryDirectory(prefix='bench_stack_') as folder:
         with CrossingRun(run_dir=Path(folder) / 'run') as run:
             run.start(board)
             outcome = run.wait_for_outcome(900.0)
+            cpu = {}
+            for name, node in run.nodes.nodes.items():
+                try:
+                    cpu[name] = round(_cpu_s(psutil.Process(node.proc.pid)), 2)
+                except psutil.Error:
+                    pass
+            cpu['client'] = round(own_cpu_s() - client0, 2)
             run.shutdown()
             summary = run.summary()
     return {'outcome': outcome.value, 'sim_s': summary.sim_s, 'wall_s': summary.wall_s,
-            'startup_s': summary.startup_s, 'rtf': round(summary.sim_s / summary.wall_s, 2)}
+            'startup_s': summary.startup_s, 'rtf': round(summary.sim_s / summary.wall_s, 2),
+            'cpu_s': dict(sorted(cpu.items(), key=lambda item: -item[1]))}
 
 
 # --- the per-state budget ----------------------------------------------------------------------
@@ -167,6 +203,9 @@ def main() -> int:
         say('board8 crossing', f'{c["outcome"]}: {c["sim_s"]:.1f} simulated s in {c["wall_s"]:.1f} wall s '
             f'({c["rtf"]:.2f}x, {c["rtf"] / base:.2f} of the bare physics; wall = {c["wall_over_bare_physics"]:.2f}x '
             f'the bare physics\' {bare_wall:.1f} s; start-up {c["startup_s"]:.1f} s)')
+        total = sum(c['cpu_s'].values())
+        say('  CPU s', ', '.join(f'{name} {seconds:.1f}' for name, seconds in c['cpu_s'].items())
+            + f'; {total:.1f} in all, {total / (2 * c["wall_s"]):.2f} of two cores over the wall time')
     if not args.no_profile:
         figures['budget'] = profiled_stack(args.seconds)
         b = figures['budget']

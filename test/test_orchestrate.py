@@ -77,10 +77,12 @@ def test_a_state_is_taken_after_the_odometry_that_came_before_it(client):
         watcher.spin_until(lambda: monitor.states, 10.0)     # the state takes the /odom before it
         assert [s.value for s, _ in monitor.states] == ['REACHED']
         assert monitor.sim_s == pytest.approx(0.975) and monitor.cell == (1, 1)
-        # /odom is polled: spinning never hands it over, the client's take() does, in bulk and in order
+        # /odom is polled: taken in bulk and in order, by take() or after a spin
         crawl(range(40, 50))
         time.sleep(0.5)
-        for _ in range(5):
-            watcher.spin_once(0.05)
         assert monitor.sim_s == pytest.approx(0.975)
         assert take_odom() == 10 and monitor.sim_s == pytest.approx(1.225) and take_odom() == 0
+        crawl(range(50, 55))
+        time.sleep(0.5)
+        watcher.spin_once(0.05)
+        assert monitor.sim_s == pytest.approx(1.35) and take_odom() == 0
