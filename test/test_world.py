@@ -249,3 +249,13 @@ def test_an_impedance_joint_gets_its_spring_and_damper_torque_and_the_ground_tru
         assert w.truth.summary()['torque_cap_share']['torso_yaw'] == 1.0
     with pytest.raises(ValueError, match='not a joint'):
         World(impedance={'tail': (1.0, 0.0)})
+
+
+def test_targets_by_name_take_the_named_joints_and_refuse_one_the_icub_has_not(settled):
+    before = settled.commanded.copy()
+    settled.set_targets([0.1, -0.2], ['torso_yaw', 'l_elbow'])
+    changed = np.flatnonzero(settled.commanded != before)
+    assert sorted(icub.JOINTS[k] for k in changed) == ['l_elbow', 'torso_yaw']
+    assert settled.commanded[icub.JOINTS.index('l_elbow')] == -0.2
+    with pytest.raises(ValueError, match="'tail' is not a joint of the iCub"):
+        settled.set_targets([0.0], ['tail'])

@@ -30,6 +30,8 @@ from aco_crawl.sim.ground_truth import GroundTruth
 from aco_crawl.sim.terrain import rough_floor
 
 # base_link axes in the model's root frame (columns: forward, left, up).
+#: Each joint's index in icub.JOINTS (set_targets by name, 40 times a second).
+_JOINT_INDEX = {name: k for k, name in enumerate(icub.JOINTS)}
 _ROOT_TO_BASE = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 
 #: The hands' collision shape: a box over the palm and the open fingers, in each hand link's
@@ -312,8 +314,12 @@ class World:
         if names is None:
             self.commanded = np.asarray(positions, float).copy()
         else:
+            index = _JOINT_INDEX
             for name, q in zip(names, positions):
-                self.commanded[icub.JOINTS.index(name)] = float(q)
+                k = index.get(name)
+                if k is None:
+                    raise ValueError(f'{name!r} is not a joint of the iCub')
+                self.commanded[k] = float(q)
         self.targets = np.clip(self.commanded, self.limits[:, 0], self.limits[:, 1])
         for i, q, force, speed in zip(self.joint_ids, self.targets.tolist(), self.forces, self.max_velocities):
             p.setJointMotorControl2(self.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
