@@ -61,6 +61,32 @@ class TestOneDefaultCrawl:
         assert result['torque_cap_worst']['joint'] and 0.0 <= result['torque_cap_worst']['share'] <= 1.0
         assert 0.0 <= result['feet_down_share'] <= 1.0 and 0.0 <= result['diagonal_pair_share'] <= 1.0
 
+    def test_the_gaits_commands_name_every_joint_and_its_state_follows_its_layout(self, default_crawl):
+        import numpy as np
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from aco_crawl.locomotion import icub
+        from aco_crawl.msgs.conversions import stamp_seconds
+        from aco_crawl.nodes.cpg_gait import STATE_FIELDS
+        _, _, crawl = default_crawl
+        commands = crawl.client.subscribe(JointState, 'joint_commands')
+        states = crawl.client.subscribe(Float64MultiArray, 'cpg_state')
+        crawl.advance(crawl.samples[-1]['t'] - crawl.samples[0]['t'] + 1.0)      # kept serialised (msgs.packed)
+        assert len(commands) >= 10 and len(states) >= 10          # (the client subscribes meanwhile)
+        stamps = [stamp_seconds(c.header.stamp) for c in commands]
+        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        for command in commands[-5:]:
+            assert command.name == list(icub.JOINTS) and len(command.position) == len(icub.JOINTS)
+            assert np.all(np.isfinite(command.position)) and len(command.velocity) == len(command.effort) == 0
+        assert len({tuple(c.position) for c in commands}) > 1                  # refilled every state
+        state = states[-1]
+        assert [d.label for d in state.layout.dim] == ['cell:LA,RA,LL,RL', 'field:' + ','.join(STATE_FIELDS)]
+        table = np.array(state.data).reshape(4, len(STATE_FIELDS))
+        column = {field: table[:, k] for k, field in enumerate(STATE_FIELDS)}
+        assert np.all(column['m'] > 0.0) and np.all(column['omega'] > 0.0) and np.all(column['load'] >= 0.0)
+        assert column['load'].sum() > 100.0                                    # the robot's weight, in N
+
     def test_the_gait_switches_to_walk_by_a_parameter_set_while_crawling(self, default_crawl):
         _, _, crawl = default_crawl                     # trotting since t = 0
         crawled = crawl.samples[-1]['t'] - crawl.samples[0]['t']

@@ -13,6 +13,7 @@ and at the next in another.
 import math
 from dataclasses import fields
 
+import numpy as np
 from geometry_msgs.msg import Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -25,6 +26,7 @@ from aco_crawl.locomotion.cpg import GAITS, CrawlGait, GaitParams, LoadFeedback
 from aco_crawl.locomotion.turning import TurningSchema
 from aco_crawl.msgs.barrier import barrier_times
 from aco_crawl.msgs.conversions import quaternion_to_yaw, stamp_seconds
+from aco_crawl.msgs.packed import Packed
 from aco_crawl.ros_common import ConfigError, declare, declare_fields, publishing_guard, run_node
 from aco_crawl.sim.pacer import Pacer
 from aco_crawl.topics import (CMD_VEL, CPG_STATE, JOINT_COMMANDS, JOINT_STATES, ODOM, QOS, STEERING_ACK, load_topic,
@@ -84,6 +86,15 @@ class CpgGait(Node):
         self.timed_out = False
         self.pub_cmd = self.create_publisher(JointState, JOINT_COMMANDS, publisher_qos(JOINT_COMMANDS))
         self.pub_state = self.create_publisher(Float64MultiArray, CPG_STATE, publisher_qos(CPG_STATE))
+        # Both kept serialised and refilled every state (msgs.packed): the joint names and the layout once.
+        n = len(icub.JOINTS)
+        self.cmd = Packed(JointState(name=list(icub.JOINTS), position=[0.0] * n), {'position': n},
+                          stamp='header.stamp')
+        state = Float64MultiArray(data=[0.0] * (4 * len(STATE_FIELDS)))
+        state.layout.dim = [MultiArrayDimension(label='cell:LA,RA,LL,RL', size=4, stride=4 * len(STATE_FIELDS)),
+                            MultiArrayDimension(label='field:' + ','.join(STATE_FIELDS), size=len(STATE_FIELDS),
+                                                stride=len(STATE_FIELDS))]
+        self.state_msg = Packed(state, {'data': 4 * len(STATE_FIELDS)})
         self.create_subscription(Twist, CMD_VEL, self.on_cmd_vel, QOS[CMD_VEL])
         self.create_subscription(Odometry, ODOM, self.on_odom, QOS[ODOM])
         self.create_subscription(JointState, JOINT_STATES, self.on_joint_states, QOS[JOINT_STATES])
@@ -205,23 +216,18 @@ class CpgGait(Node):
         self.last_time = now
         loads = [self.loads[name] for name in icub.LIMB_LOAD]
         targets = self.gait.step(dt, loads) if dt > 0.0 else self.gait.targets
-        cmd = JointState()
-        cmd.header.stamp = msg.header.stamp
-        cmd.name = list(icub.JOINTS)
-        cmd.position = [float(q) for q in targets]
+        self.cmd.set_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        self.cmd.set('position', targets)
         with publishing_guard(self):
-            self.pub_cmd.publish(cmd)
+            self.pub_cmd.publish(self.cmd.data)
             self.publish_state(loads)
 
     def publish_state(self, loads) -> None:
+        """Publish /cpg_state: per cell (row) the STATE_FIELDS (column), the loads last."""
         state = self.gait.state()
         state['load'] = loads
-        out = Float64MultiArray()
-        out.layout.dim = [MultiArrayDimension(label='cell:LA,RA,LL,RL', size=4, stride=4 * len(STATE_FIELDS)),
-                          MultiArrayDimension(label='field:' + ','.join(STATE_FIELDS), size=len(STATE_FIELDS),
-                                              stride=len(STATE_FIELDS))]
-        out.data = [float(state[field][i]) for i in range(4) for field in STATE_FIELDS]
-        self.pub_state.publish(out)
+        self.state_msg.set('data', np.column_stack([np.asarray(state[field], float) for field in STATE_FIELDS]).ravel())
+        self.pub_state.publish(self.state_msg.data)
 
 
 def _gait_field():
