@@ -603,8 +603,10 @@ class CrossingRun(Session):
             'aco_planner': {'seed': self.seed},
             'cpg_gait': {},
             'steering': {'goal_x': gx, 'goal_y': gy, 'use_sim_time': True},
-            # The scene for viewers and the bag; it never counts among /odom's subscribers at the start.
-            'scene_publisher': {'use_sim_time': True},
+            # The scene for viewers and the bag; it never counts among /odom's subscribers at the start. Its
+            # messages carry the stamps of the states they show and its timer is on wall time: no /clock needed
+            # (use_sim_time cost it 1.6 of 2.7 CPU s of a corner crossing, an executor wake-up every /clock).
+            'scene_publisher': {},
             'foxglove_server': {'port': int(self.live_port or 0)},
             # The simulator's default board is read at 1 m cells: another cell size waits for /map.
             'simulator': {'lockstep': True, 'pipeline': True, 'real_time_factor': 1.0 if self.gui else 0.0,

@@ -13,8 +13,9 @@ cost about 0.58 ms of CPU (rclpy's SingleThreadedExecutor rebuilds its wait set
 for each); taken in bulk, a fraction of that. Each message is stamped with its
 reception time (``bag.receive_times``: the MCAP publish time, system clock) and,
 as the MCAP log time, the node's clock at its reception: under ``use_sim_time``
-the simulated time of the newest /clock received before it (the node takes
-/clock too, for that), else the system time. SIGINT and SIGTERM take what is
+the simulated time of the newest /clock received before it (0 before the
+first; the node takes /clock itself, in bulk with the rest, and switches rclpy's
+own /clock subscription off), else the system time. SIGINT and SIGTERM take what is
 still waiting, then close the bag.
 """
 import importlib
@@ -117,6 +118,11 @@ class Recorder(Node):
             self.clock_sub = self.create_subscription(ClockMsg, CLOCK, lambda *_: None,
                                                       with_depth(QOS[CLOCK], SUBSCRIPTION_DEPTH), raw=True,
                                                       callback_group=self.polled)
+            # The node never reads its own clock: rclpy's /clock subscription for it (the TimeSource's) would
+            # only wake the executor at every /clock, 40 times a simulated second (in scene_publisher, which
+            # had one too, that cost 1.6 of its 2.7 CPU s of a corner crossing). Switched off.
+            self._time_source.ros_time_is_active = False
+            self.sim_ns = 0         # before the first /clock: time 0, as ROS time under use_sim_time
         # Discovery on the steady clock: a simulation's /clock that stops must not stop it.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(period, self.discover, clock=steady)
@@ -169,8 +175,6 @@ class Recorder(Node):
                 if stamp is not None:
                     ticks.append((info.get('received_timestamp') or time_ns(), stamp[0] * 10**9 + stamp[1]))
             ticks.sort()
-            if self.sim_ns is None:
-                self.sim_ns = self.get_clock().now().nanoseconds
         write, k = self.bag.write, 0
         for received, topic, data in came:
             if self.clock_sub is None:
