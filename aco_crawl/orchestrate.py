@@ -530,6 +530,7 @@ class CrossingRun(Session):
         self._wall_end: Optional[float] = None
         self._plan_client = None
         self._goal_pub = None
+        self._take_odom: Optional[Callable[[], int]] = None      # repeatable: /odom polled (_watch_in_order)
 
     @property
     def bag_path(self) -> Path:
@@ -682,7 +683,9 @@ class CrossingRun(Session):
             else:
                 self.monitor.on_state(msg.data)     # before steering's first answer: at t = 0 all the same
         self._answered = False
-        self.client.subscribe(Odometry, ODOM, callback=on_odom)
+        # Polled (taken in bulk after each spin, and at each answer): a spin per /odom cost the client about as
+        # much CPU as the rest of its work.
+        self._take_odom = self.client.subscribe_polled(Odometry, ODOM, on_odom)
         self._state_sub = self.client.node.create_subscription(String, STEERING_STATE, on_state,
                                                                _qos_of(STEERING_STATE))
         self.client.subscribe(PointStamped, COLLISIONS,
@@ -697,6 +700,7 @@ class CrossingRun(Session):
         for state, _ in take_waiting(self._state_sub):
             self._state_sub.callback(state)
         self._answers.append(barrier_times(msg))
+        self._take_odom()            # the /odom of the answered control time came before the answer
         self._release()
 
     def _release(self) -> None:
