@@ -435,3 +435,45 @@ def test_a_gait_switch_while_crawling_locks_into_the_new_gaits_phase_relation(be
         gait.step(dt)
         zs.append(gait.network.z.copy())
     assert_gait_lags(after, touchdown_lags(zs[len(zs) // 2:], dt), 0.05)
+
+
+def leg_roll_effect(turn, seconds=12.0, dt=0.005):
+    """Return (unit phase θ, hip roll with the trot's leg_roll less without it) of both legs, after ``seconds``.
+
+    Without loads the two gaits run the same network, so the difference is the leg roll alone.
+    """
+    import dataclasses
+    from aco_crawl.locomotion import cpg
+    from aco_crawl.locomotion.icub import JOINTS
+    shape = cpg.GAIT_SHAPES['trot']
+    shapes = (shape, dataclasses.replace(shape, leg_roll=0.0))
+    gaits = [CrawlGait(GaitParams(gait='trot')) for _ in shapes]
+    for gait in gaits:
+        gait.set_command(gait.params.speed_full, turn)
+    hips = [JOINTS.index('l_hip_roll'), JOINTS.index('r_hip_roll')]
+    phases, extra = [], []
+    try:
+        for _ in range(int(seconds / dt)):
+            out = []
+            for gait, s in zip(gaits, shapes):
+                cpg.GAIT_SHAPES['trot'] = s           # CrawlGait reads its gait's shape as it steps
+                out.append(gait.step(dt))
+            net = gaits[0].network
+            phases.append(np.arctan2(net.z, net.x - gaits[0].discrete.y[gaits[0]._rhythmic])[2:])
+            extra.append(out[0][hips] - out[1][hips])
+    finally:
+        cpg.GAIT_SHAPES['trot'] = shape
+    return np.array(phases[-800:]), np.array(extra[-800:]), shape
+
+
+def test_leg_roll_abducts_each_hip_after_its_touch_down_and_adducts_after_its_lift_off():
+    theta, extra, shape = leg_roll_effect(turn=0.0)
+    assert shape.leg_roll > 0.0
+    expected = shape.leg_roll * np.cos(theta - shape.leg_roll_phase)
+    np.testing.assert_allclose(extra, expected, atol=1e-9)
+    assert extra.max() == pytest.approx(shape.leg_roll, rel=0.02)
+
+
+def test_leg_roll_fades_out_of_a_full_turn():
+    _, extra, _ = leg_roll_effect(turn=GaitParams().turn_full)     # the sweep reaches 1 within 2 s
+    np.testing.assert_allclose(extra, 0.0, atol=1e-12)

@@ -82,7 +82,10 @@ class GaitShape:
     the lifts are added to the GaitParams' elbow, knee and hip-roll lifts at mid-swing;
     ``sway`` and ``sway_arm`` (rad) roll the hips' and the shoulders' roll joints so the
     trunk moves over the side in stance (the pace's support line is beside the trunk),
-    ``sway_lead`` (rad of phase) starts the move before that side's stance does.
+    ``sway_lead`` (rad of phase) starts the move before that side's stance does;
+    ``leg_roll`` (rad) swings each hip's roll joint with its unit, the abduction largest
+    ``leg_roll_phase`` (rad of phase) after the touch-down, the adduction as long after the
+    lift-off.
 
     Turning (thesis §3.2, ``turning.TurningSchema``): ``turn_arm`` and ``turn_leg`` multiply
     the turning part of the arms' and the legs' amplitude factors (the factor less the
@@ -91,7 +94,8 @@ class GaitShape:
     ``turn_crawl_sway`` are the shares of the sway kept at a full turn on the spot and
     crawling (it fades with the lateral sweep, at its bounded rate); ``turn_roll`` and
     ``turn_crawl_roll`` the shares of the schema's torso roll (``turn_max_roll``) kept on the
-    spot and crawling. All 1: the trot's turn.
+    spot and crawling. All 1: the trot's turn. ``turn_leg_roll`` is the share of ``leg_roll`` kept
+    at a full turn (it fades with the lateral sweep as the sway does); 0, the trot's.
     """
 
     coupling: float = 1.0
@@ -106,6 +110,8 @@ class GaitShape:
     sway: float = 0.0
     sway_arm: float = 0.0
     sway_lead: float = 0.0
+    leg_roll: float = 0.0
+    leg_roll_phase: float = 0.0
     turn_arm: float = 1.0
     turn_leg: float = 1.0
     turn_crawl_arm: float = 1.0
@@ -114,9 +120,18 @@ class GaitShape:
     turn_crawl_sway: float = 1.0
     turn_roll: float = 1.0
     turn_crawl_roll: float = 1.0
+    turn_leg_roll: float = 0.0
 
 
-#: Each gait's shape. The trot is the tuned crawl (GaitParams' values alone). The others were
+#: Each gait's shape. The trot is the tuned crawl (GaitParams' values) with two levers against its
+#: slip (issue 19; 40 s in process, pipelined, read per CPG phase, docs/crawl.md "Contacts that hold"):
+#: - leg_roll 0.095 rad, leg_roll_phase 0.4: the trunk rocked side to side on its diagonals (roll
+#:   +-3.9 deg over a stride, largest 5.5) and the stance contacts slid (slipping 0.45 of stance);
+#:   the hips' roll swung with their units takes most of it out (largest 2.7 deg, slipping 0.28,
+#:   forward 0.100 -> 0.090 m/s). It fades out of a turn (the wrists rode their caps 24 % there);
+#: - linear_stance 0.75: a stance sweep nearer one speed (0.28 -> 0.22; alone it does nothing,
+#:   0.45); at 1 the trot fell to 80 N for 1 s from the left (docs/crawl.md, Pushes).
+#: The others were
 #: searched (about 250 in-process trials of 20 s, analysis.trial, scored against issue 19's
 #: targets) from the levers their trouble called for, read off the ground truth per CPG phase:
 #: - all three: the linear stance (a walk's limbs are in stance at different phases, and with a
@@ -156,7 +171,7 @@ class GaitShape:
 #:   the torque swinging +-25 N m with the stride. Without the schema's 0.03 rad roll 8.5-9.1 %, the yaw
 #:   rate 7.2 deg/s (was 7.3). Crawling the roll is kept: without it the wrists' pitch rode its cap 18-19 %.
 GAIT_SHAPES: Dict[str, GaitShape] = {
-    'trot': GaitShape(),
+    'trot': GaitShape(linear_stance=0.75, leg_roll=0.095, leg_roll_phase=0.4),
     'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
                       linear_stance=1.0, elbow_lift=0.329, knee_lift=-0.03, hip_roll_lift=0.043,
                       sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
@@ -714,6 +729,20 @@ class CrawlGait:
                 keep = self.spot_or_crawl(shape.turn_sway, shape.turn_crawl_sway)
                 gain = gain * (1.0 + (keep - 1.0) * min(1.0, abs(self.sweep)))
             q[self._roll] -= self._side * gain * sigma
+        if shape.leg_roll != 0.0:
+            # The legs' roll joints oscillate with their unit: each hip abducts most leg_roll_phase
+            # after its touch-down (θ = 0) and adducts most as long after its lift-off (θ = π), in
+            # proportion to the unit's radius (no jump when it starts or stops through the Hopf
+            # bifurcation). Measured in the trot, this takes most of the trunk's side-to-side rocking
+            # out of the diagonal stance (docs/crawl.md, "Contacts that hold").
+            xt_unit = net.x - self.discrete.y[self._rhythmic]
+            theta = np.arctan2(net.z, xt_unit)
+            size = np.minimum(1.0, np.hypot(net.z, xt_unit) / net.scale)
+            # Turning, it fades with the lateral sweep to turn_leg_roll (0: the trot's turn, whose
+            # wrists and shoulders otherwise rode their caps 15-24 % of the time).
+            keep = 1.0 + (shape.turn_leg_roll - 1.0) * min(1.0, abs(self.sweep))
+            legs = self._roll[2:]
+            q[legs] += keep * shape.leg_roll * size[2:] * np.cos(theta[2:] - shape.leg_roll_phase)
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
         for j, shoulder, gain, lo, hi in self._levelling:
