@@ -462,11 +462,11 @@ class CrossingRun(Session):
     the simulator (lockstep, as fast as it can unless ``gui``, on the same board,
     starting on the start cell), cpg_gait, steering (the goal) and the recorder
     (``<run_dir>/bag`` unless ``record`` is False), each a process with the params
-    file and a log ``<run_dir>/<node>.log``, and waits until each one is up (the
-    simulator last, once aco_planner subscribes to /map: steering's first /plan comes
-    with the first simulated steps). The simulator holds its first step until the
-    gait, steering, the recorder and this client all listen to /odom, so the bag has
-    the whole crossing. What the crossing is and how it ends is decided by a
+    file and a log ``<run_dir>/<node>.log``, all at once, and waits until each one is
+    up. The simulator holds its first step until the gait, steering, the recorder and
+    this client all listen to /odom, so the bag has the whole crossing; the client
+    listens only once every other node is up (aco_planner subscribed to /map: steering's
+    first /plan comes with the first simulated steps). What the crossing is and how it ends is decided by a
     ``crossing.CrossingMonitor`` (``monitor``) fed from the topics.
 
     ``restart`` is the restart policy: {node: most restarts} (or node names, each
@@ -529,6 +529,7 @@ class CrossingRun(Session):
         self._wall0: Optional[float] = None
         self._wall_end: Optional[float] = None
         self._plan_client = None
+        self._watching = False          # the client subscribed (_watch: once all but the simulator are up)
         self._goal_pub = None
         self._take_odom: Optional[Callable[[], int]] = None      # repeatable: /odom polled (_watch_in_order)
 
@@ -566,24 +567,29 @@ class CrossingRun(Session):
         self.crossing, self.seed = crossing, int(seed)
         self.monitor.grid = crossing.grid
         self._wall0 = time.monotonic()
-        self._watch()
+        if self._plan_client is None:                      # how the planner is seen up
+            from nav_msgs.srv import GetPlan
+            self._plan_client = self.client.node.create_client(GetPlan, 'plan')
         names = [name for name in self.NODE_ORDER if self.record or name != 'recorder']
         if self.live_port is not None:                    # the live Foxglove server, before the simulator
             names.insert(names.index('simulator'), 'foxglove_server')
         params = self._node_params(crossing, start_heading)
         for name in names:
             self.add_node(name, {**params[name], **self.node_params.get(name, {})})
-        # The simulator last, once the planner listens to /map: steering asks for its first path
-        # at the first simulated steps, and an aco_planner without the map would answer NO_MAP.
+        # Every node at once. The simulator holds its first step until all its /odom subscribers
+        # listen, this client among them, and the client subscribes only once the others are up:
+        # steering asks for its first path at the first simulated steps, and an aco_planner without
+        # the map would answer NO_MAP. (Started last instead, the simulator added its own start-up
+        # and discovery, 1-3 s, to every crossing's.)
         deadline = self._wall0 + timeout
         try:
-            for name in names[:-1]:
+            for name in names:
                 self.start_node(name)
-            self._wait_until_up(names[:-1], deadline)
-            self.start_node(names[-1])
         except OSError as error:              # a run folder that cannot hold the node logs
             self._end(Outcome.NODE_DIED, reason=f'cannot start the nodes in {self.run_dir}: {error.strerror}')
             raise RunFailed(self.reason) from None
+        self._wait_until_up(names[:-1], deadline)
+        self._watch()
         self._wait_until_up(names, deadline)
         self.startup_s = time.monotonic() - self._wall0
         return crossing
@@ -631,12 +637,12 @@ class CrossingRun(Session):
     def _watch(self) -> None:
         """Subscribe the client to what decides and describes the outcome, feeding the monitor."""
         from nav_msgs.msg import Path as PathMsg
-        from nav_msgs.srv import GetPlan
         from std_msgs.msg import UInt32
 
         from aco_crawl.topics import COLLISION_COUNT, PLANNED_PATH
-        if self._plan_client is not None:
+        if self._watching:
             return
+        self._watching = True
         monitor, client = self.monitor, self.client
         if self.repeatable:
             self._watch_in_order()
@@ -651,7 +657,6 @@ class CrossingRun(Session):
             from aco_crawl.topics import STEERING_ACK
             # Last: steering's states and the contacts and /odom of a control time come before its answer.
             client.subscribe(TimeReference, STEERING_ACK, callback=self._on_steering_ack)
-        self._plan_client = client.node.create_client(GetPlan, 'plan')
 
     def _watch_in_order(self) -> None:
         """Repeatable: hold /odom, steering's states and the contacts until steering answers their control time."""
@@ -748,8 +753,8 @@ class CrossingRun(Session):
             return self._plan_client.service_is_ready() and subscribes('map')
         if name == 'cpg_gait':
             return subscribes('cmd_vel')
-        if name == 'steering':
-            return publishes('steering_state') and self.monitor.state is not None
+        if name == 'steering':                     # its latched state reached the client, once it listens
+            return publishes('steering_state') and (not self._watching or self.monitor.state is not None)
         if name == 'scene_publisher':
             return publishes('robot_description') and subscribes('map')
         if name == 'foxglove_server':
