@@ -252,6 +252,11 @@ def spin_until_shutdown(node: Node, poll_s: float = SHUTDOWN_POLL_S, events: boo
                     break
                 raise
     finally:
+        # Take the node out of the executor before it goes: an EventsExecutor shut down with the node
+        # still in it keeps its entities' event callbacks, and destroying the node then segfaulted once
+        # (grid_publisher, in rclpy's destroy_when_not_in_use, a fresh-clone make test, after the
+        # simulator was killed: DDS match events racing the destruction, as in ros2/rclpy#1644).
+        node.executor = None
         executor.shutdown()
 
 
