@@ -80,6 +80,10 @@ def _qos_of(topic: str) -> QoSProfile:
     return with_depth(qos, CLIENT_STREAM_DEPTH) if qos is STREAM_QOS else qos
 
 
+#: Wall s after which RosClient.call sends an unanswered request again.
+RESEND_S = 2.0
+
+
 class RosClient:
     """A client node with its own rclpy Context on ``domain_id`` (None: ROS_DOMAIN_ID's)."""
 
@@ -168,16 +172,29 @@ class RosClient:
             self.spin_once(0.05)
         return bool(predicate())
 
-    def call(self, srv_type, name: str, request, timeout: float = 20.0):
-        """Call a service and return its response; TimeoutError if it is not there or does not answer."""
+    def call(self, srv_type, name: str, request, timeout: float = 20.0, resend_s: Optional[float] = RESEND_S):
+        """Call a service and return its response; TimeoutError if it is not there or does not answer.
+
+        A request still unanswered after ``resend_s`` s is sent again (None: never), the first
+        answer to any copy wins: a service that gets the request before it has discovered the
+        client's response reader drops its answer ("failed to send response (timeout)" in its
+        log), and discovery took up to 2.4 s here. For idempotent services (parameters, /plan).
+        """
         client = self.node.create_client(srv_type, name)
         try:
             if not self.spin_until(client.service_is_ready, timeout):
                 raise TimeoutError(f'service {name} not available within {timeout:g} s')
-            future = client.call_async(request)
-            if not self.spin_until(future.done, timeout):
-                raise TimeoutError(f'no answer from {name} within {timeout:g} s')
-            return future.result()
+            deadline = time.monotonic() + timeout
+            futures, sent = [client.call_async(request)], time.monotonic()
+            while not any(future.done() for future in futures):
+                now = time.monotonic()
+                if now > deadline:
+                    raise TimeoutError(f'no answer from {name} within {timeout:g} s')
+                if resend_s is not None and now - sent > resend_s:
+                    futures.append(client.call_async(request))
+                    sent = now
+                self.spin_once(0.05)
+            return next(future for future in futures if future.done()).result()
         finally:
             self.node.destroy_client(client)
 

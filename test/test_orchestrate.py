@@ -22,6 +22,45 @@ def test_call_to_a_missing_service_raises_timeout_error_within_its_bound(client)
     assert time.monotonic() - start < 5.0
 
 
+def test_a_request_whose_answer_is_lost_is_sent_again(client):
+    # A service that got a request before it discovered the client's response reader drops its answer
+    # (Fast DDS: "failed to send response (timeout)"): a call waited its whole timeout for it.
+    import threading
+
+    from std_srvs.srv import Trigger
+    from aco_crawl.orchestrate import RosClient
+    requests = []
+
+    def answer(request, response):
+        requests.append(time.monotonic())
+        if len(requests) == 1:
+            raise LookupError('this answer is lost')          # no response sent
+        response.success, response.message = True, f'request {len(requests)}'
+        return response
+    with RosClient('test_orchestrate_service', domain_id=int(os.environ['ROS_DOMAIN_ID'])) as server:
+        server.node.create_service(Trigger, 'test_orchestrate_trigger', answer)
+        stop = threading.Event()
+
+        def serve():
+            while not stop.is_set():
+                try:
+                    server.spin_once(0.05)
+                except LookupError:
+                    pass
+        thread = threading.Thread(target=serve, daemon=True)
+        thread.start()
+        try:
+            start = time.monotonic()
+            response = client.call(Trigger, 'test_orchestrate_trigger', Trigger.Request(), timeout=20.0,
+                                   resend_s=1.0)
+            took = time.monotonic() - start
+        finally:
+            stop.set()
+            thread.join(5.0)
+    assert response.success and response.message == 'request 2'
+    assert len(requests) == 2 and 0.5 < requests[1] - requests[0] < 5.0 and took < 10.0
+
+
 def test_waiting_for_a_silent_topic_returns_none_within_its_bound(client):
     from std_msgs.msg import String
     client.subscribe(String, 'no_such_topic')
