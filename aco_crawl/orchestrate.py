@@ -482,9 +482,10 @@ class CrossingRun(Session):
     file and a log ``<run_dir>/<node>.log``, all at once, and waits until each one is
     up. The simulator holds its first step until the gait, steering, the recorder and
     this client all listen to /odom, so the bag has the whole crossing; the client
-    listens only once every other node is up (aco_planner subscribed to /map: steering's
-    first /plan comes with the first simulated steps). What the crossing is and how it ends is decided by a
-    ``crossing.CrossingMonitor`` (``monitor``) fed from the topics.
+    listens only once every other node is up (aco_planner subscribed to /map:
+    steering's first /plan comes with the first simulated steps). What the crossing is
+    and how it ends is decided by a ``crossing.CrossingMonitor`` (``monitor``) fed from
+    the topics.
 
     ``restart`` is the restart policy: {node: most restarts} (or node names, each
     DEFAULT_MAX_RESTARTS times), only nodes of crossing.RESTARTABLE. A node of the
@@ -584,9 +585,8 @@ class CrossingRun(Session):
         self.crossing, self.seed = crossing, int(seed)
         self.monitor.grid = crossing.grid
         self._wall0 = time.monotonic()
-        if self._plan_client is None:                      # how the planner is seen up
-            from nav_msgs.srv import GetPlan
-            self._plan_client = self.client.node.create_client(GetPlan, 'plan')
+        from nav_msgs.srv import GetPlan
+        self._plan_client = self.client.node.create_client(GetPlan, 'plan')      # how the planner is seen up
         names = [name for name in self.NODE_ORDER if self.record or name != 'recorder']
         if self.live_port is not None:                    # the live Foxglove server, before the simulator
             names.insert(names.index('simulator'), 'foxglove_server')
@@ -657,8 +657,6 @@ class CrossingRun(Session):
         from std_msgs.msg import UInt32
 
         from aco_crawl.topics import COLLISION_COUNT, PLANNED_PATH
-        if self._watching:
-            return
         self._watching = True
         monitor, client = self.monitor, self.client
         if self.repeatable:

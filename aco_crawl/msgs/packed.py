@@ -13,6 +13,7 @@ once holding a sentinel value, whose bytes must be found exactly once in the
 buffer (a layout that differs, e.g. another serialisation, fails loudly at
 construction). No rclpy context is needed.
 """
+import array
 import struct
 from typing import Mapping, Optional, Tuple
 
@@ -68,7 +69,7 @@ class Packed:
                     raise ValueError(f'Packed: {path} is not {count} float64 fields')
                 for attribute, value in zip(types, values):
                     setattr(field, attribute, value)
-            elif count == 1 and not isinstance(field, (list, tuple, np.ndarray)):
+            elif count == 1 and not isinstance(field, (list, tuple, array.array, np.ndarray)):   # rclpy: array
                 setattr(owner, name, values[0])
             else:
                 if len(getattr(owner, name)) != count:

@@ -29,9 +29,9 @@ from aco_crawl.sim.footprint import Cell, ObstacleDeferral, footprint_cells
 from aco_crawl.sim.ground_truth import GroundTruth
 from aco_crawl.sim.terrain import rough_floor
 
-# base_link axes in the model's root frame (columns: forward, left, up).
 #: Each joint's index in icub.JOINTS (set_targets by name, 40 times a second).
 _JOINT_INDEX = {name: k for k, name in enumerate(icub.JOINTS)}
+# base_link axes in the model's root frame (columns: forward, left, up).
 _ROOT_TO_BASE = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
 
 #: The hands' collision shape: a box over the palm and the open fingers, in each hand link's
@@ -264,7 +264,7 @@ class World:
         self._impedance: List[Tuple[int, float, float, float]] = []
         for name, (stiffness, damping) in (impedance or {}).items():
             if stiffness > 0.0:
-                k = icub.JOINTS.index(name)
+                k = _JOINT_INDEX[name]
                 self._impedance.append((k, float(stiffness), float(damping), float(self.forces[k])))
         self.impedance_torques = np.zeros(len(self._impedance))    # applied in the last step (N·m)
         self.targets = np.array(icub.posture())
@@ -412,10 +412,9 @@ class World:
         pos, orn = p.getBasePositionAndOrientation(self.robot, **self._p)
         (vx, vy, vz), ang = p.getBaseVelocity(self.robot, **self._p)
         offset, turn = self._base_link_from_com
-        root_pos, quat = _rotate(orn, offset), _quat_multiply(orn, turn)
-        root_pos = (pos[0] + root_pos[0], pos[1] + root_pos[1], pos[2] + root_pos[2])
+        ox, oy, oz = _rotate(orn, offset)            # from the centre of mass to base_link, map frame
+        root_pos, quat = (pos[0] + ox, pos[1] + oy, pos[2] + oz), _quat_multiply(orn, turn)
         # Linear velocity of the root link origin (PyBullet's is the centre of mass's): v + ω × offset.
-        ox, oy, oz = root_pos[0] - pos[0], root_pos[1] - pos[1], root_pos[2] - pos[2]
         wx, wy, wz = ang
         lin = (vx + wy * oz - wz * oy, vy + wz * ox - wx * oz, vz + wx * oy - wy * ox)
         return TrunkState(np.array(root_pos), np.array(quat), np.array(p.getEulerFromQuaternion(quat)),
