@@ -30,6 +30,10 @@ def test_node_processes_get_the_fast_dds_profile_with_a_quick_heartbeat_unless_t
     assert writer.get('is_default_profile') == 'true'
     period = writer.find('f:times/f:heartbeatPeriod', ns)
     assert int(period.find('f:sec', ns).text) + int(period.find('f:nanosec', ns).text) * 1e-9 == 0.1
+    participant = ElementTree.parse(profile).getroot().find('f:participant', ns)
+    assert participant.get('is_default_profile') == 'true'
+    announce = participant.find('f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement', ns)
+    assert int(announce.find('f:sec', ns).text) + int(announce.find('f:nanosec', ns).text) * 1e-9 == 0.5
     for var in FASTDDS_PROFILE_VARS:               # a profile of the user's own is kept, whichever variable
         assert ros_env(base={var: '/etc/mine.xml'})[var] == '/etc/mine.xml'
         assert all(k not in ros_env(base={var: '/etc/mine.xml'}) for k in FASTDDS_PROFILE_VARS if k != var)
