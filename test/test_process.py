@@ -28,12 +28,14 @@ def test_node_processes_get_the_fast_dds_profile_with_a_quick_heartbeat_unless_t
     ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     writer = ElementTree.parse(profile).getroot().find('f:data_writer', ns)
     assert writer.get('is_default_profile') == 'true'
-    period = writer.find('f:times/f:heartbeatPeriod', ns)
-    assert int(period.find('f:sec', ns).text) + int(period.find('f:nanosec', ns).text) * 1e-9 == 0.1
+    def seconds(element) -> float:
+        return int(element.find('f:sec', ns).text) + int(element.find('f:nanosec', ns).text) * 1e-9
+    assert seconds(writer.find('f:times/f:heartbeatPeriod', ns)) == 0.5
+    assert seconds(writer.find('f:times/f:nackSupressionDuration', ns)) == 0.02
     participant = ElementTree.parse(profile).getroot().find('f:participant', ns)
     assert participant.get('is_default_profile') == 'true'
     announce = participant.find('f:rtps/f:builtin/f:discovery_config/f:leaseAnnouncement', ns)
-    assert int(announce.find('f:sec', ns).text) + int(announce.find('f:nanosec', ns).text) * 1e-9 == 0.5
+    assert seconds(announce) == 0.5
     for var in FASTDDS_PROFILE_VARS:               # a profile of the user's own is kept, whichever variable
         assert ros_env(base={var: '/etc/mine.xml'})[var] == '/etc/mine.xml'
         assert all(k not in ros_env(base={var: '/etc/mine.xml'}) for k in FASTDDS_PROFILE_VARS if k != var)
