@@ -1,7 +1,7 @@
 """Where a crawl's wall time goes: the bare physics, the physics and the gait in one process, the stack over DDS.
 
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=47 .venv/bin/python bench/bench_stack.py
-        [--seconds 20] [--no-crossing] [--no-profile] [--json]
+        [--seconds 20] [--no-crossing] [--json]
 
 In one process run, one after the other (never two simulations at once: on two
 cores they would slow each other):
@@ -22,17 +22,16 @@ cores they would slow each other):
 
 Each is printed as a real-time factor and as a share of the bare physics
 (stepSimulation alone) of the same run: the machine's speed moves by a factor of
-two within an hour here, so only the ratios of one run compare. ``--no-profile``
-skips the per-state time budget, which crawls the (pipelined) DDS stack once
-more with the simulator and the gait under cProfile and splits one state's wall
-time into the physics, the simulator's other work, its publishing and what is
-left (DDS, the executor, waiting for a late answer); the gait's step, made on the
-other core meanwhile, is given beside it.
+two within an hour here, so only the ratios of one run compare. The pipelined DDS
+stack's line is followed by its per-state budget: one state's wall time, and the
+simulator's thread (the lockstep's critical path) split into its CPU time in the
+physics, the ground truth, the rest of World.step, taking commands, publishing and
+the rest (rclpy's executor, deserialisation), from the simulator's own
+``state_budget_ms`` on /diagnostics (sim.budget; no profiler).
 """
 import argparse
 import json
 import os
-import pstats
 import sys
 import tempfile
 import time
@@ -75,7 +74,7 @@ def stack_over_dds(seconds: float, pipeline: bool = True) -> dict:
     with CrawlRun(sim_params={'pipeline': pipeline}) as crawl:
         result = crawl.run(seconds, 0.1, 0.0)
     return {'sim_s': result['sim_s'], 'wall_s': result['wall_s'], 'rtf': result['real_time_factor'],
-            'physics_rtf': result.get('physics_real_time_factor')}
+            'physics_rtf': result.get('physics_real_time_factor'), 'state_budget_ms': result.get('state_budget_ms')}
 
 
 def _cpu_s(process) -> float:
@@ -125,57 +124,19 @@ def crossing(board: str = 'board8') -> dict:
             'cpu_s': dict(sorted(cpu.items(), key=lambda item: -item[1]))}
 
 
-# --- the per-state budget ----------------------------------------------------------------------
-#: Where a state's time goes: (profile, part) -> the function cProfile names, (file fragment, name).
-PARTS = {
-    ('simulator', 'physics'): ('~', '<built-in method pybullet.stepSimulation>'),
-    ('simulator', 'World.step'): ('world.py', 'step'),
-    ('simulator', 'publishing'): ('simulator.py', 'publish_state'),
-    ('cpg_gait', 'gait step'): ('cpg_gait.py', 'step'),
-}
-
-
-def _cumulative(stats: pstats.Stats, fragment: str, name: str) -> float:
-    """Return the cumulative seconds of the functions ``name`` whose file holds ``fragment``."""
-    return sum(cumtime for (filename, _, function), (_, _, _, cumtime, _) in stats.stats.items()
-               if function == name and fragment in filename)
-
-
-def profiled_stack(seconds: float) -> dict:
-    """Crawl the DDS stack with the simulator and cpg_gait under cProfile; a state's wall time, part by part."""
-    from aco_crawl.orchestrate import CrawlRun
-    folder = Path(tempfile.mkdtemp(prefix='bench_stack_profile_'))
-    with CrawlRun(run_dir=folder) as crawl:
-        for node in (crawl.sim, crawl.gait):
-            module = node.cmd.index('-m')
-            node.cmd[module:module] = ['-m', 'cProfile', '-o', str(folder / f'{node.name}.prof')]
-        result = crawl.run(seconds, 0.1, 0.0)
-    states = result['sim_s'] * STATE_RATE_HZ
-    per_state_ms = 1000.0 * result['wall_s'] / states
-    seconds_of = {}
-    for (node, part), (fragment, name) in PARTS.items():
-        path = folder / f'{node}.prof'
-        if not path.is_file():
-            raise SystemExit(f'bench_stack: no profile of {node} ({path}): did it stop cleanly?')
-        seconds_of[part] = _cumulative(pstats.Stats(str(path)), fragment, name)
-    ms = {part: 1000.0 * value / states for part, value in seconds_of.items()}
-    # Pipelined, the gait steps on the other core while the physics steps: the simulator's own parts
-    # and what is left of its wall time (DDS, the executor, waiting for a late answer) make a state.
-    budget = {'physics (stepSimulation)': ms['physics'],
-              'World.step besides (contacts, loads, ground truth)': ms['World.step'] - ms['physics'],
-              'simulator publishing': ms['publishing']}
-    budget['rest (DDS, executor, waiting)'] = per_state_ms - sum(budget.values())
-    budget['gait step (cpg_gait, on the other core)'] = ms['gait step']
-    budget = {part: round(value, 3) for part, value in budget.items()}
-    return {'rtf_under_profile': result['real_time_factor'], 'state_ms': round(per_state_ms, 3),
-            'budget_ms': budget}
+def budget_text(dds: dict) -> str:
+    """One state's wall time, and the simulator thread's CPU time by part with each part's share of it."""
+    budget = dict(dds['state_budget_ms'])
+    wall_ms = 1000.0 * dds['wall_s'] / (dds['sim_s'] * STATE_RATE_HZ)
+    cpu = budget.pop('cpu')
+    parts = ', '.join(f'{part.replace("_", " ")} {ms:.2f} ({ms / cpu:.0%})' for part, ms in budget.items())
+    return f'{wall_ms:.2f} ms wall; the simulator\'s thread {cpu:.2f} ms CPU: {parts}'
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=20.0, help='simulated s of each crawl (default 20)')
     parser.add_argument('--no-crossing', action='store_true', help='skip the board8 crossing')
-    parser.add_argument('--no-profile', action='store_true', help='skip the per-state time budget')
     parser.add_argument('--json', action='store_true', help='print the figures as one JSON object at the end')
     args = parser.parse_args()
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -195,6 +156,8 @@ def main() -> int:
         figures[key] = dds = stack_over_dds(args.seconds, pipeline)
         say(name, f'{dds["rtf"]:.2f}x real time ({dds["rtf"] / base:.2f} of the bare physics; '
             f'{dds["rtf"] / dds["physics_rtf"]:.2f} of its own run\'s stepSimulation, {dds["physics_rtf"]:.2f}x)')
+        if pipeline and dds['state_budget_ms']:
+            say('  per state', budget_text(dds))
     if not args.no_crossing:
         figures['crossing'] = crossing()
         c = figures['crossing']
@@ -206,11 +169,6 @@ def main() -> int:
         total = sum(c['cpu_s'].values())
         say('  CPU s', ', '.join(f'{name} {seconds:.1f}' for name, seconds in c['cpu_s'].items())
             + f'; {total:.1f} in all, {total / (2 * c["wall_s"]):.2f} of two cores over the wall time')
-    if not args.no_profile:
-        figures['budget'] = profiled_stack(args.seconds)
-        b = figures['budget']
-        say('per state', f'{b["state_ms"]:.2f} ms wall under cProfile ({b["rtf_under_profile"]:.2f}x real time): '
-            + ', '.join(f'{part} {ms:.2f} ms' for part, ms in b['budget_ms'].items()))
     if args.json:
         print(json.dumps(figures))
     return 0

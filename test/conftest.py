@@ -78,6 +78,9 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope='session', autouse=NO_PROCESSES)
 def _processes_forbidden():
+    # matplotlib builds its font cache the first time it is imported on a machine, with fc-list: in a
+    # fresh venv every plotting test failed under make check until the cache was there. Built first.
+    import matplotlib.font_manager  # noqa: F401
     with tiers.forbid_processes():
         yield
 

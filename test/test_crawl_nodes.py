@@ -109,7 +109,7 @@ def test_lockstep_runs_repeat_exactly():
     for _ in range(2):
         with CrawlRun(domain_id=int(os.environ['ROS_DOMAIN_ID'])) as crawl:
             result = crawl.run(2.0, 0.1, 0.2, timeout=60.0)
-        timing = ('wall_s', 'real_time_factor', 'physics_real_time_factor')     # the machine's, not the run's
+        timing = ('wall_s', 'real_time_factor', 'physics_real_time_factor', 'state_budget_ms')   # the machine's
         runs.append({k: v for k, v in result.items() if k not in timing})
     assert runs[0] == runs[1]
     assert runs[0]['distance_m'] > 0.05

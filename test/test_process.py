@@ -28,6 +28,7 @@ def test_node_processes_get_the_fast_dds_profile_with_a_quick_heartbeat_unless_t
     ns = {'f': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
     writer = ElementTree.parse(profile).getroot().find('f:data_writer', ns)
     assert writer.get('is_default_profile') == 'true'
+
     def seconds(element) -> float:
         return int(element.find('f:sec', ns).text) + int(element.find('f:nanosec', ns).text) * 1e-9
     assert seconds(writer.find('f:times/f:heartbeatPeriod', ns)) == 0.5

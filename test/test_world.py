@@ -163,6 +163,31 @@ def test_the_physics_real_time_factor_times_step_simulation_alone(settled):
     assert settled.physics_real_time_factor > 0.0
 
 
+def test_a_timed_step_splits_its_cpu_time_and_steps_as_an_untimed_one_does(world):
+    """cpu_timing only reads clocks: two runs from one state, one timed, end in the same state bit for bit."""
+    import pybullet as p
+
+    def run(timing: bool):
+        world.set_grid(np.zeros((1, 1), bool), 20.0, (-10.0, -10.0, 0.0))
+        world.reset_robot(0.0, 0.0, 0.0)
+        world.settle(0.5)
+        before = dict(world.cpu_s)
+        world.cpu_timing = timing
+        for k in range(120):
+            world.set_targets(icub.posture() + 0.05 * np.sin(0.1 * k))
+            world.step()
+        world.cpu_timing = False
+        spent = {part: world.cpu_s[part] - before[part] for part in before}
+        joints = [np.asarray(values).tolist() for values in world.joint_states()]
+        state = p.getBasePositionAndOrientation(world.robot, **world._p), joints, dict(world.loads)
+        return spent, state
+    untimed, state = run(False)
+    timed, timed_state = run(True)
+    assert timed_state == state
+    assert all(value == 0.0 for value in untimed.values())
+    assert timed['physics'] > timed['ground_truth'] > 0.0 and timed['world_other'] > 0.0
+
+
 def test_collision_with_a_box_is_detected_and_counted(world):
     occupied = np.zeros((4, 4), bool)
     occupied[1, 3] = True                               # a box on cell (3, 1): x 1.5-2.0, y 0.5-1.0

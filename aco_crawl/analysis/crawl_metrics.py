@@ -108,6 +108,7 @@ GROUND_TRUTH_FIGURES = {
     'feet_down_share': 'feet_down_share',
     'ground_truth_s': 'seconds',                            # simulated s the ground truth covers
     'physics_real_time_factor': 'physics_real_time_factor',  # stepSimulation alone (the simulator node's)
+    'state_budget_ms': 'state_budget_ms',                   # the simulator thread's ms per state, by part
 }
 
 

@@ -17,7 +17,9 @@ cap and that share), clipped_share (joint targets clipped to the limits),
 stride_hz, duty_factor, power_w, cost_of_transport, feet_down_share and
 ground_truth_s (the simulated seconds it covers); and physics_real_time_factor,
 the real-time factor of pybullet.stepSimulation alone in the same run: how fast
-the machine is at the moment, against which real_time_factor is judged. Exit
+the machine is at the moment, against which real_time_factor is judged; and
+state_budget_ms, where the simulator's thread spent a state (ms: physics,
+ground_truth, world_other, commands, publishing, rest, and cpu in all). Exit
 status 0 unless the run failed or the robot fell.
 
 The nodes run on a private ROS domain (30..89 from the process id, discovery

@@ -7,7 +7,9 @@ and the ground truth measured every physics step (``World.truth``: support, slip
 floor load, torque caps, clipping, stride, power; since the start of the run,
 the settle excluded; and ``physics_real_time_factor``, the real-time factor of
 pybullet.stepSimulation alone, the yardstick of the machine's speed at the
-moment) on /diagnostics every ``diagnostics_period`` simulated seconds, one
+moment; and ``state_budget_ms``, this node's thread in ms per state by part:
+physics, ground_truth, world_other, commands, publishing and the rest, from
+sim.budget) on /diagnostics every ``diagnostics_period`` simulated seconds, one
 DiagnosticStatus 'simulator: crawl ground truth' (WARN when the robot has fallen
 or joint targets were clipped). ``rough_floor_m`` > 0 replaces the ground plane
 with a heightfield of random bumps (``floor_seed``). The parameters are
@@ -76,6 +78,7 @@ import os
 import sys
 import time
 from dataclasses import replace
+from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, WrenchStamped
@@ -95,6 +98,7 @@ from aco_crawl.msgs.diagnostics import ground_truth_array
 from aco_crawl.msgs.sim_state import StateMessages, collision_count, collision_points
 from aco_crawl.ros_common import ConfigError, declare_fields, parameter_fields, publishing_guard, run_node, \
     stop_requested
+from aco_crawl.sim.budget import StateBudget
 from aco_crawl.sim.params import SimulatorParams
 from aco_crawl.sim.pacer import Decision, Pacer
 from aco_crawl.topics import (CLOCK, COLLISION_COUNT, COLLISIONS, DIAGNOSTICS, JOINT_COMMANDS, JOINT_STATES, MAP,
@@ -143,6 +147,7 @@ class Simulator(Node):
         self.frames = []
         self._next_frame = 0.0
         self.messages = StateMessages(icub.JOINTS, icub.LOAD_LINKS)
+        self.budget = StateBudget()       # where this thread's time goes, per state (on /diagnostics)
 
         self.pub_odom = self.create_publisher(Odometry, ODOM, publisher_qos(ODOM))
         self.pub_joints = self.create_publisher(JointState, JOINT_STATES, publisher_qos(JOINT_STATES))
@@ -309,6 +314,7 @@ class Simulator(Node):
         self.get_logger().info(f'teleported to ({where.x:.3g}, {where.y:.3g}), heading {heading:.1f} deg')
 
     def on_command(self, msg: JointState) -> None:
+        entered = time.thread_time() if self.budget.timing else None
         problem = ('empty', 'no joints named') if not msg.name else command_problem(msg.name, msg.position)
         if problem is not None:
             kind, reason = problem
@@ -319,11 +325,14 @@ class Simulator(Node):
         stamp = stamp_seconds(msg.header.stamp)
         if not self.params.lockstep:
             self.apply_command(msg.position, msg.name)
+            self._spent('commands', entered)
             return
         if stamp <= self.pacer.newest:
             return          # an answer to an older state (the initial state is sent twice) is stale
         self.commands.append((stamp, msg.position, msg.name))
-        if self.pacer.answer(stamp, self.sim_time):
+        answered = self.pacer.answer(stamp, self.sim_time)
+        self._spent('commands', entered)
+        if answered:
             self.tick()
 
     def apply_command(self, positions, names) -> None:
@@ -357,19 +366,29 @@ class Simulator(Node):
             return
         if decision is Decision.STEP_UNANSWERED:
             self.get_logger().warning('lockstep: no joint command in time, stepping on', once=True)
+        self.budget.begin_state(self.world)
         if self.params.lockstep:
+            entered = time.thread_time() if self.budget.timing else None
             self.take_commands()
+            self._spent('commands', entered)
         for _ in range(self.params.steps_per_state):
             if self.push is not None and not self.push.apply(self.world.sim_time):
                 self.push = None                 # its window (from its arrival) has passed
             self.world.step()
         with publishing_guard(self):    # SIGINT/SIGTERM may shut the context down mid-tick
             self.build_deferred()
+            entered = time.thread_time() if self.budget.timing else None
             self.publish_state()
             self.publish_diagnostics()
+            self._spent('publishing', entered)
             self.record_frame()
         if self.pacer.pipeline and self.pacer.answered:
             self.tick()     # the answer this step needs came with the last one's (only at the start)
+
+    def _spent(self, part: str, entered: Optional[float]) -> None:
+        """Add the thread's CPU time since ``entered`` to the state budget's ``part`` (None: not a timed state)."""
+        if entered is not None:
+            self.budget.add(part, time.thread_time() - entered)
 
     def build_deferred(self) -> None:
         """Build the boxes a /map put under the robot, once it has left their cells."""
@@ -415,7 +434,8 @@ class Simulator(Node):
         while self._next_report <= now + 1e-9:
             self._next_report += self.params.diagnostics_period
         summary = {**self.world.truth.summary(),
-                   'physics_real_time_factor': round(self.world.physics_real_time_factor, 3)}
+                   'physics_real_time_factor': round(self.world.physics_real_time_factor, 3),
+                   'state_budget_ms': self.budget.summary(self.world)}
         msg = ground_truth_array(summary, self.world.fallen(), seconds_to_stamp(now))
         self.pub_diagnostics.publish(msg)
 

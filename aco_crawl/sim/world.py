@@ -211,6 +211,9 @@ class World:
         self.steps = 0
         #: Wall seconds spent inside pybullet.stepSimulation: the bare physics, for its real-time factor.
         self.physics_wall_s = 0.0
+        #: While true, step() adds the thread's CPU seconds in its parts to :attr:`cpu_s` (sim.budget.StateBudget).
+        self.cpu_timing = False
+        self.cpu_s = {'physics': 0.0, 'ground_truth': 0.0, 'world_other': 0.0}
         self.collision_count = 0
         self.last_collision: Optional[Collision] = None
         #: Every new contact since the last :meth:`take_collisions`, in order.
@@ -329,22 +332,43 @@ class World:
                                     force=0.0, **self._p)
 
     def step(self) -> None:
-        """One physics step; then the load filters and collision count are updated."""
+        """One physics step; then the load filters and collision count are updated.
+
+        While :attr:`cpu_timing` is on, the thread's CPU seconds in stepSimulation, in the
+        ground truth and in the rest of the step are added to :attr:`cpu_s`.
+        """
+        timing = self.cpu_timing
+        if timing:
+            entered = time.thread_time()
         for n, (k, stiffness, damping, cap) in enumerate(self._impedance):
             q, q_dot = p.getJointState(self.robot, self.joint_ids[k], **self._p)[:2]
             tau = min(cap, max(-cap, stiffness * (self.targets[k] - q) - damping * q_dot))
             p.setJointMotorControl2(self.robot, self.joint_ids[k], p.TORQUE_CONTROL, force=tau, **self._p)
             self.impedance_torques[n] = tau
+        if timing:
+            before = time.thread_time()
         started = time.perf_counter()
         p.stepSimulation(**self._p)
         self.physics_wall_s += time.perf_counter() - started
+        if timing:
+            physics = time.thread_time() - before
         self.steps += 1
         self.sim_time = self.steps * self.time_step
         contacts = p.getContactPoints(bodyA=self.robot, **self._p)
         self._update_loads(contacts)
         self._update_collisions(contacts)
+        truth = 0.0
         if self.truth is not None:
+            if timing:
+                before = time.thread_time()
             self.truth.record(self.commanded, self.targets, contacts, self.motor_torques())
+            if timing:
+                truth = time.thread_time() - before
+        if timing:
+            cpu = self.cpu_s
+            cpu['physics'] += physics
+            cpu['ground_truth'] += truth
+            cpu['world_other'] += time.thread_time() - entered - physics - truth
 
     @property
     def physics_real_time_factor(self) -> float:
