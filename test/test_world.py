@@ -82,6 +82,30 @@ def test_motors_never_move_faster_than_the_velocity_limits(settled):
     assert 0.5 * icub.VELOCITY_LIMITS['l_hip_pitch'] < fastest <= 1.05 * icub.VELOCITY_LIMITS['l_hip_pitch']
 
 
+def test_the_motor_targets_set_by_position_step_as_the_keyword_call_with_pybullets_defaults_does(world):
+    """World.set_targets passes targetVelocity 0 and velocityGain 1 by position: PyBullet's defaults, bit for bit."""
+    import pybullet as p
+
+    def by_keyword(positions, names=None):
+        world.commanded = np.asarray(positions, float).copy()
+        world.targets = np.clip(world.commanded, world.limits[:, 0], world.limits[:, 1])
+        for i, q, force, speed in zip(world.joint_ids, world.targets.tolist(), world.forces, world.max_velocities):
+            p.setJointMotorControl2(world.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
+                                    positionGain=world._step_gain, maxVelocity=speed, **world._p)
+
+    def run(set_targets):
+        world.set_grid(np.zeros((1, 1), bool), 20.0, (-10.0, -10.0, 0.0))
+        world.reset_robot(0.0, 0.0, 0.0)
+        world.settle(0.3)
+        for k in range(100):
+            set_targets(icub.posture() + 0.1 * np.sin(0.05 * k))
+            for _ in range(3):
+                world.step()
+        return (p.getBasePositionAndOrientation(world.robot, **world._p),
+                [np.asarray(values).tolist() for values in world.joint_states()])
+    assert run(world.set_targets) == run(by_keyword)
+
+
 def test_ground_truth_sees_the_robot_supported_at_rest(settled):
     for _ in range(240):
         settled.step()

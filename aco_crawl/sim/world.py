@@ -324,9 +324,11 @@ class World:
                     raise ValueError(f'{name!r} is not a joint of the iCub')
                 self.commanded[k] = float(q)
         self.targets = np.clip(self.commanded, self.limits[:, 0], self.limits[:, 1])
+        # Every argument by position (half the cost of keywords: 16 against 35 us for the 32 joints);
+        # targetVelocity 0 and velocityGain 1 are PyBullet's defaults (test_world: the same steps).
+        robot, control, gain, client = self.robot, p.POSITION_CONTROL, self._step_gain, self.client
         for i, q, force, speed in zip(self.joint_ids, self.targets.tolist(), self.forces, self.max_velocities):
-            p.setJointMotorControl2(self.robot, i, p.POSITION_CONTROL, targetPosition=q, force=force,
-                                    positionGain=self._step_gain, maxVelocity=speed, **self._p)
+            p.setJointMotorControl2(robot, i, control, q, 0.0, force, gain, 1.0, speed, client)
         for k, _, _, _ in self._impedance:       # its motor off: step() applies the impedance's torque
             p.setJointMotorControl2(self.robot, self.joint_ids[k], p.VELOCITY_CONTROL, targetVelocity=0.0,
                                     force=0.0, **self._p)
