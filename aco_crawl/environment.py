@@ -18,7 +18,7 @@ FASTDDS_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFI
 
 
 def fastdds_profile() -> str:
-    """Return config/fastdds.xml: heartbeat, NACK suppression and announcement periods for a crossing (the file says why)."""
+    """Return config/fastdds.xml: heartbeat, NACK suppression and announcement periods (the file says why)."""
     return str(config_dir() / 'fastdds.xml')
 
 
