@@ -146,6 +146,16 @@ class GaitShape:
 #:   a trot; from ×3 the bound's agreeing couplings, +3 k z_i in eq. 3.5, stop the oscillators
 #:   without load feedback, and ×2.5 already holds the legs 0.78 behind the arms, not 0.5),
 #:   smaller sweeps, more hip abduction in swing.
+#: - walk, its contacts (issue 19, docs/crawl.md "The walk's contacts"): the crawl had two attractors, and
+#:   the nodes (whose first answer is the posture, a state before the CPG steps) landed in the worse: the
+#:   lateral sequence at a 0.95 s period, the hands down through half their swing and dragged forwards
+#:   (0.2-0.3 m/s), the torso yaw at its cap 37 % of the time, slipping 0.60 of stance. Couplings x2.54
+#:   (were x3) hold the other in either start: a diagonal sequence (LA, LL, RA, RL a quarter apart) at
+#:   2.6 s, the hands leaving the floor in their CPG stance's second half. Then searched (about 200
+#:   in-process trials of 24-40 s, both starts, scored against the targets): a shorter sweep (x0.652,
+#:   was 0.711), a slower swing (x1.612, was 1.805), more elbow lift (0.42, was 0.329), less knee and
+#:   hip-roll lift, the sway later (-0.96, was -0.8). Over DDS slipping 0.60 -> 0.38, the worst median
+#:   slip 0.085 -> 0.014 m/s, the torso yaw 37 % -> the worst joint 2.7 %, 0.063 -> 0.059 m/s.
 #: Speed (issue 19, 40 s straight in process, run_trial, one run each; pipelined in brackets):
 #: - pace: its stride is paced by the load feedback (0.26-0.31 Hz, the bound 0.7-0.8 Hz), so
 #:   the knees' sweep had to lengthen: the legs' √m x0.78 (was 0.68), the arms' product kept
@@ -172,9 +182,9 @@ class GaitShape:
 #:   rate 7.2 deg/s (was 7.3). Crawling the roll is kept: without it the wrists' pitch rode its cap 18-19 %.
 GAIT_SHAPES: Dict[str, GaitShape] = {
     'trot': GaitShape(linear_stance=0.75, leg_roll=0.095, leg_roll_phase=0.4),
-    'walk': GaitShape(coupling=3.0, stance=0.94, swing=1.805, amplitude=0.711, arm_amplitude=1.316,
-                      linear_stance=1.0, elbow_lift=0.329, knee_lift=-0.03, hip_roll_lift=0.043,
-                      sway=0.383, sway_arm=0.218, sway_lead=-0.8, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
+    'walk': GaitShape(coupling=2.54, stance=0.929, swing=1.612, amplitude=0.652, arm_amplitude=1.346,
+                      linear_stance=1.0, elbow_lift=0.42, knee_lift=-0.009, hip_roll_lift=0.029,
+                      sway=0.375, sway_arm=0.218, sway_lead=-0.96, turn_leg=1.5, turn_sway=0.0, turn_crawl_sway=0.0),
     'pace': GaitShape(stance=1.0, amplitude=0.78, arm_amplitude=0.95, linear_stance=1.0, elbow_lift=-0.145,
                       knee_lift=-0.004, sway=0.5, sway_arm=0.54, sway_lead=-0.41, turn_arm=1.8, turn_crawl_arm=1.8,
                       turn_crawl_leg=1.3, turn_sway=0.0, turn_crawl_sway=0.5, turn_roll=0.0),
