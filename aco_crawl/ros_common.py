@@ -306,8 +306,9 @@ def _stderr_held():
     sys.stderr.flush()
     saved = os.dup(2)
     with tempfile.TemporaryFile() as held:
-        os.dup2(held.fileno(), 2)
         try:
+            os.dup2(held.fileno(), 2)       # inside the try: fd 2 comes back whatever interrupts the block
+
             def text() -> str:
                 held.seek(0)
                 return held.read().decode(errors='replace')
@@ -315,6 +316,17 @@ def _stderr_held():
         finally:
             os.dup2(saved, 2)
             os.close(saved)
+
+
+@contextmanager
+def _signals_blocked():
+    """Hold SIGINT and SIGTERM for the block (this thread); one that came meanwhile is delivered at its end."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _init(args) -> None:
@@ -420,9 +432,14 @@ def run_node(factory: Callable[[], Node], args=None, name: Optional[str] = None,
     label = name or getattr(factory, '__name__', 'node')
     if interrupt_on_sigterm:
         signal.signal(signal.SIGTERM, _interrupt)     # rclpy's handler, installed at init, calls it too
-    _follow_parent()
     try:
-        _init(args)
+        _follow_parent()
+        # A signal during rclpy.init waits until it is done (and stderr is back): once, in a fresh-clone
+        # run, the simulator SIGTERMed half a second after its start died of SIGINT (-2) with no word,
+        # a KeyboardInterrupt let loose while stderr was held in a file (CPython then kills itself with
+        # SIGINT). Delivered as the block ends, it is the KeyboardInterrupt below.
+        with _signals_blocked():
+            _init(args)
     except ConfigError as error:
         print(f'{label}: error: {error}', file=sys.stderr)
         sys.exit(2)
