@@ -45,6 +45,10 @@ class Trial:
     #: Step each state with the gait's answer to the state before it, as the nodes' pipelined
     #: lockstep does (sim.pacer, CrawlRun): the first step with the answer to the first state.
     pipeline: bool = False
+    #: Answer the first state as cpg_gait does, with its targets before the CPG has stepped
+    #: (the node's first state has no time since the one before): its CPG then runs one state
+    #: behind this trial's default (docs/crawl.md, "The walk's contacts").
+    nodes_start: bool = False
 
 
 def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]] = None) -> dict:
@@ -78,7 +82,10 @@ def run_trial(trial: Trial, on_tick: Optional[Callable[[World, CrawlGait], None]
             if trial.gait_switch is not None and t >= trial.gait_switch[0] and gait.params.gait != trial.gait_switch[1]:
                 gait.set_gait(trial.gait_switch[1])
             gait.set_heading(trunk.heading)
-            answer = gait.step(per_state * world.time_step, [world.loads[n] for n in icub.LIMB_LOAD])
+            if trial.nodes_start and previous is None:
+                answer = gait.targets
+            else:
+                answer = gait.step(per_state * world.time_step, [world.loads[n] for n in icub.LIMB_LOAD])
             world.set_targets(answer if not trial.pipeline or previous is None else previous)
             previous = answer
             for _ in range(per_state):

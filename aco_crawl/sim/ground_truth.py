@@ -99,6 +99,10 @@ class GroundTruth:
                    icub.JOINTS, world.limits[:, 0], world.limits[:, 1], world.forces,
                    world.mass, world.time_step, **kwargs)
 
+    def limb_links(self) -> Dict[int, int]:
+        """Each limb link's index in :attr:`limbs`, by PyBullet link index."""
+        return dict(self._limb_of)
+
     # ------------------------------------------------------------ recording
     def reset(self) -> None:
         """Forget everything recorded."""
