@@ -93,3 +93,15 @@ def _no_process_started(_processes_forbidden):
     attempts = tiers.tried(reset=True)
     if attempts:
         pytest.fail(f'{len(attempts)} refused: {attempts[0]}', pytrace=False)
+
+
+@pytest.fixture
+def usage_error(capsys):
+    """Check a module's ``main(argv)``: it exits 2 with ``message`` on its last stderr line, no traceback."""
+    def check(main, argv, message):
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert message in err[-1] and 'Traceback' not in '\n'.join(err)
+    return check

@@ -51,13 +51,9 @@ def test_shape_overrides_apply_and_are_restored():
     (['--seconds', '-1'], '--seconds must be in'),
     (['--gait', 'gallop'], 'invalid choice'),
 ])
-def test_bad_arguments_get_one_line_and_status_2(argv, message, capsys):
+def test_bad_arguments_get_one_line_and_status_2(argv, message, usage_error):
     from aco_crawl.analysis.contact_phases import main
-    with pytest.raises(SystemExit) as exit_:
-        main(argv)
-    assert exit_.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert message in err[-1] and 'Traceback' not in '\n'.join(err)
+    usage_error(main, argv, message)
 
 
 def test_the_nodes_start_answers_the_first_state_before_the_cpg_steps():

@@ -1,0 +1,233 @@
+"""Search a gait's GaitShape levers against issue 19's targets: in-process trials, both starts, a JSONL log.
+
+    python -m aco_crawl.analysis.shape_search --gait walk --levers stance=0.05,swing=0.1,sway=0.05
+        [--trials 200] [--seconds 24] [--seed 1] [--workers 2] [--log out/search_walk.jsonl]
+
+Every shape is crawled twice (``analysis.trial``, forward 0.1 m/s): from the
+trial's start and from the nodes' (pipelined, the first state answered with the
+posture), because a gait's shape can have two attractors and the nodes land in
+either (docs/crawl.md, "The walk's contacts"). Its score is the worse start's
+:func:`objective`: the shortfalls from the targets of ``crawl_metrics.GAIT_TARGETS``
+(:func:`target_score`, 0 when every one is met) plus a fifth of the slipping
+share, so that of two shapes meeting them the one slipping less wins.
+
+The search is a (1+λ) evolution strategy: λ shapes a round, each moving 1-4
+levers by a normal step (the lever's step × σ) from the best so far; σ grows
+after a round that improved and shrinks after one that did not. Every trial is a
+line of the log, so a search cut off goes on from its log (``--log`` again).
+
+The shapes are the gait's only (cpg.GAIT_SHAPES); a shape found here is a
+candidate to measure over DDS (``bench/bench_crawl.py --gaits``), not a result.
+"""
+import argparse
+import dataclasses
+import json
+import math
+import random
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Dict, Iterable, List, Optional, Tuple
+
+from aco_crawl.analysis.crawl_metrics import GAIT_TARGETS
+
+#: Weight of one target's shortfall, in units of the target (a 0.35 slipping share against 0.25
+#: scores 0.4) except where the figure has its own scale; a fall outweighs everything.
+FALL_SCORE = 10.0
+#: The objective adds this much of the slipping share (a tie-break: less slip is better).
+SLIP_TIEBREAK = 0.2
+
+
+def target_score(figures: Dict[str, float]) -> float:
+    """Return how far a trial's figures are from :data:`GAIT_TARGETS`: 0 when all are met."""
+    t = GAIT_TARGETS
+    score = FALL_SCORE if figures['fell'] else 0.0
+    score += max(0.0, t['speed_mps'] - figures['speed_mps']) / t['speed_mps']
+    score += max(0.0, figures['drift'] - t['drift']) / t['drift']
+    score += max(0.0, t['two_plus_down_share'] - figures['two_plus_down_share']) / (1.0 - t['two_plus_down_share'])
+    score += max(0.0, figures['slip_median_mps'] - t['slip_median_mps']) / t['slip_median_mps']
+    score += max(0.0, figures['slip_share'] - t['slip_over_2cm_share']) / t['slip_over_2cm_share']
+    score += (figures['clipped_share'] > t['clipped_share']) * (1.0 + 100.0 * figures['clipped_share'])
+    score += max(0.0, figures['torque_cap_share'] - t['torque_cap_share']) / t['torque_cap_share']
+    return round(score, 5)
+
+
+def objective(figures: Dict[str, float]) -> float:
+    """Return what the search minimises: :func:`target_score` plus :data:`SLIP_TIEBREAK` × the slipping share."""
+    return round(target_score(figures) + SLIP_TIEBREAK * figures['slip_share'], 5)
+
+
+def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_start: bool) -> Dict[str, float]:
+    """Crawl ``gait`` with ``shape``'s levers for ``seconds`` in process; return the figures the score reads."""
+    from aco_crawl.analysis.contact_phases import shape_overrides
+    from aco_crawl.analysis.trial import Trial, run_trial
+    from aco_crawl.locomotion.cpg import GaitParams
+    with shape_overrides(gait, shape):
+        r = run_trial(Trial(seconds=seconds, gait=GaitParams(gait=gait), pipeline=nodes_start,
+                            nodes_start=nodes_start))
+    way = r.get('distance_m') or 0.0
+    return {'fell': bool(r['fell']), 'speed_mps': r['speed_mps'],
+            'drift': abs(r['lateral_m']) / way if way > 0.0 else 1.0,
+            'two_plus_down_share': r['two_plus_down_share'], 'slip_median_mps': r['stance_slip_median_max_mps'],
+            'slip_share': r['slip_over_2cm_share'], 'clipped_share': r['clipped_share'],
+            'torque_cap_share': (r.get('torque_cap_worst') or {}).get('share', 1.0)}
+
+
+def _both_starts(job: Tuple[str, Dict[str, float], float, bool]) -> Dict[str, float]:
+    return crawl_figures(*job)
+
+
+class ShapeSearch:
+    """The (1+λ) strategy over ``levers`` (name → step), from ``start``, with an ``evaluate`` of both starts.
+
+    ``evaluate(shapes)`` returns, for each shape, the figures of its two starts
+    (``[trial_start, nodes_start]``); :meth:`run` scores them with
+    :func:`objective` and writes each to ``log`` (a text stream) as it goes.
+    """
+
+    def __init__(self, levers: Dict[str, float], start: Dict[str, float],
+                 evaluate: Callable[[List[Dict[str, float]]], List[List[Dict[str, float]]]],
+                 seed: int = 1, per_round: int = 3, log=None):
+        self.levers = dict(levers)
+        self.best = {k: float(start[k]) for k in levers}
+        self.best_score = math.inf
+        self.best_missed = math.inf          # the best shape's target_score (0: every target met)
+        self.evaluate = evaluate
+        self.rng = random.Random(seed)
+        self.per_round = int(per_round)
+        self.sigma = 1.0
+        self.trials = 0
+        self.log = log
+
+    def resume(self, rows: Iterable[dict]) -> None:
+        """Continue from the rows of an earlier log: its best shape and score, its count of trials."""
+        for row in rows:
+            self.trials += 1
+            if row['score'] < self.best_score and set(row['shape']) == set(self.levers):
+                self.best_score, self.best = row['score'], dict(row['shape'])
+                self.best_missed = row.get('targets_missed_by', math.inf)
+
+    def _propose(self) -> Dict[str, float]:
+        shape = dict(self.best)
+        for name in self.rng.sample(sorted(self.levers), k=self.rng.randint(1, min(4, len(self.levers)))):
+            shape[name] = round(shape[name] + self.rng.gauss(0.0, self.sigma * self.levers[name]), 4)
+        return shape
+
+    def _score(self, shapes: List[Dict[str, float]]) -> List[Tuple[float, float]]:
+        scores = []
+        for shape, starts in zip(shapes, self.evaluate(shapes)):
+            score = max(objective(f) for f in starts)
+            missed = max(target_score(f) for f in starts)
+            scores.append((score, missed))
+            self.trials += 1
+            if self.log is not None:
+                self.log.write(json.dumps({'shape': shape, 'score': score, 'targets_missed_by': missed,
+                                           'trial_start': starts[0],
+                                           'nodes_start': starts[1]}) + '\n')
+                self.log.flush()
+        return scores
+
+    def run(self, trials: int, progress: Optional[Callable[[str], None]] = None,
+            deadline: Optional[float] = None) -> Tuple[Dict[str, float], float]:
+        """Evaluate up to ``trials`` more shapes (or until ``deadline``, time.monotonic); return the best."""
+        done = 0
+        if math.isinf(self.best_score):
+            self.best_score, self.best_missed = self._score([self.best])[0]
+            done += 1
+            if progress:
+                progress(f'start: score {self.best_score}')
+        while done < trials and (deadline is None or time.monotonic() < deadline):
+            shapes = [self._propose() for _ in range(min(self.per_round, trials - done))]
+            scores = self._score(shapes)
+            done += len(shapes)
+            (score, missed), shape = min(zip(scores, shapes), key=lambda pair: pair[0][0])
+            if score < self.best_score:
+                self.best_score, self.best_missed, self.best = score, missed, shape
+                self.sigma = min(2.0, self.sigma * 1.3)
+                if progress:
+                    progress(f'{self.trials} trials: score {score} {json.dumps(shape)}')
+            else:
+                self.sigma = max(0.2, self.sigma * 0.93)
+        return self.best, self.best_score
+
+
+def parse_levers(text: str) -> Dict[str, float]:
+    """``name=step,name=step`` → {name: step}; every name a numeric GaitShape field, every step > 0."""
+    from aco_crawl.analysis.contact_phases import check_shape
+    levers = {}
+    for item in filter(None, (part.strip() for part in text.split(','))):
+        name, eq, value = item.partition('=')
+        try:
+            step = float(value)
+        except ValueError:
+            step = math.nan
+        if not eq or not math.isfinite(step) or step <= 0.0:
+            raise ValueError(f'{item!r} is not name=step with a step > 0')
+        levers[name.strip()] = step
+    if not levers:
+        raise ValueError('no levers given (name=step,...)')
+    check_shape(levers)
+    return levers
+
+
+def main(argv=None) -> int:
+    from aco_crawl.locomotion import cpg
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--gait', default='walk', choices=tuple(cpg.GAITS))
+    parser.add_argument('--levers', required=True, help='GaitShape fields and their steps: stance=0.05,swing=0.1')
+    parser.add_argument('--trials', type=int, default=200, help='shapes to crawl (each twice: both starts)')
+    parser.add_argument('--minutes', type=float, default=0.0, help='stop after so many minutes (0: no limit)')
+    parser.add_argument('--seconds', type=float, default=24.0, help='simulated s of each trial')
+    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--workers', type=int, default=2, help='trials at once (1: in this process)')
+    parser.add_argument('--log', default='', help='JSONL of every trial; an existing one is resumed')
+    args = parser.parse_args(argv)
+    try:
+        levers = parse_levers(args.levers)
+    except ValueError as exc:
+        parser.error(f'--levers: {exc}')
+    if args.trials < 1 or args.workers < 1 or not 4.0 <= args.seconds <= 600.0 or args.minutes < 0.0:
+        parser.error('--trials and --workers must be >= 1, --seconds in [4, 600], --minutes >= 0')
+    rows = []
+    if args.log and Path(args.log).exists():
+        try:
+            rows = [json.loads(line) for line in Path(args.log).read_text().splitlines() if line.strip()]
+        except json.JSONDecodeError as exc:
+            parser.error(f'--log {args.log} is not a search log: {exc}')
+        if not all(isinstance(r, dict) and 'shape' in r and 'score' in r for r in rows):
+            parser.error(f'--log {args.log} is not a search log (rows need shape and score)')
+    start = dataclasses.asdict(cpg.GAIT_SHAPES[args.gait])
+    pool = None
+    if args.workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        pool = ProcessPoolExecutor(args.workers)
+    mapper = pool.map if pool is not None else map
+
+    def evaluate(shapes):
+        jobs = [(args.gait, shape, args.seconds, nodes) for shape in shapes for nodes in (False, True)]
+        figures = list(mapper(_both_starts, jobs))
+        return [figures[2 * k:2 * k + 2] for k in range(len(shapes))]
+
+    log = open(args.log, 'a') if args.log else None
+    deadline = time.monotonic() + 60.0 * args.minutes if args.minutes > 0.0 else None
+    try:
+        search = ShapeSearch(levers, start, evaluate, seed=args.seed, log=log)
+        search.resume(rows)
+        best, score = search.run(args.trials, progress=lambda line: print(line, flush=True), deadline=deadline)
+    except KeyboardInterrupt:
+        print('interrupted: the log holds every trial finished', file=sys.stderr)
+        return 130
+    finally:
+        if log is not None:
+            log.close()
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    met = 'every target met in both starts' if search.best_missed == 0.0 else \
+        f'targets missed by {search.best_missed}'
+    print(f'best after {search.trials} trials: score {score}, {met}')
+    print(json.dumps(best))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
