@@ -45,6 +45,13 @@ def test_the_strategy_finds_the_bottom_of_a_bowl_and_logs_every_trial(tmp_path):
     assert rows[0]['shape'] == {'stance': 1.2, 'swing': 1.0} and rows[0]['targets_missed_by'] > 0.0
 
 
+def test_a_step_stays_inside_the_levers_bounds():
+    from aco_crawl.analysis.shape_search import ShapeSearch
+    search = ShapeSearch({'linear_stance': 5.0}, {'linear_stance': 1.0}, synthetic, seed=3)
+    values = {search._propose()['linear_stance'] for _ in range(50)}
+    assert min(values) >= 0.0 and max(values) <= 1.0 and len(values) > 2
+
+
 def test_a_search_goes_on_from_its_log():
     from aco_crawl.analysis.shape_search import ShapeSearch
     rows = [{'shape': {'stance': 1.0, 'swing': 1.0}, 'score': 0.5},

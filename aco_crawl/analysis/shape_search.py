@@ -36,6 +36,11 @@ from aco_crawl.analysis.crawl_metrics import GAIT_TARGETS
 FALL_SCORE = 10.0
 #: The objective adds this much of the slipping share (a tie-break: less slip is better).
 SLIP_TIEBREAK = 0.2
+#: Where a lever means something (GaitShape's docstring): a step is clipped into these.
+LEVER_BOUNDS: Dict[str, Tuple[float, float]] = {
+    'coupling': (0.0, 10.0), 'stance': (0.1, 5.0), 'swing': (0.1, 5.0), 'amplitude': (0.0, 3.0),
+    'arm_amplitude': (0.0, 3.0), 'linear_stance': (0.0, 1.0),
+}
 
 
 def target_score(figures: Dict[str, float]) -> float:
@@ -110,7 +115,9 @@ class ShapeSearch:
     def _propose(self) -> Dict[str, float]:
         shape = dict(self.best)
         for name in self.rng.sample(sorted(self.levers), k=self.rng.randint(1, min(4, len(self.levers)))):
-            shape[name] = round(shape[name] + self.rng.gauss(0.0, self.sigma * self.levers[name]), 4)
+            value = shape[name] + self.rng.gauss(0.0, self.sigma * self.levers[name])
+            low, high = LEVER_BOUNDS.get(name, (-math.inf, math.inf))
+            shape[name] = round(min(high, max(low, value)), 4)
         return shape
 
     def _score(self, shapes: List[Dict[str, float]]) -> List[Tuple[float, float]]:
