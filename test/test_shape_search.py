@@ -27,7 +27,7 @@ def synthetic(shapes):
     out = []
     for s in shapes:
         slip = 0.1 + (s['stance'] - 0.8) ** 2 + (s['swing'] - 1.5) ** 2
-        out.append([{**MET, 'slip_share': slip}, {**MET, 'slip_share': slip + 0.01}])
+        out.append({'trial_start': {**MET, 'slip_share': slip}, 'nodes_start': {**MET, 'slip_share': slip + 0.01}})
     return out
 
 
@@ -71,6 +71,8 @@ def test_a_search_goes_on_from_its_log():
     (['--levers', ','], 'no levers given'),
     (['--levers', 'stance=0.1', '--trials', '0'], '--trials and --workers must be >= 1'),
     (['--levers', 'stance=0.1', '--seconds', '1'], '--seconds in [4, 600]'),
+    (['--levers', 'stance=0.1', '--friction', 'ice'], '--friction must be numbers'),
+    (['--levers', 'stance=0.1', '--friction', '0.4,-1'], 'each coefficient must be in (0, 4]'),
 ])
 def test_bad_arguments_get_one_line_and_status_2(argv, message, usage_error):
     from aco_crawl.analysis.shape_search import main
@@ -91,14 +93,15 @@ def test_a_real_search_crawls_both_starts_and_resumes(tmp_path, capsys):
     from aco_crawl.analysis.shape_search import main
     log = tmp_path / 'trot.jsonl'
     argv = ['--gait', 'trot', '--levers', 'stance=0.05', '--trials', '2', '--seconds', '5', '--workers', '1',
-            '--log', str(log)]
+            '--log', str(log), '--friction', '0.4']
     assert main(argv) == 0
     rows = [json.loads(line) for line in log.read_text().splitlines()]
     assert len(rows) == 2
+    crawls = ('trial_start', 'nodes_start', 'trial_start friction 0.4', 'nodes_start friction 0.4')
     for row in rows:
-        for start in ('trial_start', 'nodes_start'):
-            assert not row[start]['fell'] and row[start]['speed_mps'] > 0.03, row
-    assert rows[0]['trial_start'] != rows[0]['nodes_start']       # two different crawls
+        for crawl in crawls:
+            assert not row[crawl]['fell'] and row[crawl]['speed_mps'] > 0.03, row
+    assert len({json.dumps(rows[0][crawl], sort_keys=True) for crawl in crawls}) == 4     # four different crawls
     assert main(argv[:5] + ['1'] + argv[6:]) == 0                 # one more trial, from the log
     assert len(log.read_text().splitlines()) == 3
     assert 'best after 3 trials' in capsys.readouterr().out

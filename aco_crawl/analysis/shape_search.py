@@ -5,7 +5,8 @@
 
 Every shape is crawled twice (``analysis.trial``, forward 0.1 m/s): from the
 trial's start and from the nodes' (pipelined, the first state answered with the
-posture), because a gait's shape can have two attractors and the nodes land in
+posture), and twice more on each floor of ``--friction`` (a shape searched on
+one floor alone can fail on another), because a gait's shape can have two attractors and the nodes land in
 either (docs/crawl.md, "The walk's contacts"). Its score is the worse start's
 :func:`objective`: the shortfalls from the targets of ``crawl_metrics.GAIT_TARGETS``
 (:func:`target_score`, 0 when every one is met) plus a fifth of the slipping
@@ -62,14 +63,20 @@ def objective(figures: Dict[str, float]) -> float:
     return round(target_score(figures) + SLIP_TIEBREAK * figures['slip_share'], 5)
 
 
-def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_start: bool) -> Dict[str, float]:
-    """Crawl ``gait`` with ``shape``'s levers for ``seconds`` in process; return the figures the score reads."""
+def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_start: bool,
+                  friction: Optional[float] = None) -> Dict[str, float]:
+    """Crawl ``gait`` with ``shape``'s levers for ``seconds`` in process; return the figures the score reads.
+
+    ``friction``: the effective coefficient (PyBullet multiplies the robot's and the
+    floor's, as bench_crawl's floors); None, the World's default floor (0.64).
+    """
     from aco_crawl.analysis.contact_phases import shape_overrides
     from aco_crawl.analysis.trial import Trial, run_trial
     from aco_crawl.locomotion.cpg import GaitParams
+    world = {} if friction is None else {'friction': math.sqrt(friction)}
     with shape_overrides(gait, shape):
         r = run_trial(Trial(seconds=seconds, gait=GaitParams(gait=gait), pipeline=nodes_start,
-                            nodes_start=nodes_start))
+                            nodes_start=nodes_start, world=world))
     way = r.get('distance_m') or 0.0
     return {'fell': bool(r['fell']), 'speed_mps': r['speed_mps'],
             'drift': abs(r['lateral_m']) / way if way > 0.0 else 1.0,
@@ -78,20 +85,27 @@ def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_star
             'torque_cap_share': (r.get('torque_cap_worst') or {}).get('share', 1.0)}
 
 
-def _both_starts(job: Tuple[str, Dict[str, float], float, bool]) -> Dict[str, float]:
+def _crawl(job: Tuple[str, Dict[str, float], float, bool, Optional[float]]) -> Dict[str, float]:
     return crawl_figures(*job)
 
 
-class ShapeSearch:
-    """The (1+λ) strategy over ``levers`` (name → step), from ``start``, with an ``evaluate`` of both starts.
+def run_label(nodes_start: bool, friction: Optional[float]) -> str:
+    """Name one crawl of a shape in the log: its start, and its floor if not the default."""
+    start = 'nodes_start' if nodes_start else 'trial_start'
+    return start if friction is None else f'{start} friction {friction:g}'
 
-    ``evaluate(shapes)`` returns, for each shape, the figures of its two starts
-    (``[trial_start, nodes_start]``); :meth:`run` scores them with
-    :func:`objective` and writes each to ``log`` (a text stream) as it goes.
+
+class ShapeSearch:
+    """The (1+λ) strategy over ``levers`` (name → step), from ``start``, with an ``evaluate`` of its crawls.
+
+    ``evaluate(shapes)`` returns, for each shape, the figures of each of its crawls
+    by name (:func:`run_label`: both starts, on each floor); :meth:`run` scores a
+    shape by its worst crawl's :func:`objective` and writes each to ``log`` (a text
+    stream) as it goes.
     """
 
     def __init__(self, levers: Dict[str, float], start: Dict[str, float],
-                 evaluate: Callable[[List[Dict[str, float]]], List[List[Dict[str, float]]]],
+                 evaluate: Callable[[List[Dict[str, float]]], List[Dict[str, Dict[str, float]]]],
                  seed: int = 1, per_round: int = 3, log=None):
         self.levers = dict(levers)
         self.best = {k: float(start[k]) for k in levers}
@@ -122,15 +136,14 @@ class ShapeSearch:
 
     def _score(self, shapes: List[Dict[str, float]]) -> List[Tuple[float, float]]:
         scores = []
-        for shape, starts in zip(shapes, self.evaluate(shapes)):
-            score = max(objective(f) for f in starts)
-            missed = max(target_score(f) for f in starts)
+        for shape, runs in zip(shapes, self.evaluate(shapes)):
+            score = max(objective(f) for f in runs.values())
+            missed = max(target_score(f) for f in runs.values())
             scores.append((score, missed))
             self.trials += 1
             if self.log is not None:
                 self.log.write(json.dumps({'shape': shape, 'score': score, 'targets_missed_by': missed,
-                                           'trial_start': starts[0],
-                                           'nodes_start': starts[1]}) + '\n')
+                                           **runs}) + '\n')
                 self.log.flush()
         return scores
 
@@ -182,13 +195,20 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--gait', default='walk', choices=tuple(cpg.GAITS))
     parser.add_argument('--levers', required=True, help='GaitShape fields and their steps: stance=0.05,swing=0.1')
-    parser.add_argument('--trials', type=int, default=200, help='shapes to crawl (each twice: both starts)')
+    parser.add_argument('--trials', type=int, default=200, help='shapes to crawl (each from both starts)')
     parser.add_argument('--minutes', type=float, default=0.0, help='stop after so many minutes (0: no limit)')
     parser.add_argument('--seconds', type=float, default=24.0, help='simulated s of each trial')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--workers', type=int, default=2, help='trials at once (1: in this process)')
     parser.add_argument('--log', default='', help='JSONL of every trial; an existing one is resumed')
+    parser.add_argument('--friction', default='', help='also crawl on these floors (effective friction, e.g. 0.4,1.0)')
     args = parser.parse_args(argv)
+    try:
+        frictions = [None] + [float(f) for f in args.friction.split(',') if f.strip()]
+    except ValueError:
+        parser.error(f'--friction must be numbers separated by commas, not {args.friction!r}')
+    if not all(f is None or (math.isfinite(f) and 0.0 < f <= 4.0) for f in frictions):
+        parser.error('--friction: each coefficient must be in (0, 4]')
     try:
         levers = parse_levers(args.levers)
     except ValueError as exc:
@@ -211,9 +231,12 @@ def main(argv=None) -> int:
     mapper = pool.map if pool is not None else map
 
     def evaluate(shapes):
-        jobs = [(args.gait, shape, args.seconds, nodes) for shape in shapes for nodes in (False, True)]
-        figures = list(mapper(_both_starts, jobs))
-        return [figures[2 * k:2 * k + 2] for k in range(len(shapes))]
+        crawls = [(nodes, mu) for mu in frictions for nodes in (False, True)]
+        jobs = [(args.gait, shape, args.seconds, nodes, mu) for shape in shapes for nodes, mu in crawls]
+        figures = list(mapper(_crawl, jobs))
+        n = len(crawls)
+        return [{run_label(nodes, mu): f for (nodes, mu), f in zip(crawls, figures[n * k:n * (k + 1)])}
+                for k in range(len(shapes))]
 
     log = open(args.log, 'a') if args.log else None
     deadline = time.monotonic() + 60.0 * args.minutes if args.minutes > 0.0 else None
