@@ -34,6 +34,7 @@ from typing import Dict, Iterator, List, NamedTuple, Optional, Sequence, Tuple, 
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.rosbag2.storage_mcap import McapWriter, write_record, write_uint16, write_uint32, write_uint64
+from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
 #: Seconds between chunk flushes: what a killed recorder loses at most.
@@ -282,6 +283,32 @@ def _normalised(topics: Optional[Sequence[str]]) -> Optional[set]:
     return None if topics is None else {t if t.startswith('/') else '/' + t for t in topics}
 
 
+def deserialize(data: bytes, msgtype: str):
+    """Return rosbags' dataclass of the CDR ``data`` of ``msgtype`` (a Jazzy type), as rclpy serialised it.
+
+    rclpy's serialisation of a message that ends in empty float64 sequences (a
+    JointState of positions only, as /joint_commands) is 8 bytes longer than what
+    it wrote (its buffer's length is Fast CDR's estimate, the bytes past the message
+    are not zeroed), and rosbags 0.11 refuses any message with more than 3 bytes
+    after its end as a size mismatch: the message is then read again without up to
+    8 of its last bytes. A message cut short still fails.
+    """
+    store = typestore()
+    try:
+        return store.deserialize_cdr(data, msgtype)
+    except SerdeError as exc:
+        if 'size mismatch' not in str(exc):
+            raise
+        for cut in range(4, 9):
+            if len(data) - cut < 8:
+                break
+            try:
+                return store.deserialize_cdr(data[:-cut], msgtype)
+            except SerdeError:
+                continue
+        raise
+
+
 def read_bag(path: Union[str, Path], topics: Optional[Sequence[str]] = None,
              raw: bool = False) -> Iterator[BagMessage]:
     """Yield the bag's messages in timestamp order as BagMessage(topic, msgtype, timestamp_ns, message).
@@ -301,7 +328,7 @@ def read_bag(path: Union[str, Path], topics: Optional[Sequence[str]] = None,
         for connection, timestamp, data in reader.messages(connections=connections):
             message = bytes(data)
             if not raw and connection.msgtype in store.fielddefs:
-                message = store.deserialize_cdr(message, connection.msgtype)
+                message = deserialize(message, connection.msgtype)
             yield BagMessage(connection.topic, connection.msgtype, timestamp, message)
     finally:
         reader.close()

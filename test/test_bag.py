@@ -64,6 +64,26 @@ def test_read_bag_deserializes_with_the_jazzy_definitions_and_filters_topics(tmp
     assert list(read_bag(tmp_path / 'bag', ['/nothing'])) == []
 
 
+def test_a_joint_state_of_positions_only_reads_back_from_a_bag(tmp_path):
+    # rclpy's bytes of empty velocity and effort sequences end 8 bytes past the message (rosbags 0.11 refused them)
+    from sensor_msgs.msg import JointState
+    from aco_crawl.bag import deserialize
+    msgs = [JointState(name=['a', 'bb', 'ccc'][:n], position=[0.5, -1.0, 2.0][:n]) for n in (1, 2, 3)]
+    writer = BagWriter(tmp_path / 'bag', 1.0)
+    writer.add_topic('/joint_commands', 'sensor_msgs/msg/JointState')
+    for k, msg in enumerate(msgs):
+        msg.header.stamp.sec = k
+        writer.write('/joint_commands', 1_000 + k, serialize_message(msg), 1_000 + k)
+    writer.close()
+    back = list(read_bag(tmp_path / 'bag', ['/joint_commands']))
+    assert [list(m.message.name) for m in back] == [list(m.name) for m in msgs]
+    assert [list(m.message.position) for m in back] == [list(m.position) for m in msgs]
+    assert [len(m.message.velocity) + len(m.message.effort) for m in back] == [0, 0, 0]
+    from rosbags.serde import SerdeError
+    with pytest.raises(SerdeError):                  # a message cut short is still refused
+        deserialize(serialize_message(msgs[2])[:-12], 'sensor_msgs/msg/JointState')
+
+
 def test_bag_info_and_metadata_yaml_say_mcap_the_topics_types_counts_and_duration(tmp_path):
     write_bag(tmp_path / 'bag').close()
     info = bag_info(tmp_path / 'bag')
