@@ -288,8 +288,8 @@ def deserialize(data: bytes, msgtype: str):
 
     rclpy's serialisation of a message that ends in empty float64 sequences (a
     JointState of positions only, as /joint_commands) is 8 bytes longer than what
-    it wrote (its buffer's length is Fast CDR's estimate, the bytes past the message
-    are not zeroed), and rosbags 0.11 refuses any message with more than 3 bytes
+    it wrote (seen with rclpy on Jazzy; the bytes past the message are not zeroed),
+    and rosbags 0.11 refuses any message with more than 3 bytes
     after its end as a size mismatch: the message is then read again without up to
     8 of its last bytes. A message cut short still fails.
     """
