@@ -290,8 +290,8 @@ def deserialize(data: bytes, msgtype: str):
     JointState of positions only, as /joint_commands) is 8 bytes longer than what
     it wrote (seen with rclpy on Jazzy; the bytes past the message are not zeroed),
     and rosbags 0.11 refuses any message with more than 3 bytes
-    after its end as a size mismatch: the message is then read again without up to
-    8 of its last bytes. A message cut short still fails.
+    after its end as a size mismatch: the message is then read again without 8, 7,
+    ..., 4 of its last bytes (8 first: rclpy's case). A message cut short still fails.
     """
     store = typestore()
     try:
@@ -299,9 +299,9 @@ def deserialize(data: bytes, msgtype: str):
     except SerdeError as exc:
         if 'size mismatch' not in str(exc):
             raise
-        for cut in range(4, 9):
+        for cut in range(8, 3, -1):
             if len(data) - cut < 8:
-                break
+                continue
             try:
                 return store.deserialize_cdr(data[:-cut], msgtype)
             except SerdeError:

@@ -79,13 +79,11 @@ def test_bad_arguments_get_one_line_and_status_2(argv, message, usage_error):
     usage_error(main, argv, message)
 
 
-def test_a_log_that_is_not_a_search_log_is_refused(tmp_path, capsys):
+def test_a_log_that_is_not_a_search_log_is_refused(tmp_path, usage_error):
     from aco_crawl.analysis.shape_search import main
     log = tmp_path / 'other.jsonl'
     log.write_text('{"a": 1}\n')
-    with pytest.raises(SystemExit) as exit_:
-        main(['--levers', 'stance=0.1', '--log', str(log)])
-    assert exit_.value.code == 2 and 'is not a search log' in capsys.readouterr().err
+    usage_error(main, ['--levers', 'stance=0.1', '--log', str(log)], 'is not a search log')
     assert log.read_text() == '{"a": 1}\n'                      # nothing written to it
 
 

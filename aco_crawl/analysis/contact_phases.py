@@ -108,13 +108,11 @@ class PhaseReader:
         slip = np.zeros((n, 3))
         contacts = [c for c in p.getContactPoints(bodyA=world.robot, physicsClientId=world.client)
                     if c[2] in truth.floor_ids and c[9] > 0.0 and c[3] in self._links]
-        links = sorted({c[3] for c in contacts})
-        motion = dict(zip(links, p.getLinkStates(world.robot, links, computeLinkVelocity=1,
-                                                 physicsClientId=world.client))) if links else {}
+        motion = truth.link_motions({c[3] for c in contacts})
         for c in contacts:
             k = self._links[c[3]]
-            s = motion[c[3]]
-            velocity = np.asarray(s[6]) + np.cross(s[7], np.asarray(c[5]) - np.asarray(s[0]))
+            com, linear, angular = motion[c[3]]
+            velocity = np.asarray(linear) + np.cross(angular, np.asarray(c[5]) - np.asarray(com))
             normal = np.asarray(c[7])
             force[k] += c[9]
             slip[k] += c[9] * (velocity - velocity.dot(normal) * normal)

@@ -5,10 +5,10 @@
 
 Every shape is crawled twice (``analysis.trial``, forward 0.1 m/s): from the
 trial's start and from the nodes' (pipelined, the first state answered with the
-posture), and twice more on each floor of ``--friction`` (a shape searched on
-one floor alone can fail on another), because a gait's shape can have two attractors and the nodes land in
-either (docs/crawl.md, "The walk's contacts"). Its score is the worse start's
-:func:`objective`: the shortfalls from the targets of ``crawl_metrics.GAIT_TARGETS``
+posture), because a gait's shape can have two attractors and the nodes land in
+either (docs/crawl.md, "The walk's contacts"); and twice more on each floor of
+``--friction``, because a shape searched on one floor alone can fail on another.
+Its score is its worst crawl's :func:`objective`: the shortfalls from the targets of ``crawl_metrics.GAIT_TARGETS``
 (:func:`target_score`, 0 when every one is met) plus a fifth of the slipping
 share, so that of two shapes meeting them the one slipping less wins.
 

@@ -172,7 +172,7 @@ class GroundTruth:
             k = self._limb_of.get(link)
             if k is not None:
                 loaded.append((k, c))
-        motion = self._link_motions({c[3] for _, c in loaded})
+        motion = self.link_motions({c[3] for _, c in loaded})
         for k, c in loaded:
             fn = c[9]
             (cx, cy, cz), (vx, vy, vz), (wx, wy, wz) = motion[c[3]]
@@ -216,7 +216,7 @@ class GroundTruth:
                 self._timeline_stride *= 2
         self.steps += 1
 
-    def _link_motions(self, links) -> Dict[int, tuple]:
+    def link_motions(self, links) -> Dict[int, tuple]:
         """Centre of mass position, linear and angular velocity of each link (-1: the base), world frame.
 
         One getLinkStates call for them all: a getLinkState a link cost three times as much.
