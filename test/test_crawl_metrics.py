@@ -103,3 +103,48 @@ def test_the_support_pattern_names_the_pair_a_gait_stands_on():
     assert support_pattern(timeline) == {'diagonal': 0.25, 'lateral': 0.125, 'fore': 0.125, 'hind': 0.125,
                                          'three': 0.125, 'four': 0.125, 'other': 0.125}
     assert support_pattern([])['diagonal'] == 0.0
+
+
+def gait_timeline(lags, duty=0.75, stride_s=1.0, seconds=10.0, rate=100.0):
+    """Return an ideal footfall timeline: each limb down for ``duty`` of every stride from its lag on."""
+    out = []
+    for i in range(int(seconds * rate)):
+        t = i / rate
+        out.append((t, tuple(((t / stride_s - lag) % 1.0) < duty for lag in lags)))
+    return out
+
+
+@pytest.mark.parametrize('gait', ['trot', 'pace', 'bound', 'walk'])
+def test_the_footfall_lags_of_an_ideal_gait_are_its_cells_lags(gait):
+    from aco_crawl.analysis.crawl_metrics import footfall_error, footfall_lags
+    from aco_crawl.locomotion.cpg import GAIT_PHASES
+    floor = footfall_lags(gait_timeline(GAIT_PHASES[gait]))
+    assert floor['strides'] >= 8 and floor['stride_s'] == pytest.approx(1.0, abs=0.02)
+    for lag, want, lock in zip(floor['lags'], GAIT_PHASES[gait], floor['locking']):
+        assert abs(math.remainder(lag - want, 1.0)) < 0.02 and lock > 0.95
+    assert footfall_error(floor, gait) < 0.02
+    other = {'trot': 'pace', 'pace': 'bound', 'bound': 'trot', 'walk': 'trot'}[gait]
+    assert footfall_error(floor, other) >= 0.25      # a quarter or half a stride off
+
+
+def test_a_flicker_is_not_a_touchdown_and_no_stride_has_no_lags():
+    from aco_crawl.analysis.crawl_metrics import footfall_error, footfall_lags, touchdowns
+    down, up = (True,) * 4, (False, True, True, True)
+    timeline = [(0.0, down), (0.01, up), (0.02, down), (0.5, up), (0.7, down)]
+    assert touchdowns(timeline) == [[0.7], [], [], []]     # up 0.01 s: a flicker; up 0.2 s: a touch-down
+    assert footfall_lags(timeline)['lags'] is None and footfall_error(footfall_lags(timeline), 'trot') == 0.5
+    assert footfall_lags([])['strides'] == 0
+
+
+def test_pair_synchrony_is_high_for_the_gait_the_floor_shows_and_low_for_another():
+    from aco_crawl.analysis.crawl_metrics import in_phase_pairs, pair_synchrony
+    from aco_crawl.locomotion.cpg import GAIT_PHASES
+    assert in_phase_pairs('trot') == [(0, 3), (1, 2)] and in_phase_pairs('pace') == [(0, 2), (1, 3)]
+    assert in_phase_pairs('bound') == [(0, 1), (2, 3)] and in_phase_pairs('walk') == []
+    pace = gait_timeline(GAIT_PHASES['pace'])
+    assert pair_synchrony(pace, 'pace') == pytest.approx(1.0, abs=0.02)
+    assert pair_synchrony(pace, 'trot') == 0.0 and pair_synchrony(pace, 'bound') == 0.0
+    late = gait_timeline((0.1, 0.6, 0.0, 0.5))                  # the hands a tenth behind their knees
+    assert pair_synchrony(late, 'pace') == pytest.approx(0.15 / 0.35, abs=0.03)   # up 0.25, 0.15 of it at once
+    assert pair_synchrony(gait_timeline((0.25, 0.75, 0.0, 0.5)), 'pace') == 0.0    # a quarter: never up at once
+    assert pair_synchrony(pace, 'walk') is None and pair_synchrony([(0.0, (True,) * 4)], 'pace') is None

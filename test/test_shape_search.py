@@ -22,6 +22,15 @@ def test_the_score_is_zero_when_every_target_is_met_and_grows_with_each_shortfal
     assert worse[0] == 0.0 and worse[0] < worse[1] < worse[2]
 
 
+def test_synchrony_is_scored_only_when_asked_and_only_for_a_gait_with_in_phase_pairs():
+    from aco_crawl.analysis.shape_search import target_score
+    apart = {**MET, 'pair_synchrony': 0.1}
+    assert target_score(apart) == 0.0                                 # not asked
+    assert target_score(apart, synchrony=0.5) == pytest.approx(0.8)   # (0.5 - 0.1) / 0.5
+    assert target_score({**MET, 'pair_synchrony': 0.6}, synchrony=0.5) == 0.0
+    assert target_score({**MET, 'pair_synchrony': None}, synchrony=0.5) == 0.0   # the walk: no pairs
+
+
 def synthetic(shapes):
     """Both starts of each shape: the slipping share a bowl around stance 0.8, swing 1.5 (no physics)."""
     out = []
@@ -73,6 +82,9 @@ def test_a_search_goes_on_from_its_log():
     (['--levers', 'stance=0.1', '--seconds', '1'], '--seconds in [4, 600]'),
     (['--levers', 'stance=0.1', '--friction', 'ice'], '--friction must be numbers'),
     (['--levers', 'stance=0.1', '--friction', '0.4,-1'], 'each coefficient must be in (0, 4]'),
+    (['--levers', 'stance=0.1', '--synchrony', '2'], '--synchrony must be in [0, 1]'),
+    (['--levers', 'stance=0.1', '--start', '[1]'], '--start: must be a JSON object'),
+    (['--levers', 'stance=0.1', '--start', '{"nope": 1}'], '--start: not a GaitShape field: nope'),
 ])
 def test_bad_arguments_get_one_line_and_status_2(argv, message, usage_error):
     from aco_crawl.analysis.shape_search import main

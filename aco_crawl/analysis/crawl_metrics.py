@@ -6,7 +6,7 @@ of ``sim.ground_truth.GroundTruth.summary()`` as the simulator reports it on
 /diagnostics. Pure: no ROS, no PyBullet (the fall rule is ``locomotion.fall.has_fallen``).
 """
 import math
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from aco_crawl.locomotion.fall import has_fallen
 
@@ -205,3 +205,112 @@ def support_pattern(timeline: Sequence[Tuple[float, Sequence[bool]]]) -> Dict[st
         counts[kind] += 1
     n = max(len(timeline), 1)
     return {name: round(c / n, 4) for name, c in counts.items()}
+
+
+#: A touch-down counts after the limb was up at least this long (s): shorter lifts are a flicker.
+TOUCHDOWN_UP_S = 0.05
+
+
+def touchdowns(timeline: Sequence[Tuple[float, Sequence[bool]]], up_s: float = TOUCHDOWN_UP_S) -> List[List[float]]:
+    """Each limb's touch-down times (s) in a footfall timeline: down after being up at least ``up_s``."""
+    if not timeline:
+        return []
+    n = len(timeline[0][1])
+    out: List[List[float]] = [[] for _ in range(n)]
+    up_since: List[Optional[float]] = [None] * n
+    for t, down in timeline:
+        for k in range(n):
+            if not down[k]:
+                if up_since[k] is None:
+                    up_since[k] = t
+            elif up_since[k] is not None:
+                if t - up_since[k] >= up_s:
+                    out[k].append(t)
+                up_since[k] = None
+    return out
+
+
+def footfall_lags(timeline: Sequence[Tuple[float, Sequence[bool]]], up_s: float = TOUCHDOWN_UP_S) -> Dict[str, Any]:
+    """Return the gait at the floor: each limb's touch-down lag behind the left arm's, in its strides.
+
+    The Hildebrand reading of a gait (limbs in LA, RA, LL, RL order, as
+    ``cpg.GAIT_PHASES``): for each stride of the left arm (one touch-down to the
+    next) each other limb's first touch-down in it, as a fraction of the stride;
+    ``lags`` is their circular mean per limb (LA's 0), ``locking`` the length of the
+    mean resultant (1: the same lag every stride, 0: none), ``stride_s`` the left
+    arm's median stride and ``strides`` how many there were. A limb that never lands
+    in a stride leaves it out; with no stride the lags are None.
+    """
+    downs = touchdowns(timeline, up_s)
+    n = len(downs)
+    if n == 0 or len(downs[0]) < 2:
+        return {'lags': None, 'locking': None, 'stride_s': None, 'strides': 0}
+    arm = downs[0]
+    strides = list(zip(arm[:-1], arm[1:]))
+    lags, locking = [0.0], [1.0]
+    for k in range(1, n):
+        phases = []
+        for t0, t1 in strides:
+            hit = next((t for t in downs[k] if t0 <= t < t1), None)
+            if hit is not None:
+                phases.append(2.0 * math.pi * (hit - t0) / (t1 - t0))
+        if not phases:
+            lags.append(None)
+            locking.append(0.0)
+            continue
+        c, s = sum(math.cos(a) for a in phases) / len(phases), sum(math.sin(a) for a in phases) / len(phases)
+        lags.append(round((math.atan2(s, c) / (2.0 * math.pi)) % 1.0, 3))
+        locking.append(round(math.hypot(c, s) * len(phases) / len(strides), 3))
+    durations = sorted(t1 - t0 for t0, t1 in strides)
+    return {'lags': lags, 'locking': locking, 'stride_s': round(durations[len(durations) // 2], 3),
+            'strides': len(strides)}
+
+
+def footfall_error(footfalls: Mapping[str, Any], gait: str) -> float:
+    """Return how far the floor's lags are from ``gait``'s (cpg.GAIT_PHASES), in strides: the worst limb's.
+
+    0 when each limb lands at its cell's lag every stride; a limb's distance is
+    the circular one (0-0.5) weighted up by a loose locking (a limb that lands at
+    random counts 0.5, one that never lands 0.5).
+    """
+    from aco_crawl.locomotion.cpg import GAIT_PHASES
+    lags, locking = footfalls.get('lags'), footfalls.get('locking')
+    if not lags:
+        return 0.5
+    worst = 0.0
+    for lag, lock, want in zip(lags[1:], locking[1:], GAIT_PHASES[gait][1:]):
+        if lag is None:
+            worst = 0.5
+            continue
+        distance = abs(math.remainder(lag - want, 1.0))
+        worst = max(worst, lock * distance + (1.0 - lock) * 0.5)
+    return round(worst, 4)
+
+
+def in_phase_pairs(gait: str) -> List[Tuple[int, int]]:
+    """Return the limb pairs (LA, RA, LL, RL indices) that ``gait``'s cells hold in phase (cpg.GAIT_PHASES)."""
+    from aco_crawl.locomotion.cpg import GAIT_PHASES
+    lags = GAIT_PHASES[gait]
+    return [(i, j) for i in range(len(lags)) for j in range(i + 1, len(lags))
+            if abs(math.remainder(lags[i] - lags[j], 1.0)) < 1e-9]
+
+
+def pair_synchrony(timeline: Sequence[Tuple[float, Sequence[bool]]], gait: str) -> Optional[float]:
+    """How much ``gait``'s in-phase pairs swing together at the floor: the worst pair's overlap of their lifts.
+
+    For each pair of :func:`in_phase_pairs` (a trot's diagonals, a pace's lateral
+    pairs, a bound's fore and hind pairs) the time both limbs are up over the time
+    either is (1: they lift and land together, 0: never up at once). None for a
+    gait with no such pair (the walk) or a timeline where no limb lifts.
+    """
+    pairs = in_phase_pairs(gait)
+    if not pairs or not timeline:
+        return None
+    worst = None
+    for i, j in pairs:
+        both = sum(1 for _, down in timeline if not down[i] and not down[j])
+        either = sum(1 for _, down in timeline if not down[i] or not down[j])
+        if either:
+            share = both / either
+            worst = share if worst is None else min(worst, share)
+    return None if worst is None else round(worst, 4)

@@ -44,10 +44,17 @@ LEVER_BOUNDS: Dict[str, Tuple[float, float]] = {
 }
 
 
-def target_score(figures: Dict[str, float]) -> float:
-    """Return how far a trial's figures are from :data:`GAIT_TARGETS`: 0 when all are met."""
+def target_score(figures: Dict[str, float], synchrony: float = 0.0) -> float:
+    """Return how far a trial's figures are from :data:`GAIT_TARGETS`: 0 when all are met.
+
+    ``synchrony`` > 0 also asks the gait's in-phase pairs to swing together at the
+    floor (``crawl_metrics.pair_synchrony`` at least this; a gait without such pairs,
+    the walk, has none to ask).
+    """
     t = GAIT_TARGETS
     score = FALL_SCORE if figures['fell'] else 0.0
+    if synchrony > 0.0 and figures.get('pair_synchrony') is not None:
+        score += max(0.0, synchrony - figures['pair_synchrony']) / synchrony
     score += max(0.0, t['speed_mps'] - figures['speed_mps']) / t['speed_mps']
     score += max(0.0, figures['drift'] - t['drift']) / t['drift']
     score += max(0.0, t['two_plus_down_share'] - figures['two_plus_down_share']) / (1.0 - t['two_plus_down_share'])
@@ -58,9 +65,9 @@ def target_score(figures: Dict[str, float]) -> float:
     return round(score, 5)
 
 
-def objective(figures: Dict[str, float]) -> float:
+def objective(figures: Dict[str, float], synchrony: float = 0.0) -> float:
     """Return what the search minimises: :func:`target_score` plus :data:`SLIP_TIEBREAK` × the slipping share."""
-    return round(target_score(figures) + SLIP_TIEBREAK * figures['slip_share'], 5)
+    return round(target_score(figures, synchrony) + SLIP_TIEBREAK * figures['slip_share'], 5)
 
 
 def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_start: bool,
@@ -71,6 +78,7 @@ def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_star
     floor's, as bench_crawl's floors); None, the World's default floor (0.64).
     """
     from aco_crawl.analysis.contact_phases import shape_overrides
+    from aco_crawl.analysis.crawl_metrics import pair_synchrony
     from aco_crawl.analysis.trial import Trial, run_trial
     from aco_crawl.locomotion.cpg import GaitParams
     world = {} if friction is None else {'friction': math.sqrt(friction)}
@@ -82,7 +90,8 @@ def crawl_figures(gait: str, shape: Dict[str, float], seconds: float, nodes_star
             'drift': abs(r['lateral_m']) / way if way > 0.0 else 1.0,
             'two_plus_down_share': r['two_plus_down_share'], 'slip_median_mps': r['stance_slip_median_max_mps'],
             'slip_share': r['slip_over_2cm_share'], 'clipped_share': r['clipped_share'],
-            'torque_cap_share': (r.get('torque_cap_worst') or {}).get('share', 1.0)}
+            'torque_cap_share': (r.get('torque_cap_worst') or {}).get('share', 1.0),
+            'pair_synchrony': pair_synchrony(r['timeline'], gait)}
 
 
 def _crawl(job: Tuple[str, Dict[str, float], float, bool, Optional[float]]) -> Dict[str, float]:
@@ -106,8 +115,9 @@ class ShapeSearch:
 
     def __init__(self, levers: Dict[str, float], start: Dict[str, float],
                  evaluate: Callable[[List[Dict[str, float]]], List[Dict[str, Dict[str, float]]]],
-                 seed: int = 1, per_round: int = 3, log=None):
+                 seed: int = 1, per_round: int = 3, log=None, synchrony: float = 0.0):
         self.levers = dict(levers)
+        self.synchrony = float(synchrony)
         self.best = {k: float(start[k]) for k in levers}
         self.best_score = math.inf
         self.best_missed = math.inf          # the best shape's target_score (0: every target met)
@@ -137,8 +147,8 @@ class ShapeSearch:
     def _score(self, shapes: List[Dict[str, float]]) -> List[Tuple[float, float]]:
         scores = []
         for shape, runs in zip(shapes, self.evaluate(shapes)):
-            score = max(objective(f) for f in runs.values())
-            missed = max(target_score(f) for f in runs.values())
+            score = max(objective(f, self.synchrony) for f in runs.values())
+            missed = max(target_score(f, self.synchrony) for f in runs.values())
             scores.append((score, missed))
             self.trials += 1
             if self.log is not None:
@@ -202,7 +212,14 @@ def main(argv=None) -> int:
     parser.add_argument('--workers', type=int, default=2, help='trials at once (1: in this process)')
     parser.add_argument('--log', default='', help='JSONL of every trial; an existing one is resumed')
     parser.add_argument('--friction', default='', help='also crawl on these floors (effective friction, e.g. 0.4,1.0)')
+    parser.add_argument('--synchrony', type=float, default=0.0,
+                        help="also score the gait's in-phase pairs swinging together at the floor, at least this "
+                             "(crawl_metrics.pair_synchrony, 0-1; 0: not scored)")
+    parser.add_argument('--start', default='{}',
+                        help="JSON object of GaitShape fields the search starts from instead of the gait's own")
     args = parser.parse_args(argv)
+    if not 0.0 <= args.synchrony <= 1.0:
+        parser.error(f'--synchrony must be in [0, 1], not {args.synchrony}')
     try:
         frictions = [None] + [float(f) for f in args.friction.split(',') if f.strip()]
     except ValueError:
@@ -224,6 +241,15 @@ def main(argv=None) -> int:
         if not all(isinstance(r, dict) and 'shape' in r and 'score' in r for r in rows):
             parser.error(f'--log {args.log} is not a search log (rows need shape and score)')
     start = dataclasses.asdict(cpg.GAIT_SHAPES[args.gait])
+    try:
+        moved = json.loads(args.start)
+        if not isinstance(moved, dict):
+            raise ValueError('must be a JSON object, e.g. {"stance": 0.8}')
+        from aco_crawl.analysis.contact_phases import check_shape
+        check_shape(moved)
+    except (json.JSONDecodeError, ValueError) as exc:
+        parser.error(f'--start: {exc}')
+    start.update(moved)
     pool = None
     if args.workers > 1:
         from concurrent.futures import ProcessPoolExecutor
@@ -241,7 +267,7 @@ def main(argv=None) -> int:
     log = open(args.log, 'a') if args.log else None
     deadline = time.monotonic() + 60.0 * args.minutes if args.minutes > 0.0 else None
     try:
-        search = ShapeSearch(levers, start, evaluate, seed=args.seed, log=log)
+        search = ShapeSearch(levers, start, evaluate, seed=args.seed, log=log, synchrony=args.synchrony)
         search.resume(rows)
         best, score = search.run(args.trials, progress=lambda line: print(line, flush=True), deadline=deadline)
     except KeyboardInterrupt:

@@ -85,7 +85,10 @@ class GaitShape:
     ``sway_lead`` (rad of phase) starts the move before that side's stance does;
     ``leg_roll`` (rad) swings each hip's roll joint with its unit, the abduction largest
     ``leg_roll_phase`` (rad of phase) after the touch-down, the adduction as long after the
-    lift-off.
+    lift-off. ``hip_roll_offset`` and ``shoulder_roll_offset`` (rad) move the posture's hip and
+    shoulder roll on both sides (< 0 adducts: the knees and the hands nearer the midline), the
+    width of the support: a pace's lateral pair is a line beside the centre of mass, and only a
+    narrower stance brings it under the trunk.
 
     Turning (thesis §3.2, ``turning.TurningSchema``): ``turn_arm`` and ``turn_leg`` multiply
     the turning part of the arms' and the legs' amplitude factors (the factor less the
@@ -112,6 +115,8 @@ class GaitShape:
     sway_lead: float = 0.0
     leg_roll: float = 0.0
     leg_roll_phase: float = 0.0
+    hip_roll_offset: float = 0.0
+    shoulder_roll_offset: float = 0.0
     turn_arm: float = 1.0
     turn_leg: float = 1.0
     turn_crawl_arm: float = 1.0
@@ -633,6 +638,9 @@ class CrawlGait:
     def _update_goals(self) -> None:
         icub, prm, tr = self.icub, self.params, self.turning
         goals = np.array([self.posture[j] for j in icub.JOINTS])
+        shape = self.shape
+        goals[self._roll[:2]] += shape.shoulder_roll_offset     # the support's width (GaitShape)
+        goals[self._roll[2:]] += shape.hip_roll_offset
         goals[self._torso_yaw] += prm.torso_yaw_sign * tr.yaw
         roll = tr.roll
         if roll != 0.0 and (self.shape.turn_roll != 1.0 or self.shape.turn_crawl_roll != 1.0):
@@ -642,7 +650,6 @@ class CrawlGait:
         self.discrete.set_goals(goals)
         self._goals = goals
         drive = self.drive
-        shape = self.shape
         arm = prm.arm_amplitude * shape.arm_amplitude
         base = shape.amplitude * np.array([arm, arm, prm.leg_amplitude, prm.leg_amplitude])
         self.network.set_scale(base)
