@@ -477,3 +477,51 @@ def test_leg_roll_abducts_each_hip_after_its_touch_down_and_adducts_after_its_li
 def test_leg_roll_fades_out_of_a_full_turn():
     _, extra, _ = leg_roll_effect(turn=GaitParams().turn_full)     # the sweep reaches 1 within 2 s
     np.testing.assert_allclose(extra, 0.0, atol=1e-12)
+
+
+def test_a_gaits_posture_offsets_move_its_goals_and_the_wrists_level_the_shoulders():
+    from aco_crawl.analysis.contact_phases import shape_overrides
+    from aco_crawl.locomotion import icub
+    offsets = {'hip_roll_offset': -0.1, 'shoulder_roll_offset': -0.05, 'shoulder_pitch_offset': 0.12,
+               'hip_pitch_offset': 0.08}
+    targets = {}
+    for name, shape in (('posture', {}), ('moved', offsets)):
+        with shape_overrides('bound', shape):
+            gait = CrawlGait(GaitParams(gait='bound'))
+            for _ in range(800):                          # no command: the units settle on their goals
+                q = gait.step(0.005)
+        targets[name] = dict(zip(icub.JOINTS, q))
+    moved = {j: targets['moved'][j] - targets['posture'][j] for j in icub.JOINTS}
+    for side in 'lr':
+        assert moved[f'{side}_hip_roll'] == pytest.approx(-0.1, abs=1e-3)
+        assert moved[f'{side}_shoulder_roll'] == pytest.approx(-0.05, abs=1e-3)
+        assert moved[f'{side}_shoulder_pitch'] == pytest.approx(0.12, abs=1e-3)
+        assert moved[f'{side}_hip_pitch'] == pytest.approx(0.08, abs=1e-3)
+        # levelled from the posture: the wrist follows the shoulder's offset as it follows its sweep
+        assert moved[f'{side}_wrist_pitch'] == pytest.approx(icub.WRIST_LEVELLING['wrist_pitch'] * 0.12, abs=2e-3)
+    untouched = [j for j in icub.JOINTS if not j.endswith(('_roll', '_pitch', 'wrist_prosup'))]
+    assert max(abs(moved[j]) for j in untouched) < 1e-9
+
+
+def arm_lift_peak(lead):
+    """Return the left arm unit's phase θ (rad, 0..2π) where its elbow's lift peaks, with that lead."""
+    from aco_crawl.analysis.contact_phases import shape_overrides
+    from aco_crawl.locomotion import icub
+    with shape_overrides('trot', {'arm_lift_lead': lead}):
+        gait = CrawlGait(GaitParams(gait='trot'))
+        gait.set_command(gait.params.speed_full, 0.0)
+        elbow = icub.JOINTS.index('l_elbow')
+        best = (-1.0, 0.0)
+        for step in range(2400):
+            q = gait.step(0.005)
+            if step > 1200:
+                s = gait.state()
+                best = max(best, (q[elbow], float(np.mod(np.arctan2(s['z'][0], s['x'][0]), 2 * np.pi))))
+    return best[1]
+
+
+def test_the_arm_lift_lead_lifts_the_hands_earlier_in_their_swing():
+    # In the swing (θ in π..2π) both; the couplings bend the unit's cycle, so not exactly at 3π/2.
+    peaks = {lead: arm_lift_peak(lead) for lead in (0.0, 0.6)}
+    assert all(np.pi < p < 2 * np.pi for p in peaks.values()), peaks
+    assert peaks[0.0] - peaks[0.6] == pytest.approx(0.6, abs=0.2), peaks

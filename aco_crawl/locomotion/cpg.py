@@ -88,7 +88,11 @@ class GaitShape:
     lift-off. ``hip_roll_offset`` and ``shoulder_roll_offset`` (rad) move the posture's hip and
     shoulder roll on both sides (< 0 adducts: the knees and the hands nearer the midline), the
     width of the support: a pace's lateral pair is a line beside the centre of mass, and only a
-    narrower stance brings it under the trunk.
+    narrower stance brings it under the trunk. ``shoulder_pitch_offset`` and
+    ``hip_pitch_offset`` (rad) move the discrete goals of the rhythmic joints on both sides,
+    the centre of each limb's sweep (the support's length: a bound's fore and hind pairs are
+    lines ahead of and behind the centre of mass). ``arm_lift_lead`` (rad of phase) starts the
+    arms' lifts (the elbow's) so much before their swing's middle, the knees' staying there.
 
     Turning (thesis §3.2, ``turning.TurningSchema``): ``turn_arm`` and ``turn_leg`` multiply
     the turning part of the arms' and the legs' amplitude factors (the factor less the
@@ -117,6 +121,9 @@ class GaitShape:
     leg_roll_phase: float = 0.0
     hip_roll_offset: float = 0.0
     shoulder_roll_offset: float = 0.0
+    shoulder_pitch_offset: float = 0.0
+    hip_pitch_offset: float = 0.0
+    arm_lift_lead: float = 0.0
     turn_arm: float = 1.0
     turn_leg: float = 1.0
     turn_crawl_arm: float = 1.0
@@ -542,10 +549,11 @@ class CrawlGait:
         # Lateral sweep of a turn: each limb's roll joint, in LIMBS order, and the side (+1 left).
         self._roll = np.array([idx[icub.LATERAL_JOINT[limb]] for limb in icub.LIMBS])
         self._side = np.array([1.0 if limb.startswith('L') else -1.0 for limb in icub.LIMBS])
-        # Wrist levelling: (wrist joint, its arm's shoulder pitch, gain) for both arms.
+        # Wrist levelling: (wrist joint, its arm's shoulder pitch, gain, limits, the posture's shoulder
+        # pitch) for both arms: levelled from the posture, so a gait's shoulder_pitch_offset is too.
         self._levelling = [(idx[f'{s}_{j}'], idx[f'{s}_shoulder_pitch'], gain,
                             icub.JOINT_LIMITS[f'{s}_{j}'][0] + icub.LIMIT_MARGIN,
-                            icub.JOINT_LIMITS[f'{s}_{j}'][1] - icub.LIMIT_MARGIN)
+                            icub.JOINT_LIMITS[f'{s}_{j}'][1] - icub.LIMIT_MARGIN, self.posture[f'{s}_shoulder_pitch'])
                            for s in 'lr' for j, gain in icub.WRIST_LEVELLING.items()]
         self.network.x = self.network.x + self.discrete.y[self._rhythmic]
         self.timer = PhaseTimer()
@@ -641,6 +649,8 @@ class CrawlGait:
         shape = self.shape
         goals[self._roll[:2]] += shape.shoulder_roll_offset     # the support's width (GaitShape)
         goals[self._roll[2:]] += shape.hip_roll_offset
+        goals[self._rhythmic[:2]] += shape.shoulder_pitch_offset
+        goals[self._rhythmic[2:]] += shape.hip_pitch_offset
         goals[self._torso_yaw] += prm.torso_yaw_sign * tr.yaw
         roll = tr.roll
         if roll != 0.0 and (self.shape.turn_roll != 1.0 or self.shape.turn_crawl_roll != 1.0):
@@ -718,6 +728,11 @@ class CrawlGait:
         q[self._rhythmic] += self._sign * self._factor * xt
         amp = np.maximum(net.amplitude, 1e-6)
         swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
+        if shape.arm_lift_lead != 0.0:
+            # The arms' lift earlier in the phase: -sin(θ + lead) scaled by the unit's radius.
+            theta = np.arctan2(net.z[:2], xt[:2])
+            radius = np.hypot(net.z[:2], xt[:2]) / amp[:2]
+            swing[:2] = np.clip(-radius * np.sin(theta + shape.arm_lift_lead), 0.0, 1.0)
         prm = self.params
         limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
         for j, limb, attr in self._lift:
@@ -762,8 +777,8 @@ class CrawlGait:
             q[legs] += keep * shape.leg_roll * size[2:] * np.cos(theta[2:] - shape.leg_roll_phase)
         # The wrists keep each palm level while its arm sweeps (icub.WRIST_LEVELLING).
         level = self.params.wrist_levelling
-        for j, shoulder, gain, lo, hi in self._levelling:
-            q[j] = min(hi, max(lo, q[j] + level * gain * (q[shoulder] - self._goals[shoulder])))
+        for j, shoulder, gain, lo, hi, ref in self._levelling:
+            q[j] = min(hi, max(lo, q[j] + level * gain * (q[shoulder] - ref)))
         self.targets = q
         return q
 
