@@ -59,8 +59,10 @@ def trial(spec: dict) -> dict:
         from aco_crawl.analysis.footfall_plot import plot_footfall
         timeline = [(t, down) for t, down in result['timeline'] if t <= result['timeline'][0][0] + 12.0]
         plot_footfall(timeline, spec['footfall'], spec.get('title', spec['name']))
-    from aco_crawl.analysis.crawl_metrics import support_pattern
-    result['support_pattern'] = support_pattern(result.pop('timeline'))
+    from aco_crawl.analysis.crawl_metrics import pair_synchrony, support_pattern
+    timeline = result.pop('timeline')
+    result['support_pattern'] = support_pattern(timeline)
+    result['pair_synchrony'] = pair_synchrony(timeline, params.gait)
     return result
 
 
@@ -256,7 +258,9 @@ def gait_main(args, t0: float) -> int:
               f'> 2 cm/s {r.get("slip_over_2cm_share")}, stride {r.get("stride_hz")} Hz, '
               f'duty {r.get("duty_factor")}, CoT {r.get("cost_of_transport")}, '
               f'worst cap {r.get("torque_cap_worst")}'
-              + (f', support {r["support_pattern"]}' if 'support_pattern' in r else ''), flush=True)
+              + (f', support {r["support_pattern"]}' if 'support_pattern' in r else '')
+              + (f', pair synchrony {r["pair_synchrony"]}' if r.get('pair_synchrony') is not None else ''),
+              flush=True)
         rows += gait_verdicts(r, gait)
     if args.switches:
         for name, r in switch_runs(gaits).items():
