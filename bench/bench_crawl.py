@@ -62,7 +62,8 @@ def trial(spec: dict) -> dict:
     from aco_crawl.analysis.crawl_metrics import pair_synchrony, support_pattern
     timeline = result.pop('timeline')
     result['support_pattern'] = support_pattern(timeline)
-    result['pair_synchrony'] = pair_synchrony(timeline, params.gait)
+    # one gait's synchrony needs a timeline of that gait alone (a switch run's params end in the new gait)
+    result['pair_synchrony'] = None if spec.get('switch') else pair_synchrony(timeline, params.gait)
     return result
 
 

@@ -56,6 +56,18 @@ def check_shape(overrides: Dict[str, float]) -> None:
         raise ValueError(f'GaitShape fields must be finite numbers: {", ".join(bad)}')
 
 
+def parse_shape(text: str) -> Dict[str, float]:
+    """Return the GaitShape overrides of a JSON object (``'{"stance": 0.8}'``); ValueError says what is wrong."""
+    try:
+        shape = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'is not JSON: {exc}') from None
+    if not isinstance(shape, dict):
+        raise ValueError('must be a JSON object, e.g. {"stance": 0.8}')
+    check_shape(shape)
+    return shape
+
+
 @contextlib.contextmanager
 def shape_overrides(gait: str, overrides: Dict[str, float]) -> Iterator[None]:
     """Run with ``cpg.GAIT_SHAPES[gait]``'s fields replaced by ``overrides`` (restored after)."""
@@ -233,13 +245,7 @@ def main(argv=None) -> int:
     if not 0.0 < args.seconds <= 3600.0:
         parser.error(f'--seconds must be in (0, 3600], not {args.seconds}')
     try:
-        shape = json.loads(args.shape)
-    except json.JSONDecodeError as exc:
-        parser.error(f'--shape is not JSON: {exc}')
-    if not isinstance(shape, dict):
-        parser.error('--shape must be a JSON object, e.g. {"stance": 0.8}')
-    try:
-        check_shape(shape)
+        shape = parse_shape(args.shape)
     except ValueError as exc:
         parser.error(f'--shape: {exc}')
     reading = read_phases(args.gait, args.seconds, args.pipeline, args.nodes_start, shape,

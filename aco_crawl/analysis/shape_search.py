@@ -240,16 +240,12 @@ def main(argv=None) -> int:
             parser.error(f'--log {args.log} is not a search log: {exc}')
         if not all(isinstance(r, dict) and 'shape' in r and 'score' in r for r in rows):
             parser.error(f'--log {args.log} is not a search log (rows need shape and score)')
+    from aco_crawl.analysis.contact_phases import parse_shape
     start = dataclasses.asdict(cpg.GAIT_SHAPES[args.gait])
     try:
-        moved = json.loads(args.start)
-        if not isinstance(moved, dict):
-            raise ValueError('must be a JSON object, e.g. {"stance": 0.8}')
-        from aco_crawl.analysis.contact_phases import check_shape
-        check_shape(moved)
-    except (json.JSONDecodeError, ValueError) as exc:
+        start.update(parse_shape(args.start))
+    except ValueError as exc:
         parser.error(f'--start: {exc}')
-    start.update(moved)
     pool = None
     if args.workers > 1:
         from concurrent.futures import ProcessPoolExecutor

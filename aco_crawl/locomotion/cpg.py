@@ -714,15 +714,17 @@ class CrawlGait:
     def _outputs(self) -> np.ndarray:
         q = self.discrete.y.copy()
         net = self.network
-        xt = net.x - q[self._rhythmic]
+        unit = net.x - q[self._rhythmic]                # each unit's x − y, before any reshaping
+        theta = np.arctan2(net.z, unit)                 # its phase: 0 → π the stance, π → 2π the swing
+        radius = np.hypot(net.z, unit)
+        xt = unit
         shape = self.shape
         if shape.linear_stance > 0.0:
-            # A constant-speed stance: the phase angle θ = atan2(z, x − y) runs 0 → π through
-            # the stance at about ω_stance; r (1 − 2θ/π) sweeps the limb back at one speed,
+            # A constant-speed stance: the phase angle θ runs 0 → π through the stance at
+            # about ω_stance; r (1 − 2θ/π) sweeps the limb back at one speed,
             # where r cos θ starts and ends slowly. Limbs in stance at different phases (the
             # walk's quarter lags) then move back at one speed and none of them must slide.
-            theta = np.arctan2(net.z, xt)
-            linear = np.hypot(net.z, xt) * (1.0 - 2.0 * theta / math.pi)
+            linear = radius * (1.0 - 2.0 * theta / math.pi)
             xt = np.where(net.z > 0.0, xt + shape.linear_stance * (linear - xt), xt)
         # Stance (z > 0, x decreasing) must move each limb backward: STANCE_SIGN orients the joint.
         q[self._rhythmic] += self._sign * self._factor * xt
@@ -730,9 +732,7 @@ class CrawlGait:
         swing = np.clip(-net.z / amp, 0.0, 1.0)       # 0 in stance, 1 at the middle of a swing
         if shape.arm_lift_lead != 0.0:
             # The arms' lift earlier in the phase: -sin(θ + lead) scaled by the unit's radius.
-            theta = np.arctan2(net.z[:2], xt[:2])
-            radius = np.hypot(net.z[:2], xt[:2]) / amp[:2]
-            swing[:2] = np.clip(-radius * np.sin(theta + shape.arm_lift_lead), 0.0, 1.0)
+            swing[:2] = np.clip(-radius[:2] / amp[:2] * np.sin(theta[:2] + shape.arm_lift_lead), 0.0, 1.0)
         prm = self.params
         limb_index = {limb: k for k, limb in enumerate(self.icub.LIMBS)}
         for j, limb, attr in self._lift:
@@ -752,7 +752,6 @@ class CrawlGait:
             # Lean over the side in stance: σ > 0 while the left limbs are in stance (their phase
             # θ in (0, π), advanced by sway_lead), < 0 while the right ones are. The trunk moves
             # left over its limbs when the left limbs adduct and the right ones abduct.
-            theta = np.arctan2(net.z, net.x - self.discrete.y[self._rhythmic])
             stance = np.sin(theta + shape.sway_lead) * (net.amplitude > 0)
             sigma = float(np.sum(self._side * stance)) / 4.0
             gain = np.array([shape.sway_arm, shape.sway_arm, shape.sway, shape.sway])
@@ -767,9 +766,7 @@ class CrawlGait:
             # proportion to the unit's radius (no jump when it starts or stops through the Hopf
             # bifurcation). Measured in the trot, this takes most of the trunk's side-to-side rocking
             # out of the diagonal stance (docs/crawl.md, "Contacts that hold").
-            xt_unit = net.x - self.discrete.y[self._rhythmic]
-            theta = np.arctan2(net.z, xt_unit)
-            size = np.minimum(1.0, np.hypot(net.z, xt_unit) / net.scale)
+            size = np.minimum(1.0, radius / net.scale)
             # Turning, it fades with the lateral sweep to turn_leg_roll (0: the trot's turn, whose
             # wrists and shoulders otherwise rode their caps 15-24 % of the time).
             keep = 1.0 + (shape.turn_leg_roll - 1.0) * min(1.0, abs(self.sweep))
